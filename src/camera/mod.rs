@@ -1,0 +1,9 @@
+//! The real camera (pinhole + OpenCV distortion, world <-> pixel) and the virtual overhead camera
+//! whose lookup-table warp removes perspective and lens distortion (PAPER_NOTES, "Virtual camera
+//! warp").
+
+mod model;
+mod warp;
+
+pub use model::CameraModel;
+pub use warp::{PlaneGrid, WarpLut, WindowPx};

@@ -1,0 +1,8 @@
+//! ATRS Dock: vision-guided docking of an autonomous wheelchair onto a vehicle lift.
+//!
+//! The data path, photon to wheel command, is described in ARCHITECTURE.md.
+
+pub mod calib;
+pub mod camera;
+pub mod geometry;
+pub mod vision;
