@@ -1,0 +1,98 @@
+//! `atrs bench`: milliseconds per located and per tracked frame, on frames rendered here
+//! (timing lives here and in the criterion benches, never in tests).
+
+use super::CalibArg;
+use crate::sim::render::{Renderer, Scene};
+use crate::sim::sequences::{docking_sequence, random_handoff_poses};
+use crate::vision::{Mode, SearchPrior, TrackConfig, Tracker, Vision};
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    calib: CalibArg,
+    /// Frames to render and localise (random handoff poses, 5-95 kLux).
+    #[arg(long, default_value_t = 20)]
+    frames: usize,
+    /// Times each frame is processed; the least time is kept (a busy machine only adds time).
+    #[arg(long, default_value_t = 5)]
+    repeat: usize,
+    /// Seed of the poses and the noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Also write the rendered frames into this folder (locate_NNN.png, track/NNNNNN.png), to
+    /// time other implementations on the very same frames.
+    #[arg(long)]
+    save: Option<std::path::PathBuf>,
+}
+
+/// Median and worst of a set of timings, milliseconds.
+fn summary(mut ms: Vec<f64>) -> (f64, f64) {
+    ms.sort_by(f64::total_cmp);
+    let median = ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN);
+    (median, ms.last().copied().unwrap_or(f64::NAN))
+}
+
+fn least_ms(repeat: usize, mut work: impl FnMut()) -> f64 {
+    (0..repeat.max(1))
+        .map(|_| {
+            let start = Instant::now();
+            work();
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
+    use anyhow::Context;
+    let calib = args.calib.load()?;
+    let renderer = Renderer::new(&calib);
+    let start = Instant::now();
+    let mut vision = Vision::new(&calib);
+    eprintln!("views built in {:.1} ms", start.elapsed().as_secs_f64() * 1e3);
+    if let Some(dir) = &args.save {
+        std::fs::create_dir_all(dir.join("track")).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    let mut locate_ms = Vec::new();
+    let mut found = 0;
+    for (index, (pose, lux)) in random_handoff_poses(&calib.site, args.frames, args.seed).into_iter().enumerate() {
+        let frame = renderer.render(&Scene::chair_at(pose, lux, args.seed + index as u64))?;
+        if let Some(dir) = &args.save {
+            frame.save(dir.join(format!("locate_{index:03}.png")))?;
+        }
+        let mut outcome = None;
+        locate_ms.push(least_ms(args.repeat, || outcome = Some(vision.locate(&frame, SearchPrior::Handoff))));
+        found += usize::from(matches!(outcome, Some(Ok(Ok(_)))));
+    }
+    let sequence = docking_sequence(&calib.site, args.frames.max(3), 30.0, args.seed);
+    let frames: Vec<_> = sequence.iter().map(|scene| renderer.render(scene)).collect::<Result<_, _>>()?;
+    if let Some(dir) = &args.save {
+        for (index, frame) in frames.iter().enumerate() {
+            frame.save(dir.join("track").join(format!("{index:06}.png")))?;
+        }
+    }
+    let mut track_ms = Vec::new();
+    let mut tracked = 0;
+    for _ in 0..args.repeat.max(1) {
+        let mut tracker = Tracker::new(Vision::with_views(vision.views().clone(), &calib, Default::default()), TrackConfig::default());
+        for (index, frame) in frames.iter().enumerate() {
+            let start = Instant::now();
+            let report = tracker.step(frame)?;
+            let ms = start.elapsed().as_secs_f64() * 1e3;
+            if report.mode == Mode::Track {
+                tracked += 1;
+                match track_ms.get_mut(index) {
+                    Some(best) => *best = ms.min(*best),
+                    None => track_ms.resize(index + 1, ms),
+                }
+            }
+        }
+    }
+    let (locate_median, locate_worst) = summary(locate_ms);
+    let (track_median, track_worst) = summary(track_ms.into_iter().filter(|ms| ms.is_finite()).collect());
+    println!("frame 1024x768, one thread, least of {} runs per frame", args.repeat.max(1));
+    println!("locate: {locate_median:.3} ms median, {locate_worst:.3} ms worst over {} frames ({found} found)", args.frames);
+    println!("track:  {track_median:.3} ms median, {track_worst:.3} ms worst per tracked frame ({} tracked of {})", tracked / args.repeat.max(1), frames.len());
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,97 @@
+//! The `atrs` command line: what engineers script (CONTRACT.md fixes the JSON of `locate`,
+//! `track`, `montecarlo`). This is the binary's edge: errors become one clear line and a
+//! non-zero exit status here, with anyhow context naming the file.
+
+mod bench;
+mod output;
+mod render;
+mod vision_cmds;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Debug, Parser)]
+#[command(name = "atrs", version, about = "ATRS Dock: vision-guided wheelchair docking onto a vehicle lift")]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Initial localisation on still images: one JSON line per image.
+    Locate(vision_cmds::LocateArgs),
+    /// Track a 15 Hz sequence of frames (PNG files of a folder, by name): one JSON line per frame.
+    Track(vision_cmds::TrackArgs),
+    /// Render one camera frame of the simulated site.
+    Render(render::RenderArgs),
+    /// Time localisation and tracking on rendered frames.
+    Bench(bench::BenchArgs),
+}
+
+/// Arguments shared by the commands that read a calibration.
+#[derive(Debug, clap::Args)]
+pub struct CalibArg {
+    /// Calibration directory holding camera.json and site.json.
+    #[arg(long, default_value = "calib")]
+    calib: PathBuf,
+}
+
+impl CalibArg {
+    fn load(&self) -> anyhow::Result<crate::calib::Calibration> {
+        use anyhow::Context;
+        crate::calib::Calibration::load(&self.calib).with_context(|| format!("bad calibration in {}", self.calib.display()))
+    }
+}
+
+/// Parses the arguments and runs the command; prints errors as one line on stderr.
+pub fn run() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => {
+            use clap::CommandFactory;
+            // Until the app exists, no subcommand prints the help.
+            Cli::command().print_help().map(|_| ExitCode::SUCCESS).map_err(anyhow::Error::from)
+        }
+        Some(Command::Locate(args)) => vision_cmds::locate(&args),
+        Some(Command::Track(args)) => vision_cmds::track(&args),
+        Some(Command::Render(args)) => render::run(&args),
+        Some(Command::Bench(args)) => bench::run(&args),
+    };
+    result.unwrap_or_else(|error| {
+        eprintln!("atrs: {error:#}");
+        ExitCode::FAILURE
+    })
+}
+
+/// Parses "a,b" or "a,b,c" lists of numbers for flags such as `--pose X,Y,THETA`.
+fn parse_numbers<const N: usize>(text: &str) -> Result<[f64; N], String> {
+    let values: Result<Vec<f64>, _> = text.split(',').map(|s| s.trim().parse::<f64>()).collect();
+    let values = values.map_err(|e| format!("`{text}`: {e}"))?;
+    let count = values.len();
+    let array: [f64; N] = values.try_into().map_err(|_| format!("`{text}`: expected {N} comma-separated numbers, got {count}"))?;
+    match array.iter().all(|v| v.is_finite()) {
+        true => Ok(array),
+        false => Err(format!("`{text}`: numbers must be finite")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn number_lists_parse_and_bad_ones_say_why() {
+        assert_eq!(parse_numbers::<3>("-1.8, 0,0.1"), Ok([-1.8, 0.0, 0.1]));
+        assert!(parse_numbers::<3>("1,2").unwrap_err().contains("expected 3"));
+        assert!(parse_numbers::<2>("1,x").unwrap_err().contains("`1,x`"));
+        assert!(parse_numbers::<2>("1,inf").is_err());
+    }
+
+    #[test]
+    fn the_command_line_definition_is_consistent() {
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
+    }
+}

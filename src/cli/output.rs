@@ -1,0 +1,36 @@
+//! The JSON lines of `atrs locate` and `atrs track` (CONTRACT.md): field names and order fixed,
+//! extra diagnosis fields (`zncc`, `margin`, `contrast_dn` per fiducial) added.
+
+use crate::geometry::Pose;
+use crate::vision::{FiducialObservation, Mode, Outcome};
+use serde::Serialize;
+
+#[derive(Debug, Serialize)]
+pub struct FrameLine<'a> {
+    pub frame: &'a str,
+    pub found: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pose: Option<Pose>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fiducials: Option<[FiducialObservation; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mode: Option<Mode>,
+    pub ms: f64,
+}
+
+impl<'a> FrameLine<'a> {
+    pub fn new(frame: &'a str, outcome: &Outcome, mode: Option<Mode>, ms: f64) -> Self {
+        let found = outcome.as_ref().ok();
+        Self {
+            frame,
+            found: found.is_some(),
+            reason: outcome.as_ref().err().map(ToString::to_string),
+            pose: found.map(|f| f.pose),
+            fiducials: found.map(|f| f.fiducials),
+            mode,
+            ms: (ms * 1000.0).round() / 1000.0,
+        }
+    }
+}

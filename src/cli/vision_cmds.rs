@@ -1,0 +1,120 @@
+//! `atrs locate` and `atrs track`.
+
+use super::output::FrameLine;
+use super::{CalibArg, parse_numbers};
+use crate::geometry::Pose;
+use crate::vision::{SearchPrior, TrackConfig, Tracker, Vision};
+use anyhow::Context;
+use image::GrayImage;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Debug, clap::Args)]
+pub struct LocateArgs {
+    #[command(flatten)]
+    calib: CalibArg,
+    /// Centre the search window about this world point (X,Y, metres) instead of the handoff site,
+    /// e.g. the docked pose when undocking starts.
+    #[arg(long, value_parser = parse_numbers::<2>, value_name = "X,Y")]
+    near: Option<[f64; 2]>,
+    /// Images to localise (PNG or JPEG, 8-bit gray or RGB).
+    #[arg(required = true)]
+    images: Vec<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct TrackArgs {
+    #[command(flatten)]
+    calib: CalibArg,
+    /// Folder of PNG frames, one 15 Hz sequence in file-name order.
+    frames_dir: PathBuf,
+}
+
+/// Reads an image as 8-bit gray and checks its size against the calibration.
+pub fn read_frame(path: &Path, width: u32, height: u32) -> anyhow::Result<GrayImage> {
+    let image = image::open(path).with_context(|| format!("cannot read image {}", path.display()))?;
+    let frame = image.to_luma8();
+    anyhow::ensure!(
+        frame.width() == width && frame.height() == height,
+        "{} is {}x{}, the calibration says {width}x{height}",
+        path.display(),
+        frame.width(),
+        frame.height()
+    );
+    Ok(frame)
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned())
+}
+
+fn emit(line: &FrameLine) -> anyhow::Result<()> {
+    let mut stdout = std::io::stdout().lock();
+    serde_json::to_writer(&mut stdout, line)?;
+    writeln!(stdout)?;
+    Ok(stdout.flush()?)
+}
+
+pub fn locate(args: &LocateArgs) -> anyhow::Result<ExitCode> {
+    let calib = args.calib.load()?;
+    let mut vision = Vision::new(&calib);
+    let prior = match args.near {
+        Some([x, y]) => SearchPrior::Near(Pose::new(x, y, calib.site.handoff_pose.theta_rad)),
+        None => SearchPrior::Handoff,
+    };
+    let mut unreadable = 0;
+    for path in &args.images {
+        let frame = match read_frame(path, calib.camera.image_width, calib.camera.image_height) {
+            Ok(frame) => frame,
+            Err(error) => {
+                eprintln!("atrs: {error:#}");
+                unreadable += 1;
+                continue;
+            }
+        };
+        let start = Instant::now();
+        let outcome = vision.locate(&frame, prior)?;
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        emit(&FrameLine::new(&file_name(path), &outcome, None, ms))?;
+    }
+    Ok(if unreadable == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+/// The PNG files of a folder, sorted by name.
+pub fn png_frames(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let entries = std::fs::read_dir(dir).with_context(|| format!("cannot read frames folder {}", dir.display()))?;
+    let mut frames: Vec<PathBuf> = entries
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")))
+        .collect();
+    frames.sort();
+    anyhow::ensure!(!frames.is_empty(), "no PNG frames in {}", dir.display());
+    Ok(frames)
+}
+
+pub fn track(args: &TrackArgs) -> anyhow::Result<ExitCode> {
+    let calib = args.calib.load()?;
+    let frames = png_frames(&args.frames_dir)?;
+    let mut tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
+    let mut unreadable = 0;
+    for path in &frames {
+        let frame = match read_frame(path, calib.camera.image_width, calib.camera.image_height) {
+            Ok(frame) => frame,
+            Err(error) => {
+                eprintln!("atrs: {error:#}");
+                unreadable += 1;
+                // A missing frame breaks the constant-velocity history.
+                tracker.forget_motion();
+                continue;
+            }
+        };
+        let start = Instant::now();
+        let report = tracker.step(&frame)?;
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        emit(&FrameLine::new(&file_name(path), &report.outcome, Some(report.mode), ms))?;
+    }
+    Ok(if unreadable == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}

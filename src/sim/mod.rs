@@ -1,0 +1,4 @@
+//! The simulated site: a rendered camera, and (later) the chair, the lift and Monte Carlo studies.
+
+pub mod render;
+pub mod sequences;

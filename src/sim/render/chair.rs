@@ -1,0 +1,129 @@
+//! The chair's geometry as axis-aligned boxes in the chair frame (axle centre, x forward, z up),
+//! with the armrest tops at the site's fiducial height carrying the printed rings.
+
+use crate::calib::{Ring, SiteCalib};
+use nalgebra::Vector3;
+
+/// Albedo of the armrest pads around the fiducials (matte black).
+const ARMREST_ALBEDO: f32 = 0.05;
+/// Albedo of the printed black of a fiducial.
+const PRINT_BLACK_ALBEDO: f32 = 0.03;
+/// Albedo of a strap or hand over a fiducial.
+pub const OCCLUDER_ALBEDO: f32 = 0.45;
+/// Armrest pad width as a multiple of the fiducial's outer radius.
+const ARMREST_WIDTH_PER_RADIUS: f64 = 2.8;
+
+/// An axis-aligned box in the chair frame.
+#[derive(Debug, Clone, Copy)]
+pub struct ChairBox {
+    pub min: Vector3<f64>,
+    pub max: Vector3<f64>,
+    pub albedo: f32,
+    /// Index of the fiducial printed on its top face.
+    pub fiducial: Option<usize>,
+}
+
+/// The chair: boxes, the fiducial centres and the ring design.
+#[derive(Debug, Clone)]
+pub struct ChairModel {
+    pub boxes: Vec<ChairBox>,
+    fiducials_chair_m: [[f64; 2]; 2],
+    rings: Vec<Ring>,
+    /// Bounding box of all parts, chair frame.
+    pub extent_min: Vector3<f64>,
+    pub extent_max: Vector3<f64>,
+}
+
+fn part(min: [f64; 3], max: [f64; 3], albedo: f32) -> ChairBox {
+    ChairBox { min: Vector3::from(min), max: Vector3::from(max), albedo, fiducial: None }
+}
+
+impl ChairModel {
+    pub fn new(site: &SiteCalib) -> Self {
+        let top = site.fiducial_height_m;
+        let half_width = 0.5 * ARMREST_WIDTH_PER_RADIUS * site.fiducial_radius_m();
+        let seat_z = 0.6 * top;
+        let mut boxes = vec![
+            part([-0.30, -0.30, 0.05], [0.35, 0.30, 0.35], 0.10),
+            part([-0.20, -0.22, seat_z - 0.08], [0.25, 0.22, seat_z], 0.18),
+            part([-0.28, -0.22, seat_z], [-0.20, 0.22, top + 0.2], 0.15),
+            part([0.30, -0.20, 0.05], [0.45, 0.20, 0.10], 0.12),
+        ];
+        for (index, [fx, fy]) in site.fiducials_chair_m.iter().copied().enumerate() {
+            boxes.push(ChairBox {
+                min: Vector3::new(fx - 0.25, fy - half_width, top - 0.05),
+                max: Vector3::new(fx + 0.12, fy + half_width, top),
+                albedo: ARMREST_ALBEDO,
+                fiducial: Some(index),
+            });
+        }
+        let mut extent_min = Vector3::repeat(f64::INFINITY);
+        let mut extent_max = Vector3::repeat(f64::NEG_INFINITY);
+        for b in &boxes {
+            extent_min = extent_min.inf(&b.min);
+            extent_max = extent_max.sup(&b.max);
+        }
+        Self { boxes, fiducials_chair_m: site.fiducials_chair_m, rings: site.fiducial_rings.clone(), extent_min, extent_max }
+    }
+
+    /// Adds a strap over part of a fiducial, just above its surface.
+    pub fn with_occluder(&self, fiducial: usize, covered_fraction: f64) -> Self {
+        let mut model = self.clone();
+        let [fx, fy] = self.fiducials_chair_m[fiducial.min(1)];
+        let radius = self.rings[0].radius_m;
+        let top = self.boxes.iter().filter_map(|b| b.fiducial.map(|_| b.max.z)).fold(0.0, f64::max);
+        let back_edge = fx + radius - 2.0 * radius * covered_fraction.clamp(0.0, 1.0);
+        model.boxes.push(part([back_edge, fy - 0.06, top + 0.002], [fx + radius + 0.04, fy + 0.06, top + 0.02], OCCLUDER_ALBEDO));
+        model
+    }
+
+    /// Albedo seen on the top face of a box at chair-frame point (x, y).
+    fn top_albedo(&self, part: &ChairBox, x: f64, y: f64) -> f32 {
+        let Some(index) = part.fiducial else {
+            return part.albedo;
+        };
+        let [fx, fy] = self.fiducials_chair_m[index];
+        ring_albedo(&self.rings, (x - fx).hypot(y - fy)).unwrap_or(part.albedo)
+    }
+
+    /// Nearest hit of a chair-frame ray `origin + t dir` (t in (0, t_max)) and its albedo.
+    pub fn intersect(&self, origin: Vector3<f64>, dir: Vector3<f64>, t_max: f64) -> Option<(f64, f32)> {
+        let mut best: Option<(f64, f32)> = None;
+        let inverse = Vector3::new(1.0 / dir.x, 1.0 / dir.y, 1.0 / dir.z);
+        for part in &self.boxes {
+            let (mut t_near, mut t_far) = (0.0f64, best.map_or(t_max, |b| b.0));
+            let mut entry_axis = usize::MAX;
+            for axis in 0..3 {
+                let t0 = (part.min[axis] - origin[axis]) * inverse[axis];
+                let t1 = (part.max[axis] - origin[axis]) * inverse[axis];
+                let (lo, hi) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
+                if lo > t_near {
+                    t_near = lo;
+                    entry_axis = axis;
+                }
+                t_far = t_far.min(hi);
+            }
+            if t_near >= t_far || entry_axis == usize::MAX {
+                continue;
+            }
+            let hit = origin + dir * t_near;
+            let albedo = if entry_axis == 2 && dir.z < 0.0 { self.top_albedo(part, hit.x, hit.y) } else { part.albedo * side_shading(entry_axis) };
+            best = Some((t_near, albedo));
+        }
+        best
+    }
+}
+
+/// Vertical faces receive less light than tops under a high sky.
+fn side_shading(axis: usize) -> f32 {
+    if axis == 2 { 1.0 } else { 0.7 }
+}
+
+/// Albedo of a ring design at a radius, `None` outside the outermost ring.
+pub fn ring_albedo(rings: &[Ring], radius_m: f64) -> Option<f32> {
+    rings
+        .iter()
+        .take_while(|ring| radius_m <= ring.radius_m)
+        .last()
+        .map(|ring| (ring.gray as f32).max(PRINT_BLACK_ALBEDO))
+}

@@ -1,0 +1,383 @@
+//! The project's own scene renderer: seeded, deterministic camera frames of the site through the
+//! calibrated camera model.
+//!
+//! The static site (textured ground, lift platform with rails, the vehicle's bumper) is ray cast
+//! once per renderer. Per frame only the pixels that can change — the chair's image footprint and
+//! any ground look-alikes — are ray cast again, 3 x 3 samples a pixel (antialiased, and spread
+//! over the exposure for motion blur); light, shade, optics and sensor then apply to the frame.
+
+mod chair;
+mod scene;
+mod sensor;
+
+use crate::calib::{Calibration, Ring};
+use crate::camera::CameraModel;
+use crate::geometry::Pose;
+use chair::{ChairModel, ring_albedo};
+use image::GrayImage;
+use nalgebra::Vector3;
+pub use scene::{GroundRing, Motion, Occluder, Scene, ShadowEdge};
+
+/// Samples per pixel side in the re-rendered regions.
+const SAMPLES_PER_SIDE: usize = 3;
+/// Pixels added around a projected bounding box (box edges bow under lens distortion).
+const FOOTPRINT_MARGIN_PX: f64 = 8.0;
+/// Albedo of the sky, seen above the horizon.
+const SKY_ALBEDO: f32 = 1.0;
+/// Far edge (towards the vehicle) and near edge of the lift platform, world x, metres.
+const PLATFORM_X_RANGE_M: [f64; 2] = [-0.55, 0.55];
+/// Half-width of the platform deck and the rails' inner edge, metres.
+const PLATFORM_HALF_WIDTH_M: f64 = 0.45;
+const RAIL_INNER_M: f64 = 0.38;
+
+/// Errors of the renderer.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// The JPEG stage failed to encode or decode.
+    #[error("JPEG round trip failed: {0}")]
+    Jpeg(#[from] image::ImageError),
+}
+
+/// A renderer for one calibration.
+#[derive(Debug, Clone)]
+pub struct Renderer {
+    camera: CameraModel,
+    chair: ChairModel,
+    rings: Vec<Ring>,
+    width: usize,
+    height: usize,
+    centre: Vector3<f64>,
+    /// Unit world ray of each pixel centre.
+    rays: Vec<Vector3<f64>>,
+    /// Albedo of the static site at each pixel, antialiased.
+    background: Vec<f32>,
+    /// World (x, y) of the ground point each pixel sees (NaN for the sky).
+    ground_xy: Vec<[f32; 2]>,
+    /// cos^4 of each pixel's angle from the optical axis.
+    cos4: Vec<f32>,
+}
+
+/// A rectangle of pixels `[u0, u1) x [v0, v1)`.
+#[derive(Debug, Clone, Copy)]
+struct PixelRect {
+    u0: usize,
+    v0: usize,
+    u1: usize,
+    v1: usize,
+}
+
+impl Renderer {
+    pub fn new(calib: &Calibration) -> Self {
+        let camera = CameraModel::new(&calib.camera);
+        let (width, height) = (camera.width_px as usize, camera.height_px as usize);
+        let centre = camera.centre_in_world();
+        let axis = camera.ray_in_world([calib.camera.cx, calib.camera.cy]);
+        let rays: Vec<Vector3<f64>> = (0..width * height)
+            .map(|i| camera.ray_in_world([(i % width) as f64, (i / width) as f64]))
+            .collect();
+        let ground_xy = rays
+            .iter()
+            .map(|ray| match ground_hit(centre, ray) {
+                Some([x, y]) => [x as f32, y as f32],
+                None => [f32::NAN; 2],
+            })
+            .collect();
+        let cos4 = rays.iter().map(|ray| (ray.dot(&axis).max(0.0) as f32).powi(4)).collect();
+        let mut renderer = Self {
+            chair: ChairModel::new(&calib.site),
+            rings: calib.site.fiducial_rings.clone(),
+            camera,
+            width,
+            height,
+            centre,
+            rays,
+            background: Vec::new(),
+            ground_xy,
+            cos4,
+        };
+        renderer.background = renderer.render_background();
+        renderer
+    }
+
+    pub fn camera(&self) -> &CameraModel {
+        &self.camera
+    }
+
+    /// Renders one frame of the scene.
+    pub fn render(&self, scene: &Scene) -> Result<GrayImage, RenderError> {
+        let mut radiance = self.lit_background(scene.shadow);
+        let chair = scene.occluder.map_or_else(|| self.chair.clone(), |o| self.chair.with_occluder(o.fiducial, o.covered_fraction));
+        let poses = exposure_poses(scene);
+        for region in self.dynamic_regions(scene, &chair, &poses) {
+            self.render_region(region, scene, &chair, &poses, &mut radiance);
+        }
+        sensor::box_blur(&mut radiance, self.width, self.height, scene.defocus_px);
+        let vignetting = scene.vignetting.clamp(0.0, 1.0) as f32;
+        let exposure = scene.lux_klux.max(0.0) as f32 * sensor::EXPOSURE_DN_PER_KLUX;
+        for (value, cos4) in radiance.iter_mut().zip(&self.cos4) {
+            *value *= exposure * (1.0 - vignetting * (1.0 - cos4));
+        }
+        sensor::bloom(&mut radiance, self.width, self.height);
+        let frame = sensor::quantise_with_noise(&radiance, self.width as u32, self.height as u32, scene.seed);
+        Ok(match scene.jpeg_quality {
+            Some(quality) => sensor::jpeg_round_trip(&frame, quality)?,
+            None => frame,
+        })
+    }
+
+    fn render_background(&self) -> Vec<f32> {
+        (0..self.width * self.height)
+            .map(|i| {
+                let (u, v) = (i % self.width, i / self.width);
+                let mut sum = 0.0;
+                for (du, dv) in subsample_offsets() {
+                    let ray = self.subsample_ray(u, v, du, dv);
+                    sum += ground_hit(self.centre, &ray).map_or(SKY_ALBEDO, |[x, y]| site_albedo(x, y));
+                }
+                sum / (SAMPLES_PER_SIDE * SAMPLES_PER_SIDE) as f32
+            })
+            .collect()
+    }
+
+    fn lit_background(&self, shadow: Option<ShadowEdge>) -> Vec<f32> {
+        let Some(edge) = shadow else {
+            return self.background.clone();
+        };
+        self.background
+            .iter()
+            .zip(&self.ground_xy)
+            .map(|(albedo, xy)| if xy[0].is_nan() { *albedo } else { albedo * light_factor(Some(edge), [f64::from(xy[0]), f64::from(xy[1])]) })
+            .collect()
+    }
+
+    /// The ray through a sub-pixel position, interpolated from neighbouring pixel rays.
+    fn subsample_ray(&self, u: usize, v: usize, du: f64, dv: f64) -> Vector3<f64> {
+        let index = |uu: usize, vv: usize| vv * self.width + uu;
+        let (ul, ur) = (u.saturating_sub(1), (u + 1).min(self.width - 1));
+        let (vu, vd) = (v.saturating_sub(1), (v + 1).min(self.height - 1));
+        let d_du = (self.rays[index(ur, v)] - self.rays[index(ul, v)]) / (ur - ul).max(1) as f64;
+        let d_dv = (self.rays[index(u, vd)] - self.rays[index(u, vu)]) / (vd - vu).max(1) as f64;
+        (self.rays[index(u, v)] + d_du * du + d_dv * dv).normalize()
+    }
+
+    /// Image footprints of the chair over the exposure and of each ground look-alike.
+    fn dynamic_regions(&self, scene: &Scene, chair: &ChairModel, poses: &[Pose]) -> Vec<PixelRect> {
+        let mut regions = Vec::new();
+        if scene.chair.is_some() {
+            let mut corners = Vec::new();
+            for pose in poses {
+                for corner in 0..8 {
+                    let pick = |axis: usize| if corner >> axis & 1 == 0 { chair.extent_min[axis] } else { chair.extent_max[axis] };
+                    let [x, y] = pose.world_from_chair([pick(0), pick(1)]);
+                    corners.push(Vector3::new(x, y, pick(2)));
+                }
+            }
+            regions.extend(self.footprint(&corners));
+        }
+        for ring in &scene.ground_rings {
+            let r = self.rings[0].radius_m * ring.scale;
+            let corners: Vec<Vector3<f64>> = (0..4)
+                .map(|k| Vector3::new(ring.xy_m[0] + if k & 1 == 0 { -r } else { r }, ring.xy_m[1] + if k & 2 == 0 { -r } else { r }, 0.0))
+                .collect();
+            regions.extend(self.footprint(&corners));
+        }
+        regions
+    }
+
+    /// Pixel bounding box of projected points, with a margin, clipped to the image.
+    fn footprint(&self, points: &[Vector3<f64>]) -> Option<PixelRect> {
+        let full = PixelRect { u0: 0, v0: 0, u1: self.width, v1: self.height };
+        let mut min = [f64::INFINITY; 2];
+        let mut max = [f64::NEG_INFINITY; 2];
+        for point in points {
+            let Some(pixel) = self.camera.project(*point) else {
+                return Some(full);
+            };
+            for axis in 0..2 {
+                min[axis] = min[axis].min(pixel[axis]);
+                max[axis] = max[axis].max(pixel[axis]);
+            }
+        }
+        let clip = |value: f64, limit: usize| value.clamp(0.0, limit as f64) as usize;
+        let rect = PixelRect {
+            u0: clip(min[0] - FOOTPRINT_MARGIN_PX, self.width),
+            v0: clip(min[1] - FOOTPRINT_MARGIN_PX, self.height),
+            u1: clip(max[0] + FOOTPRINT_MARGIN_PX, self.width),
+            v1: clip(max[1] + FOOTPRINT_MARGIN_PX, self.height),
+        };
+        (rect.u0 < rect.u1 && rect.v0 < rect.v1).then_some(rect)
+    }
+
+    fn render_region(&self, region: PixelRect, scene: &Scene, chair: &ChairModel, poses: &[Pose], radiance: &mut [f32]) {
+        for v in region.v0..region.v1 {
+            for u in region.u0..region.u1 {
+                let mut sum = 0.0;
+                for (sample, (du, dv)) in subsample_offsets().enumerate() {
+                    let ray = self.subsample_ray(u, v, du, dv);
+                    let pose = scene.chair.map(|_| poses[sample % poses.len()]);
+                    sum += self.shade(&ray, scene, chair, pose);
+                }
+                radiance[v * self.width + u] = sum / (SAMPLES_PER_SIDE * SAMPLES_PER_SIDE) as f32;
+            }
+        }
+    }
+
+    /// Lit albedo seen along one world ray: the chair if it is nearer than the ground.
+    fn shade(&self, ray: &Vector3<f64>, scene: &Scene, chair: &ChairModel, pose: Option<Pose>) -> f32 {
+        let ground_t = if ray.z < 0.0 { -self.centre.z / ray.z } else { f64::INFINITY };
+        if let Some(pose) = pose {
+            let (s, c) = pose.theta_rad.sin_cos();
+            let offset = self.centre - Vector3::new(pose.x_m, pose.y_m, 0.0);
+            let to_chair = |w: Vector3<f64>| Vector3::new(c * w.x + s * w.y, -s * w.x + c * w.y, w.z);
+            if let Some((t, albedo)) = chair.intersect(to_chair(offset), to_chair(*ray), ground_t) {
+                let hit = self.centre + ray * t;
+                return albedo * light_factor(scene.shadow, [hit.x, hit.y]);
+            }
+        }
+        if !ground_t.is_finite() {
+            return SKY_ALBEDO;
+        }
+        let hit = self.centre + ray * ground_t;
+        let albedo = scene
+            .ground_rings
+            .iter()
+            .find_map(|ring| ring_albedo(&self.rings, (hit.x - ring.xy_m[0]).hypot(hit.y - ring.xy_m[1]) / ring.scale))
+            .unwrap_or_else(|| site_albedo(hit.x, hit.y));
+        albedo * light_factor(scene.shadow, [hit.x, hit.y])
+    }
+}
+
+/// Sub-pixel sample offsets of a pixel, a regular 3 x 3 grid.
+fn subsample_offsets() -> impl Iterator<Item = (f64, f64)> {
+    let n = SAMPLES_PER_SIDE;
+    (0..n * n).map(move |k| (((k % n) as f64 + 0.5) / n as f64 - 0.5, ((k / n) as f64 + 0.5) / n as f64 - 0.5))
+}
+
+/// The chair's poses over the exposure (one without motion), for motion blur.
+fn exposure_poses(scene: &Scene) -> Vec<Pose> {
+    let Some(pose) = scene.chair else {
+        return vec![Pose::default()];
+    };
+    let Some(motion) = scene.motion else {
+        return vec![pose];
+    };
+    let steps = SAMPLES_PER_SIDE * SAMPLES_PER_SIDE;
+    (0..steps)
+        .map(|k| {
+            let back_s = motion.exposure_s * k as f64 / (steps - 1) as f64;
+            let theta = pose.theta_rad - motion.turn_rate_radps * back_s;
+            let distance = motion.speed_mps * back_s;
+            Pose::new(pose.x_m - distance * theta.cos(), pose.y_m - distance * theta.sin(), theta)
+        })
+        .collect()
+}
+
+fn ground_hit(centre: Vector3<f64>, ray: &Vector3<f64>) -> Option<[f64; 2]> {
+    (ray.z < 0.0).then(|| {
+        let t = -centre.z / ray.z;
+        [centre.x + ray.x * t, centre.y + ray.y * t]
+    })
+}
+
+/// Fraction of the light reaching a world point under an optional shadow edge.
+fn light_factor(shadow: Option<ShadowEdge>, xy: [f64; 2]) -> f32 {
+    let Some(edge) = shadow else {
+        return 1.0;
+    };
+    let (s, c) = edge.normal_rad.sin_cos();
+    let depth = c * xy[0] + s * xy[1] - edge.offset_m;
+    let blend = (depth / edge.penumbra_m.max(1e-6) + 0.5).clamp(0.0, 1.0);
+    (1.0 - (1.0 - edge.shade_fraction) * blend) as f32
+}
+
+/// Albedo of the static site: the vehicle's bumper, the lift platform with its rails, asphalt.
+fn site_albedo(x: f64, y: f64) -> f32 {
+    if x > PLATFORM_X_RANGE_M[1] {
+        return 0.06;
+    }
+    if x >= PLATFORM_X_RANGE_M[0] && y.abs() <= PLATFORM_HALF_WIDTH_M {
+        if y.abs() >= RAIL_INNER_M {
+            return 0.55;
+        }
+        let tread = ((x * 60.0).sin() * (y * 60.0).sin()) as f32;
+        return 0.30 + 0.03 * tread;
+    }
+    0.16 + 0.05 * value_noise(x * 12.0, y * 12.0) + 0.03 * value_noise(x * 70.0, y * 70.0)
+}
+
+/// Smooth lattice noise in [-1, 1], a fixed texture (not seeded per frame).
+fn value_noise(x: f64, y: f64) -> f32 {
+    let (ix, iy) = (x.floor(), y.floor());
+    let (fx, fy) = (x - ix, y - iy);
+    let smooth = |t: f64| t * t * (3.0 - 2.0 * t);
+    let lattice = |i: f64, j: f64| {
+        let mut h = (i as i64 as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (j as i64 as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        h ^= h >> 29;
+        h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        h ^= h >> 32;
+        (h as f64 / u64::MAX as f64) * 2.0 - 1.0
+    };
+    let (sx, sy) = (smooth(fx), smooth(fy));
+    let top = lattice(ix, iy) * (1.0 - sx) + lattice(ix + 1.0, iy) * sx;
+    let bottom = lattice(ix, iy + 1.0) * (1.0 - sx) + lattice(ix + 1.0, iy + 1.0) * sx;
+    (top * (1.0 - sy) + bottom * sy) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn renderer() -> Renderer {
+        Renderer::new(&Calibration::nominal().unwrap())
+    }
+
+    #[test]
+    fn same_scene_and_seed_render_the_same_frame() {
+        let r = renderer();
+        let scene = Scene::chair_at(Pose::new(-1.8, 0.1, 0.2), 30.0, 11);
+        assert_eq!(r.render(&scene).unwrap(), r.render(&scene).unwrap());
+        let other = Scene { seed: 12, ..scene.clone() };
+        assert_ne!(r.render(&scene).unwrap(), r.render(&other).unwrap());
+    }
+
+    #[test]
+    fn fiducial_centres_render_dark_inside_a_gray_ring() {
+        let r = renderer();
+        let pose = Pose::new(-1.0, 0.0, 0.0);
+        let frame = r.render(&Scene::chair_at(pose, 30.0, 1)).unwrap();
+        let [x, y] = pose.world_from_chair([0.1, 0.3]);
+        let sample = |dx: f64| {
+            let [u, v] = r.camera().project(Vector3::new(x, y + dx, 0.75)).unwrap();
+            f64::from(frame.get_pixel(u.round() as u32, v.round() as u32)[0])
+        };
+        assert!(sample(0.0) < 20.0, "centre {}", sample(0.0));
+        assert!(sample(0.016) > 60.0, "gray ring {}", sample(0.016));
+    }
+
+    #[test]
+    fn brighter_light_gives_brighter_frames_and_saturates_whites() {
+        let r = renderer();
+        let mean = |lux: f64| {
+            let frame = r.render(&Scene::empty(lux, 3)).unwrap();
+            frame.as_raw().iter().map(|v| f64::from(*v)).sum::<f64>() / frame.as_raw().len() as f64
+        };
+        assert!(mean(90.0) > 2.0 * mean(20.0));
+        let bright = r.render(&Scene::empty(95.0, 3)).unwrap();
+        assert!(bright.as_raw().contains(&255));
+    }
+
+    #[test]
+    fn shadow_edge_darkens_the_shaded_side_only() {
+        let r = renderer();
+        let edge = ShadowEdge { normal_rad: 0.0, offset_m: -1.0, shade_fraction: 0.2, penumbra_m: 0.02 };
+        let frame = Scene { shadow: Some(edge), ..Scene::empty(40.0, 5) };
+        let lit = r.render(&Scene::empty(40.0, 5)).unwrap();
+        let shaded = r.render(&frame).unwrap();
+        let pixel_at = |x: f64| r.camera().project(Vector3::new(x, 0.7, 0.0)).unwrap();
+        let [u, v] = pixel_at(-0.6);
+        assert!(shaded.get_pixel(u as u32, v as u32)[0] < lit.get_pixel(u as u32, v as u32)[0] / 2);
+        let [u, v] = pixel_at(-2.0);
+        let diff = i32::from(shaded.get_pixel(u as u32, v as u32)[0]) - i32::from(lit.get_pixel(u as u32, v as u32)[0]);
+        assert!(diff.abs() < 12);
+    }
+}

@@ -1,0 +1,83 @@
+//! What a rendered frame shows: the chair (or none), the light, and what the field brings.
+
+use crate::geometry::Pose;
+
+/// A straight shadow edge on the site: world points with `normal . p > offset_m` are in shade.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShadowEdge {
+    /// Direction (radians, world frame) of the edge's normal, pointing into the shade.
+    pub normal_rad: f64,
+    pub offset_m: f64,
+    /// Fraction of the light that still reaches the shade (skylight).
+    pub shade_fraction: f64,
+    /// Width of the penumbra, metres.
+    pub penumbra_m: f64,
+}
+
+/// A hand or strap lying on an armrest, over part of a fiducial.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Occluder {
+    /// Which fiducial (index into `fiducials_chair_m`).
+    pub fiducial: usize,
+    /// Fraction of the fiducial's diameter covered, from its front edge.
+    pub covered_fraction: f64,
+}
+
+/// A printed ring (the site's design, scaled) lying on the ground: a look-alike for the matcher.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundRing {
+    pub xy_m: [f64; 2],
+    pub scale: f64,
+}
+
+/// The chair's motion during the exposure, for motion blur: world-frame velocities.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Motion {
+    pub speed_mps: f64,
+    pub turn_rate_radps: f64,
+    pub exposure_s: f64,
+}
+
+/// Everything that varies between rendered frames.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// The chair's pose, or `None` for an empty site.
+    pub chair: Option<Pose>,
+    /// Illuminance on the site, kilolux (5-95 daylight, below 2 dusk).
+    pub lux_klux: f64,
+    /// Seeds the sensor noise.
+    pub seed: u64,
+    pub shadow: Option<ShadowEdge>,
+    pub motion: Option<Motion>,
+    /// Defocus blur radius, pixels (0: sharp).
+    pub defocus_px: usize,
+    /// JPEG quality of an MJPEG camera (None: raw).
+    pub jpeg_quality: Option<u8>,
+    /// Vignetting strength in [0, 1]: the corner gain is `1 - s (1 - cos^4 a)`.
+    pub vignetting: f64,
+    pub occluder: Option<Occluder>,
+    pub ground_rings: Vec<GroundRing>,
+}
+
+impl Scene {
+    /// A chair at `pose` in `lux_klux` of light, with sensor noise and nothing else.
+    pub fn chair_at(pose: Pose, lux_klux: f64, seed: u64) -> Self {
+        Self {
+            chair: Some(pose),
+            lux_klux,
+            seed,
+            shadow: None,
+            motion: None,
+            defocus_px: 0,
+            jpeg_quality: None,
+            vignetting: 0.0,
+            occluder: None,
+            ground_rings: Vec::new(),
+        }
+    }
+
+    /// The site with no chair.
+    pub fn empty(lux_klux: f64, seed: u64) -> Self {
+        Self { chair: None, ..Self::chair_at(Pose::default(), lux_klux, seed) }
+    }
+}

@@ -1,0 +1,258 @@
+//! Template search in windows of the fiducial plane, shared by localisation and tracking.
+//!
+//! Every window is scanned exhaustively — NID at every block position — in a virtual view at
+//! `coarse_factor` times the matching scale, rendered directly from the real image through its own
+//! lookup table (no decimation of a fine view, which the paper found destroys the small template).
+//! Each peak is then re-matched in a small fine view around it, where the score that is reported
+//! and thresholded is computed, with a quadratic sub-pixel fit.
+
+use super::nid::{ScoreMap, ScoreScratch, nid_from_zncc, score_map};
+use super::template::Template;
+use crate::calib::Calibration;
+use crate::camera::{CameraModel, PlaneGrid, WarpLut, WindowPx};
+use image::GrayImage;
+
+/// How far past the docked fiducials the views reach towards the vehicle, metres.
+const DOCK_SIDE_MARGIN_M: f64 = 0.2;
+
+/// Matching parameters that fix the virtual views.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewConfig {
+    /// Scale of the fine virtual view, metres per pixel (2.5 mm, as the paper's tracker).
+    pub fine_metres_per_px: f64,
+    /// The coarse view's scale is this many times the fine one.
+    pub coarse_factor: usize,
+    /// Fine pixels searched on each side of a coarse peak when refining.
+    pub refine_radius_px: usize,
+    /// Extra margin around the handoff box covered by the views, metres (room for two window
+    /// expansions and the corridor to the dock).
+    pub coverage_margin_m: f64,
+}
+
+impl Default for ViewConfig {
+    fn default() -> Self {
+        Self {
+            fine_metres_per_px: 0.0025,
+            coarse_factor: 2,
+            refine_radius_px: 4,
+            coverage_margin_m: 1.0,
+        }
+    }
+}
+
+/// A world rectangle on the fiducial plane: `[min_x, max_x] x [min_y, max_y]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldRect {
+    pub min_xy_m: [f64; 2],
+    pub max_xy_m: [f64; 2],
+}
+
+impl WorldRect {
+    pub fn around(centre_xy_m: [f64; 2], half_extent_m: f64) -> Self {
+        Self {
+            min_xy_m: [centre_xy_m[0] - half_extent_m, centre_xy_m[1] - half_extent_m],
+            max_xy_m: [centre_xy_m[0] + half_extent_m, centre_xy_m[1] + half_extent_m],
+        }
+    }
+
+    pub fn grown(&self, by_m: f64) -> Self {
+        Self {
+            min_xy_m: [self.min_xy_m[0] - by_m, self.min_xy_m[1] - by_m],
+            max_xy_m: [self.max_xy_m[0] + by_m, self.max_xy_m[1] + by_m],
+        }
+    }
+}
+
+/// One refined template match.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Match {
+    /// Fiducial centre on the fiducial plane.
+    pub world_xy_m: [f64; 2],
+    /// Fine-view ZNCC at the peak, in [-1, 1].
+    pub zncc: f64,
+    /// The paper's NID, `2 m n (1 - ZNCC)` of the fine template.
+    pub nid: f64,
+    /// Standard deviation of the matched block, gray levels (how much signal the fiducial has).
+    pub contrast_dn: f64,
+}
+
+/// The best coarse peak of a region of a coarse scan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoarsePeak {
+    pub world_xy_m: [f64; 2],
+    pub zncc: f64,
+    /// Position in the scan's score map.
+    pub map_col: usize,
+    pub map_row: usize,
+}
+
+/// A coarse score map over a window, with the mapping back to the world.
+#[derive(Debug, Clone, Default)]
+pub struct CoarseScan {
+    pub map: ScoreMap,
+    col0: isize,
+    row0: isize,
+}
+
+/// The virtual views and templates of one calibration, built once (tables are large) and shared.
+#[derive(Debug)]
+pub struct MatchViews {
+    pub camera: CameraModel,
+    pub config: ViewConfig,
+    fine: WarpLut,
+    coarse: WarpLut,
+    pub fine_template: Template,
+    pub coarse_template: Template,
+}
+
+/// Per-user buffers, so that searching allocates nothing in steady state.
+#[derive(Debug, Default, Clone)]
+pub struct SearchScratch {
+    view: Vec<f32>,
+    score: ScoreScratch,
+    fine_map: ScoreMap,
+}
+
+impl MatchViews {
+    /// Builds views covering the handoff box, the corridor to the dock and a margin.
+    pub fn new(calib: &Calibration, config: ViewConfig) -> Self {
+        let camera = CameraModel::new(&calib.camera);
+        let site = &calib.site;
+        let reach_m = site.fiducials_chair_m.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max);
+        let margin = config.coverage_margin_m + reach_m;
+        let [hx, hy] = [site.handoff_pose.x_m, site.handoff_pose.y_m];
+        let [tx, ty, _] = site.handoff_tolerance;
+        let min = [hx.min(0.0) - tx - margin, hy - ty - margin];
+        // Towards the vehicle the chair stops at the dock (x = 0): no need to look further.
+        let max = [hx.max(0.0) + reach_m + DOCK_SIDE_MARGIN_M, hy + ty + margin];
+        let plane_z = site.fiducial_height_m;
+        let fine_grid = PlaneGrid::covering(min, max, config.fine_metres_per_px, plane_z);
+        let coarse_scale = config.fine_metres_per_px * config.coarse_factor as f64;
+        let coarse_grid = PlaneGrid::covering(min, max, coarse_scale, plane_z);
+        Self {
+            fine: WarpLut::build(&camera, fine_grid),
+            coarse: WarpLut::build(&camera, coarse_grid),
+            fine_template: Template::from_rings(&site.fiducial_rings, config.fine_metres_per_px),
+            coarse_template: Template::from_rings(&site.fiducial_rings, coarse_scale),
+            camera,
+            config,
+        }
+    }
+
+    pub fn fine_grid(&self) -> &PlaneGrid {
+        self.fine.grid()
+    }
+
+    pub fn coarse_grid(&self) -> &PlaneGrid {
+        self.coarse.grid()
+    }
+
+    /// Scans `rect` exhaustively in the coarse view.
+    pub fn coarse_scan(&self, frame: &GrayImage, rect: WorldRect, scratch: &mut SearchScratch, scan: &mut CoarseScan) {
+        let grid = self.coarse.grid();
+        let half = self.coarse_template.half_px() as isize;
+        let [col_a, row_a] = grid.pixel_of(rect.min_xy_m);
+        let [col_b, row_b] = grid.pixel_of(rect.max_xy_m);
+        // Block centres cover the rectangle, so the view reaches one template radius beyond it.
+        let window = WindowPx {
+            col0: col_a.floor() as isize - half,
+            row0: row_a.floor() as isize - half,
+            width: (col_b.ceil() - col_a.floor()) as usize + 1 + 2 * half as usize,
+            height: (row_b.ceil() - row_a.floor()) as usize + 1 + 2 * half as usize,
+        };
+        self.coarse.warp_window(frame, window, &mut scratch.view);
+        score_map(&self.coarse_template, &scratch.view, window.width, window.height, &mut scratch.score, &mut scan.map);
+        scan.col0 = window.col0 + half;
+        scan.row0 = window.row0 + half;
+    }
+
+    /// World position of the block centred at map position `(col, row)` of a scan.
+    pub fn coarse_world(&self, scan: &CoarseScan, col: f64, row: f64) -> [f64; 2] {
+        self.coarse.grid().world_of(scan.col0 as f64 + col, scan.row0 as f64 + row)
+    }
+
+    /// The best peak of the map region `[col0, col1) x [row0, row1)`.
+    pub fn coarse_peak(&self, scan: &CoarseScan, cols: std::ops::Range<usize>, rows: std::ops::Range<usize>) -> Option<CoarsePeak> {
+        let (map_col, map_row, zncc) = scan.map.best_in(cols.start, rows.start, cols.end, rows.end)?;
+        Some(CoarsePeak {
+            world_xy_m: self.coarse_world(scan, map_col as f64, map_row as f64),
+            zncc: f64::from(zncc),
+            map_col,
+            map_row,
+        })
+    }
+
+    /// The margin of a peak: the best ZNCC within one template radius of it (a peak found at a
+    /// subregion's edge may lie just across it) minus the best ZNCC of the scan within
+    /// `half_extent_m` (a square) but beyond twice that radius. Near 0, a look-alike competes.
+    pub fn margin(&self, scan: &CoarseScan, peak: &CoarsePeak, half_extent_m: f64) -> f64 {
+        let half = (half_extent_m / self.coarse_grid().metres_per_px).ceil() as usize;
+        let exclusion = self.coarse_template.half_px() as isize;
+        let (col, row) = (peak.map_col as isize, peak.map_row as isize);
+        let (mut own, mut runner_up) = (-1.0f32, -1.0f32);
+        for r in peak.map_row.saturating_sub(half)..(peak.map_row + half + 1).min(scan.map.height) {
+            for c in peak.map_col.saturating_sub(half)..(peak.map_col + half + 1).min(scan.map.width) {
+                let (dc, dr) = (c as isize - col, r as isize - row);
+                let score = scan.map.at(c, r);
+                if dc * dc + dr * dr > 4 * exclusion * exclusion {
+                    runner_up = runner_up.max(score);
+                } else if dc * dc + dr * dr <= exclusion * exclusion {
+                    own = own.max(score);
+                }
+            }
+        }
+        f64::from(own - runner_up)
+    }
+
+    /// Re-matches around `guess_xy_m` in the fine view, with a sub-pixel peak.
+    pub fn refine(&self, frame: &GrayImage, guess_xy_m: [f64; 2], scratch: &mut SearchScratch) -> Option<Match> {
+        let grid = self.fine.grid();
+        let half = self.fine_template.half_px() as isize;
+        let radius = self.config.refine_radius_px as isize;
+        let [col, row] = grid.pixel_of(guess_xy_m);
+        let window = WindowPx {
+            col0: col.round() as isize - half - radius,
+            row0: row.round() as isize - half - radius,
+            width: (2 * (half + radius) + 1) as usize,
+            height: (2 * (half + radius) + 1) as usize,
+        };
+        self.fine.warp_window(frame, window, &mut scratch.view);
+        score_map(&self.fine_template, &scratch.view, window.width, window.height, &mut scratch.score, &mut scratch.fine_map);
+        let map = &scratch.fine_map;
+        let (best_col, best_row, zncc) = map.best_in(0, 0, map.width, map.height)?;
+        let [dcol, drow] = map.subpixel_offset(best_col, best_row);
+        let world_xy_m = grid.world_of(
+            (window.col0 + half + best_col as isize) as f64 + dcol,
+            (window.row0 + half + best_row as isize) as f64 + drow,
+        );
+        let zncc = f64::from(zncc);
+        Some(Match {
+            world_xy_m,
+            zncc,
+            nid: nid_from_zncc(&self.fine_template, zncc),
+            contrast_dn: f64::from(map.block_sigma[best_row * map.width + best_col]),
+        })
+    }
+
+    /// The fine template's side, pixels (m = n).
+    pub fn fine_template_side_px(&self) -> usize {
+        self.fine_template.side_px()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn views_cover_the_handoff_box_and_the_dock() {
+        let calib = Calibration::nominal().unwrap();
+        let views = MatchViews::new(&calib, ViewConfig::default());
+        let grid = views.fine_grid();
+        let [c, r] = grid.pixel_of([-2.3, -0.5]);
+        assert!(c >= 0.0 && r >= 0.0);
+        let [c, r] = grid.pixel_of([0.1, 0.5]);
+        assert!(c < grid.width_px as f64 && r < grid.height_px as f64);
+        assert_eq!(views.coarse_grid().metres_per_px, 0.005);
+    }
+}
