@@ -190,9 +190,12 @@ impl Checker<'_> {
         values: &[f64],
     ) -> Result<[f64; N], CalibError> {
         self.finite(field, values)?;
-        values
-            .try_into()
-            .map_err(|_| self.fail(field, format!("must have {N} entries, got {}", values.len())))
+        values.try_into().map_err(|_| {
+            self.fail(
+                field,
+                format!("must have {N} entries, got {}", values.len()),
+            )
+        })
     }
 }
 
@@ -210,8 +213,10 @@ impl CameraCalib {
         check.finite("cy", &[raw.cy])?;
         let dist = check.array::<5>("dist", &raw.dist)?;
         let rotation = parse_rotation(&check, &raw.world_to_camera.rotation)?;
-        let translation =
-            check.array::<3>("world_to_camera.translation", &raw.world_to_camera.translation)?;
+        let translation = check.array::<3>(
+            "world_to_camera.translation",
+            &raw.world_to_camera.translation,
+        )?;
         Ok(Self {
             image_width: raw.image_width,
             image_height: raw.image_height,
@@ -234,9 +239,14 @@ fn parse_rotation(check: &Checker, rows: &[Vec<f64>]) -> Result<Matrix3<f64>, Ca
     let flat: Vec<f64> = rows.iter().flatten().copied().collect();
     check.finite(FIELD, &flat)?;
     let rotation = Matrix3::from_row_slice(&flat);
-    let defect = (rotation * rotation.transpose() - Matrix3::identity()).abs().max();
+    let defect = (rotation * rotation.transpose() - Matrix3::identity())
+        .abs()
+        .max();
     if defect > ROTATION_ORTHONORMALITY_TOLERANCE {
-        return Err(check.fail(FIELD, format!("is not orthonormal (R R^T - I up to {defect:.2e})")));
+        return Err(check.fail(
+            FIELD,
+            format!("is not orthonormal (R R^T - I up to {defect:.2e})"),
+        ));
     }
     if rotation.determinant() < 0.0 {
         return Err(check.fail(FIELD, "is a reflection (determinant -1), not a rotation"));
@@ -273,7 +283,10 @@ impl SiteCalib {
 fn parse_fiducials(check: &Checker, rows: &[Vec<f64>]) -> Result<[[f64; 2]; 2], CalibError> {
     const FIELD: &str = "fiducials_chair_m";
     if rows.len() != 2 {
-        return Err(check.fail(FIELD, format!("must hold 2 (x, y) pairs, got {}", rows.len())));
+        return Err(check.fail(
+            FIELD,
+            format!("must hold 2 (x, y) pairs, got {}", rows.len()),
+        ));
     }
     let first = check.array::<2>(FIELD, &rows[0])?;
     let second = check.array::<2>(FIELD, &rows[1])?;
@@ -325,7 +338,8 @@ mod tests {
     fn nominal_calibration_matches_the_specified_camera_placement() {
         let calib = Calibration::nominal().unwrap();
         let cam = &calib.camera;
-        let centre = -cam.camera_from_world_rotation.transpose() * cam.camera_from_world_translation;
+        let centre =
+            -cam.camera_from_world_rotation.transpose() * cam.camera_from_world_translation;
         assert!((centre - Vector3::new(0.6, 0.0, 1.83)).norm() < 1e-9);
         let optical_axis = cam.camera_from_world_rotation.row(2).transpose();
         let pitch_from_down = optical_axis.dot(&Vector3::new(0.0, 0.0, -1.0)).acos();
@@ -347,13 +361,14 @@ mod tests {
 
     #[test]
     fn four_distortion_terms_are_rejected() {
-        let text = nominal_camera_text().replacen("-0.01\n", "\n", 1).replacen(
-            "-0.0003,",
-            "-0.0003",
-            1,
-        );
+        let text = nominal_camera_text()
+            .replacen("-0.01\n", "\n", 1)
+            .replacen("-0.0003,", "-0.0003", 1);
         let err = CameraCalib::load(&write_temp("camera4.json", &text)).unwrap_err();
-        assert!(err.to_string().contains("`dist` must have 5 entries"), "{err}");
+        assert!(
+            err.to_string().contains("`dist` must have 5 entries"),
+            "{err}"
+        );
     }
 
     #[test]

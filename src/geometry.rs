@@ -14,7 +14,11 @@ pub struct Pose {
 
 impl Pose {
     pub const fn new(x_m: f64, y_m: f64, theta_rad: f64) -> Self {
-        Self { x_m, y_m, theta_rad }
+        Self {
+            x_m,
+            y_m,
+            theta_rad,
+        }
     }
 
     /// Maps a point given in the chair frame to the world frame: `p_w = t + R(theta) p_c`.
@@ -71,7 +75,11 @@ pub fn pose_from_point_pair(
         0.5 * (first_in_world[1] + second_in_world[1]),
     ];
     let rotated = Pose::new(0.0, 0.0, theta_rad).world_from_chair(mid_body);
-    Pose::new(mid_world[0] - rotated[0], mid_world[1] - rotated[1], theta_rad)
+    Pose::new(
+        mid_world[0] - rotated[0],
+        mid_world[1] - rotated[1],
+        theta_rad,
+    )
 }
 
 #[cfg(test)]

@@ -3,8 +3,8 @@
 //! The data path, photon to wheel command, is described in ARCHITECTURE.md.
 
 pub mod calib;
-pub mod cli;
 pub mod camera;
+pub mod cli;
 pub mod geometry;
 pub mod sim;
 pub mod vision;

@@ -160,7 +160,9 @@ mod tests {
             for u in (0..1024).step_by(8).chain([1023]) {
                 let pixel = [f64::from(u), f64::from(v)];
                 let ray = camera.ray_in_world(pixel);
-                let back = camera.project(camera.centre_in_world() + ray * 2.0).unwrap();
+                let back = camera
+                    .project(camera.centre_in_world() + ray * 2.0)
+                    .unwrap();
                 worst_px = worst_px.max((back[0] - pixel[0]).hypot(back[1] - pixel[1]));
             }
         }
@@ -190,7 +192,10 @@ mod tests {
 
     #[test]
     fn projection_agrees_with_opencv_project_points_fixture() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/opencv_project_points.json");
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/fixtures/opencv_project_points.json"
+        );
         let fixture: Fixture =
             serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
         assert!(fixture.world_points.len() >= 100);

@@ -34,9 +34,20 @@ pub struct PlaneGrid {
 impl PlaneGrid {
     /// The smallest grid at `metres_per_px` whose pixel centres cover the world rectangle
     /// `[min_x, max_x] x [min_y, max_y]`.
-    pub fn covering(min_xy_m: [f64; 2], max_xy_m: [f64; 2], metres_per_px: f64, plane_z_m: f64) -> Self {
-        let rows = ((max_xy_m[0] - min_xy_m[0]) / metres_per_px).ceil().max(0.0) as usize + 1;
-        let cols = ((max_xy_m[1] - min_xy_m[1]) / metres_per_px).ceil().max(0.0) as usize + 1;
+    pub fn covering(
+        min_xy_m: [f64; 2],
+        max_xy_m: [f64; 2],
+        metres_per_px: f64,
+        plane_z_m: f64,
+    ) -> Self {
+        let rows = ((max_xy_m[0] - min_xy_m[0]) / metres_per_px)
+            .ceil()
+            .max(0.0) as usize
+            + 1;
+        let cols = ((max_xy_m[1] - min_xy_m[1]) / metres_per_px)
+            .ceil()
+            .max(0.0) as usize
+            + 1;
         Self {
             origin_x_m: min_xy_m[0],
             origin_y_m: min_xy_m[1],
@@ -135,10 +146,12 @@ impl WarpLut {
             if grid_row < 0 || grid_row as usize >= self.grid.height_px {
                 continue;
             }
-            let lut_row = &self.entries[grid_row as usize * self.grid.width_px..][..self.grid.width_px];
+            let lut_row =
+                &self.entries[grid_row as usize * self.grid.width_px..][..self.grid.width_px];
             let dest = &mut out[out_row * window.width..][..window.width];
             let first_col = (-window.col0).max(0) as usize;
-            let last_col = (self.grid.width_px as isize - window.col0).clamp(0, window.width as isize) as usize;
+            let last_col = (self.grid.width_px as isize - window.col0)
+                .clamp(0, window.width as isize) as usize;
             for (out_col, value) in dest.iter_mut().enumerate().take(last_col).skip(first_col) {
                 let entry = lut_row[(window.col0 + out_col as isize) as usize];
                 if entry.source_index != OUTSIDE_IMAGE {
@@ -180,7 +193,11 @@ fn lut_entry(source: Option<[f64; 2]>, width_px: u32, height_px: u32) -> LutEntr
     };
     let (u0, v0) = (u.floor(), v.floor());
     // Both bilinear neighbours must exist.
-    if u0 < 0.0 || v0 < 0.0 || u0 + 1.0 > f64::from(width_px - 1) || v0 + 1.0 > f64::from(height_px - 1) {
+    if u0 < 0.0
+        || v0 < 0.0
+        || u0 + 1.0 > f64::from(width_px - 1)
+        || v0 + 1.0 > f64::from(height_px - 1)
+    {
         return outside;
     }
     let to_weight = |fraction: f64| (fraction * f64::from(WEIGHT_ONE)).round() as u16;
@@ -217,7 +234,9 @@ mod tests {
     /// plane z = 0.75, so that the warp's output can be predicted exactly.
     fn plane_textured_image(camera: &CameraModel, pattern: impl Fn([f64; 2]) -> f64) -> GrayImage {
         GrayImage::from_fn(camera.width_px, camera.height_px, |u, v| {
-            let world = camera.pixel_to_plane([f64::from(u), f64::from(v)], 0.75).unwrap_or([0.0; 2]);
+            let world = camera
+                .pixel_to_plane([f64::from(u), f64::from(v)], 0.75)
+                .unwrap_or([0.0; 2]);
             image::Luma([pattern(world).round().clamp(0.0, 255.0) as u8])
         })
     }
@@ -245,12 +264,18 @@ mod tests {
     #[test]
     fn window_of_a_grid_equals_the_same_region_of_the_full_warp() {
         let camera = camera();
-        let image = plane_textured_image(&camera, |w| 100.0 + 60.0 * (w[0] * 9.0).sin() + 40.0 * w[1]);
+        let image =
+            plane_textured_image(&camera, |w| 100.0 + 60.0 * (w[0] * 9.0).sin() + 40.0 * w[1]);
         let grid = PlaneGrid::covering([-2.0, -0.5], [-1.0, 0.5], 0.005, 0.75);
         let lut = WarpLut::build(&camera, grid);
         let mut full = Vec::new();
         lut.warp(&image, &mut full);
-        let window = WindowPx { col0: 30, row0: 40, width: 50, height: 20 };
+        let window = WindowPx {
+            col0: 30,
+            row0: 40,
+            width: 50,
+            height: 20,
+        };
         let mut part = Vec::new();
         lut.warp_window(&image, window, &mut part);
         for r in 0..20 {
@@ -267,7 +292,16 @@ mod tests {
         let grid = PlaneGrid::covering([-2.0, -0.5], [-1.9, -0.4], 0.01, 0.75);
         let lut = WarpLut::build(&camera, grid);
         let mut out = Vec::new();
-        lut.warp_window(&image, WindowPx { col0: -2, row0: -1, width: 4, height: 3 }, &mut out);
+        lut.warp_window(
+            &image,
+            WindowPx {
+                col0: -2,
+                row0: -1,
+                width: 4,
+                height: 3,
+            },
+            &mut out,
+        );
         assert_eq!(out[0], 0.0);
         assert!((out[4 + 2] - 200.0).abs() < 1e-3);
     }

@@ -50,23 +50,35 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     let renderer = Renderer::new(&calib);
     let start = Instant::now();
     let mut vision = Vision::new(&calib);
-    eprintln!("views built in {:.1} ms", start.elapsed().as_secs_f64() * 1e3);
+    eprintln!(
+        "views built in {:.1} ms",
+        start.elapsed().as_secs_f64() * 1e3
+    );
     if let Some(dir) = &args.save {
-        std::fs::create_dir_all(dir.join("track")).with_context(|| format!("cannot create {}", dir.display()))?;
+        std::fs::create_dir_all(dir.join("track"))
+            .with_context(|| format!("cannot create {}", dir.display()))?;
     }
     let mut locate_ms = Vec::new();
     let mut found = 0;
-    for (index, (pose, lux)) in random_handoff_poses(&calib.site, args.frames, args.seed).into_iter().enumerate() {
+    for (index, (pose, lux)) in random_handoff_poses(&calib.site, args.frames, args.seed)
+        .into_iter()
+        .enumerate()
+    {
         let frame = renderer.render(&Scene::chair_at(pose, lux, args.seed + index as u64))?;
         if let Some(dir) = &args.save {
             frame.save(dir.join(format!("locate_{index:03}.png")))?;
         }
         let mut outcome = None;
-        locate_ms.push(least_ms(args.repeat, || outcome = Some(vision.locate(&frame, SearchPrior::Handoff))));
+        locate_ms.push(least_ms(args.repeat, || {
+            outcome = Some(vision.locate(&frame, SearchPrior::Handoff))
+        }));
         found += usize::from(matches!(outcome, Some(Ok(Ok(_)))));
     }
     let sequence = docking_sequence(&calib.site, args.frames.max(3), 30.0, args.seed);
-    let frames: Vec<_> = sequence.iter().map(|scene| renderer.render(scene)).collect::<Result<_, _>>()?;
+    let frames: Vec<_> = sequence
+        .iter()
+        .map(|scene| renderer.render(scene))
+        .collect::<Result<_, _>>()?;
     if let Some(dir) = &args.save {
         for (index, frame) in frames.iter().enumerate() {
             frame.save(dir.join("track").join(format!("{index:06}.png")))?;
@@ -75,7 +87,10 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     let mut track_ms = Vec::new();
     let mut tracked = 0;
     for _ in 0..args.repeat.max(1) {
-        let mut tracker = Tracker::new(Vision::with_views(vision.views().clone(), &calib, Default::default()), TrackConfig::default());
+        let mut tracker = Tracker::new(
+            Vision::with_views(vision.views().clone(), &calib, Default::default()),
+            TrackConfig::default(),
+        );
         for (index, frame) in frames.iter().enumerate() {
             let start = Instant::now();
             let report = tracker.step(frame)?;
@@ -90,9 +105,20 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let (locate_median, locate_worst) = summary(locate_ms);
-    let (track_median, track_worst) = summary(track_ms.into_iter().filter(|ms| ms.is_finite()).collect());
-    println!("frame 1024x768, one thread, least of {} runs per frame", args.repeat.max(1));
-    println!("locate: {locate_median:.3} ms median, {locate_worst:.3} ms worst over {} frames ({found} found)", args.frames);
-    println!("track:  {track_median:.3} ms median, {track_worst:.3} ms worst per tracked frame ({} tracked of {})", tracked / args.repeat.max(1), frames.len());
+    let (track_median, track_worst) =
+        summary(track_ms.into_iter().filter(|ms| ms.is_finite()).collect());
+    println!(
+        "frame 1024x768, one thread, least of {} runs per frame",
+        args.repeat.max(1)
+    );
+    println!(
+        "locate: {locate_median:.3} ms median, {locate_worst:.3} ms worst over {} frames ({found} found)",
+        args.frames
+    );
+    println!(
+        "track:  {track_median:.3} ms median, {track_worst:.3} ms worst per tracked frame ({} tracked of {})",
+        tracked / args.repeat.max(1),
+        frames.len()
+    );
     Ok(ExitCode::SUCCESS)
 }

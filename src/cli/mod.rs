@@ -12,7 +12,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Debug, Parser)]
-#[command(name = "atrs", version, about = "ATRS Dock: vision-guided wheelchair docking onto a vehicle lift")]
+#[command(
+    name = "atrs",
+    version,
+    about = "ATRS Dock: vision-guided wheelchair docking onto a vehicle lift"
+)]
 pub struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -41,7 +45,8 @@ pub struct CalibArg {
 impl CalibArg {
     fn load(&self) -> anyhow::Result<crate::calib::Calibration> {
         use anyhow::Context;
-        crate::calib::Calibration::load(&self.calib).with_context(|| format!("bad calibration in {}", self.calib.display()))
+        crate::calib::Calibration::load(&self.calib)
+            .with_context(|| format!("bad calibration in {}", self.calib.display()))
     }
 }
 
@@ -52,7 +57,10 @@ pub fn run() -> ExitCode {
         None => {
             use clap::CommandFactory;
             // Until the app exists, no subcommand prints the help.
-            Cli::command().print_help().map(|_| ExitCode::SUCCESS).map_err(anyhow::Error::from)
+            Cli::command()
+                .print_help()
+                .map(|_| ExitCode::SUCCESS)
+                .map_err(anyhow::Error::from)
         }
         Some(Command::Locate(args)) => vision_cmds::locate(&args),
         Some(Command::Track(args)) => vision_cmds::track(&args),
@@ -70,7 +78,9 @@ fn parse_numbers<const N: usize>(text: &str) -> Result<[f64; N], String> {
     let values: Result<Vec<f64>, _> = text.split(',').map(|s| s.trim().parse::<f64>()).collect();
     let values = values.map_err(|e| format!("`{text}`: {e}"))?;
     let count = values.len();
-    let array: [f64; N] = values.try_into().map_err(|_| format!("`{text}`: expected {N} comma-separated numbers, got {count}"))?;
+    let array: [f64; N] = values
+        .try_into()
+        .map_err(|_| format!("`{text}`: expected {N} comma-separated numbers, got {count}"))?;
     match array.iter().all(|v| v.is_finite()) {
         true => Ok(array),
         false => Err(format!("`{text}`: numbers must be finite")),
@@ -84,7 +94,11 @@ mod tests {
     #[test]
     fn number_lists_parse_and_bad_ones_say_why() {
         assert_eq!(parse_numbers::<3>("-1.8, 0,0.1"), Ok([-1.8, 0.0, 0.1]));
-        assert!(parse_numbers::<3>("1,2").unwrap_err().contains("expected 3"));
+        assert!(
+            parse_numbers::<3>("1,2")
+                .unwrap_err()
+                .contains("expected 3")
+        );
         assert!(parse_numbers::<2>("1,x").unwrap_err().contains("`1,x`"));
         assert!(parse_numbers::<2>("1,inf").is_err());
     }

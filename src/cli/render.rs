@@ -62,16 +62,34 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
     };
     let scene = Scene {
         chair,
-        motion: (args.speed != 0.0).then_some(Motion { speed_mps: args.speed, turn_rate_radps: 0.0, exposure_s: EXPOSURE_S }),
+        motion: (args.speed != 0.0).then_some(Motion {
+            speed_mps: args.speed,
+            turn_rate_radps: 0.0,
+            exposure_s: EXPOSURE_S,
+        }),
         defocus_px: args.defocus,
         jpeg_quality: args.jpeg,
         vignetting: args.vignetting,
-        occluder: args.occlude.map(|covered_fraction| Occluder { fiducial: 0, covered_fraction }),
-        shadow: args.shadow_x.map(|offset_m| ShadowEdge { normal_rad: 0.0, offset_m, shade_fraction: 0.2, penumbra_m: 0.03 }),
-        ground_rings: args.ring.map(|xy_m| GroundRing { xy_m, scale: 1.0 }).into_iter().collect(),
+        occluder: args.occlude.map(|covered_fraction| Occluder {
+            fiducial: 0,
+            covered_fraction,
+        }),
+        shadow: args.shadow_x.map(|offset_m| ShadowEdge {
+            normal_rad: 0.0,
+            offset_m,
+            shade_fraction: 0.2,
+            penumbra_m: 0.03,
+        }),
+        ground_rings: args
+            .ring
+            .map(|xy_m| GroundRing { xy_m, scale: 1.0 })
+            .into_iter()
+            .collect(),
         ..Scene::chair_at(Pose::default(), args.lux, args.seed)
     };
     let frame = renderer.render(&scene)?;
-    frame.save(&args.out).with_context(|| format!("cannot write {}", args.out.display()))?;
+    frame
+        .save(&args.out)
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
     Ok(ExitCode::SUCCESS)
 }

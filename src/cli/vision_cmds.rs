@@ -34,7 +34,8 @@ pub struct TrackArgs {
 
 /// Reads an image as 8-bit gray and checks its size against the calibration.
 pub fn read_frame(path: &Path, width: u32, height: u32) -> anyhow::Result<GrayImage> {
-    let image = image::open(path).with_context(|| format!("cannot read image {}", path.display()))?;
+    let image =
+        image::open(path).with_context(|| format!("cannot read image {}", path.display()))?;
     let frame = image.to_luma8();
     anyhow::ensure!(
         frame.width() == width && frame.height() == height,
@@ -47,7 +48,10 @@ pub fn read_frame(path: &Path, width: u32, height: u32) -> anyhow::Result<GrayIm
 }
 
 fn file_name(path: &Path) -> String {
-    path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned())
+    path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
 }
 
 fn emit(line: &FrameLine) -> anyhow::Result<()> {
@@ -79,12 +83,17 @@ pub fn locate(args: &LocateArgs) -> anyhow::Result<ExitCode> {
         let ms = start.elapsed().as_secs_f64() * 1e3;
         emit(&FrameLine::new(&file_name(path), &outcome, None, ms))?;
     }
-    Ok(if unreadable == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if unreadable == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 /// The PNG files of a folder, sorted by name.
 pub fn png_frames(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let entries = std::fs::read_dir(dir).with_context(|| format!("cannot read frames folder {}", dir.display()))?;
+    let entries = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot read frames folder {}", dir.display()))?;
     let mut frames: Vec<PathBuf> = entries
         .filter_map(Result::ok)
         .map(|e| e.path())
@@ -114,7 +123,16 @@ pub fn track(args: &TrackArgs) -> anyhow::Result<ExitCode> {
         let start = Instant::now();
         let report = tracker.step(&frame)?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
-        emit(&FrameLine::new(&file_name(path), &report.outcome, Some(report.mode), ms))?;
+        emit(&FrameLine::new(
+            &file_name(path),
+            &report.outcome,
+            Some(report.mode),
+            ms,
+        ))?;
     }
-    Ok(if unreadable == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if unreadable == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }

@@ -39,7 +39,11 @@ pub fn docking_sequence(site: &SiteCalib, frames: usize, lux_klux: f64, seed: u6
     (0..frames)
         .map(|k| {
             let x = (start.x_m + step_m * k as f64).min(0.0);
-            Scene::chair_at(Pose::new(x, start.y_m, start.theta_rad), lux_klux, seed.wrapping_mul(1_000_003).wrapping_add(k as u64))
+            Scene::chair_at(
+                Pose::new(x, start.y_m, start.theta_rad),
+                lux_klux,
+                seed.wrapping_mul(1_000_003).wrapping_add(k as u64),
+            )
         })
         .collect()
 }

@@ -17,6 +17,10 @@ pub struct DetectConfig {
     /// Absolute acceptance: a fiducial's fine ZNCC must reach this, so that a frame without a
     /// chair is not-found rather than a wrong pose.
     pub accept_min_zncc: f64,
+    /// A match's modulation (block sigma / mean) must reach this fraction of the printed design's:
+    /// printed black on gray is deeply modulated in any light, ground texture that happens to
+    /// correlate with the rings is not (measured: fiducials >= 0.58, asphalt <= 0.15, design 1.4).
+    pub min_modulation_fraction: f64,
     /// |measured spacing - site spacing| allowed for a valid pair, metres.
     pub pair_distance_tolerance_m: f64,
     /// Window expansions (by one subregion on every side) before giving up (the paper: two).
@@ -30,6 +34,7 @@ impl Default for DetectConfig {
         Self {
             coarse_candidate_min_zncc: 0.45,
             accept_min_zncc: 0.70,
+            min_modulation_fraction: 0.25,
             pair_distance_tolerance_m: 0.03,
             max_expansions: 2,
             window_samples_per_axis: 7,
@@ -61,6 +66,8 @@ pub struct FiducialObservation {
     pub margin: f64,
     /// Standard deviation of the matched block, gray levels.
     pub contrast_dn: f64,
+    /// Standard deviation over mean of the matched block (light-independent print contrast).
+    pub modulation: f64,
 }
 
 /// A found chair.
@@ -74,12 +81,21 @@ pub struct Localisation {
 /// Why no chair was reported.
 #[derive(Debug, Clone, PartialEq)]
 pub enum NotFound {
-    /// No refined candidate reached the acceptance threshold.
-    NoCandidate { best_zncc: f64, threshold: f64, expansions: usize },
+    /// No refined candidate that looks printed (modulation) reached the acceptance threshold.
+    NoCandidate {
+        best_zncc: f64,
+        threshold: f64,
+        expansions: usize,
+    },
     /// Candidates were found but no two form a valid pair.
-    NoValidPair { candidates: usize, expansions: usize },
+    NoValidPair {
+        candidates: usize,
+        expansions: usize,
+    },
     /// Tracking: a fiducial's score fell below the threshold.
     TrackScoreLow { zncc: f64, threshold: f64 },
+    /// Tracking: a fiducial's match is not modulated like print (washed out, or texture).
+    TrackWashedOut { modulation: f64 },
     /// Tracking: the two fiducials are not at the site spacing.
     TrackPairDistance { distance_m: f64 },
 }
@@ -87,19 +103,36 @@ pub enum NotFound {
 impl fmt::Display for NotFound {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::NoCandidate { best_zncc, threshold, expansions } => write!(
+            Self::NoCandidate {
+                best_zncc,
+                threshold,
+                expansions,
+            } => write!(
                 f,
                 "no fiducial candidate (best ZNCC {best_zncc:.2} < {threshold:.2}) after {expansions} window expansions"
             ),
-            Self::NoValidPair { candidates, expansions } => write!(
+            Self::NoValidPair {
+                candidates,
+                expansions,
+            } => write!(
                 f,
                 "{candidates} fiducial candidates but no pair at the fiducial spacing after {expansions} window expansions"
             ),
             Self::TrackScoreLow { zncc, threshold } => {
-                write!(f, "track lost: fiducial score ZNCC {zncc:.2} < {threshold:.2}")
+                write!(
+                    f,
+                    "track lost: fiducial score ZNCC {zncc:.2} < {threshold:.2}"
+                )
             }
+            Self::TrackWashedOut { modulation } => write!(
+                f,
+                "track lost: fiducial washed out (modulation {modulation:.2})"
+            ),
             Self::TrackPairDistance { distance_m } => {
-                write!(f, "track lost: fiducials {distance_m:.3} m apart, not at the site spacing")
+                write!(
+                    f,
+                    "track lost: fiducials {distance_m:.3} m apart, not at the site spacing"
+                )
             }
         }
     }
@@ -143,13 +176,24 @@ impl Localiser {
     }
 
     /// Searches the frame, expanding the window up to `max_expansions` times.
-    pub fn locate(&self, views: &MatchViews, frame: &image::GrayImage, prior: SearchPrior, scratch: &mut SearchScratch, scan: &mut CoarseScan) -> Outcome {
+    pub fn locate(
+        &self,
+        views: &MatchViews,
+        frame: &image::GrayImage,
+        prior: SearchPrior,
+        scratch: &mut SearchScratch,
+        scan: &mut CoarseScan,
+    ) -> Outcome {
         let reference = match prior {
             SearchPrior::Handoff => self.site.handoff_pose,
             SearchPrior::Near(pose) => pose,
         };
         let mut rect = self.window_about(reference);
-        let mut outcome = Err(NotFound::NoCandidate { best_zncc: -1.0, threshold: self.config.accept_min_zncc, expansions: 0 });
+        let mut outcome = Err(NotFound::NoCandidate {
+            best_zncc: -1.0,
+            threshold: self.config.accept_min_zncc,
+            expansions: 0,
+        });
         for expansions in 0..=self.config.max_expansions {
             let candidates = self.candidates(views, frame, rect, scratch, scan);
             outcome = self.best_pair(views, scan, &candidates, reference, expansions);
@@ -182,17 +226,29 @@ impl Localiser {
                 }
             }
         }
-        WorldRect { min_xy_m: min, max_xy_m: max }
+        WorldRect {
+            min_xy_m: min,
+            max_xy_m: max,
+        }
     }
 
     /// The best coarse peak of every subregion, refined in the fine view and de-duplicated.
-    fn candidates(&self, views: &MatchViews, frame: &image::GrayImage, rect: WorldRect, scratch: &mut SearchScratch, scan: &mut CoarseScan) -> Vec<Candidate> {
+    fn candidates(
+        &self,
+        views: &MatchViews,
+        frame: &image::GrayImage,
+        rect: WorldRect,
+        scratch: &mut SearchScratch,
+        scan: &mut CoarseScan,
+    ) -> Vec<Candidate> {
         views.coarse_scan(frame, rect, scratch, scan);
         let tile_px = ((self.tile_m / views.coarse_grid().metres_per_px) as usize).max(1);
         let mut candidates: Vec<Candidate> = Vec::new();
         for row0 in (0..scan.map.height).step_by(tile_px) {
             for col0 in (0..scan.map.width).step_by(tile_px) {
-                let Some(peak) = views.coarse_peak(scan, col0..col0 + tile_px, row0..row0 + tile_px) else {
+                let Some(peak) =
+                    views.coarse_peak(scan, col0..col0 + tile_px, row0..row0 + tile_px)
+                else {
                     continue;
                 };
                 if peak.zncc < self.config.coarse_candidate_min_zncc {
@@ -209,19 +265,42 @@ impl Localiser {
     /// Lowest summed NID over valid pairs (PAPER_NOTES: spacing within tolerance and pixel
     /// distance above max(m, n)); the assignment of left/right is the one whose heading is
     /// closer to the reference.
-    fn best_pair(&self, views: &MatchViews, scan: &CoarseScan, candidates: &[Candidate], reference: Pose, expansions: usize) -> Outcome {
-        let accepted: Vec<&Candidate> = candidates.iter().filter(|c| c.matched.zncc >= self.config.accept_min_zncc).collect();
+    fn best_pair(
+        &self,
+        views: &MatchViews,
+        scan: &CoarseScan,
+        candidates: &[Candidate],
+        reference: Pose,
+        expansions: usize,
+    ) -> Outcome {
+        let looks_printed = |c: &&Candidate| self.is_printed(views, &c.matched);
+        let accepted: Vec<&Candidate> = candidates
+            .iter()
+            .filter(|c| c.matched.zncc >= self.config.accept_min_zncc)
+            .filter(looks_printed)
+            .collect();
         if accepted.is_empty() {
-            let best_zncc = candidates.iter().map(|c| c.matched.zncc).fold(-1.0, f64::max);
-            return Err(NotFound::NoCandidate { best_zncc, threshold: self.config.accept_min_zncc, expansions });
+            let best_zncc = candidates
+                .iter()
+                .filter(looks_printed)
+                .map(|c| c.matched.zncc)
+                .fold(-1.0, f64::max);
+            return Err(NotFound::NoCandidate {
+                best_zncc,
+                threshold: self.config.accept_min_zncc,
+                expansions,
+            });
         }
         let spacing = self.site.fiducial_spacing_m();
-        let min_separation_m = views.fine_template_side_px() as f64 * views.fine_grid().metres_per_px;
+        let min_separation_m =
+            views.fine_template_side_px() as f64 * views.fine_grid().metres_per_px;
         let mut best: Option<(f64, Candidate, Candidate)> = None;
         for (i, a) in accepted.iter().enumerate() {
             for b in &accepted[i + 1..] {
                 let distance = distance_m(a.matched.world_xy_m, b.matched.world_xy_m);
-                if (distance - spacing).abs() > self.config.pair_distance_tolerance_m || distance <= min_separation_m {
+                if (distance - spacing).abs() > self.config.pair_distance_tolerance_m
+                    || distance <= min_separation_m
+                {
                     continue;
                 }
                 let summed_nid = a.matched.nid + b.matched.nid;
@@ -230,29 +309,58 @@ impl Localiser {
                 }
             }
         }
-        let (_, mut a, mut b) = best.ok_or(NotFound::NoValidPair { candidates: accepted.len(), expansions })?;
+        let (_, mut a, mut b) = best.ok_or(NotFound::NoValidPair {
+            candidates: accepted.len(),
+            expansions,
+        })?;
         for candidate in [&mut a, &mut b] {
             candidate.margin = views.margin(scan, &candidate.coarse, self.tile_m);
         }
         Ok(self.assemble(views, &a, &b, reference))
     }
 
+    /// Whether a match is modulated like the printed fiducial rather than like texture.
+    pub(crate) fn is_printed(&self, views: &MatchViews, matched: &Match) -> bool {
+        matched.modulation >= self.config.min_modulation_fraction * views.design_modulation
+    }
+
     /// The pose from a pair, choosing which fiducial is the left one.
-    pub(crate) fn assemble(&self, views: &MatchViews, a: &Candidate, b: &Candidate, reference: Pose) -> Localisation {
+    pub(crate) fn assemble(
+        &self,
+        views: &MatchViews,
+        a: &Candidate,
+        b: &Candidate,
+        reference: Pose,
+    ) -> Localisation {
         let [left, right] = self.site.fiducials_chair_m;
-        let as_given = pose_from_point_pair(left, right, a.matched.world_xy_m, b.matched.world_xy_m);
+        let as_given =
+            pose_from_point_pair(left, right, a.matched.world_xy_m, b.matched.world_xy_m);
         let swapped = pose_from_point_pair(left, right, b.matched.world_xy_m, a.matched.world_xy_m);
         let heading_error = |p: &Pose| wrap_angle(p.theta_rad - reference.theta_rad).abs();
-        let (pose, first, second) = if heading_error(&as_given) <= heading_error(&swapped) { (as_given, a, b) } else { (swapped, b, a) };
+        let (pose, first, second) = if heading_error(&as_given) <= heading_error(&swapped) {
+            (as_given, a, b)
+        } else {
+            (swapped, b, a)
+        };
         Localisation {
             pose,
-            fiducials: [self.observation(views, first), self.observation(views, second)],
+            fiducials: [
+                self.observation(views, first),
+                self.observation(views, second),
+            ],
         }
     }
 
-    pub(crate) fn observation(&self, views: &MatchViews, candidate: &Candidate) -> FiducialObservation {
+    pub(crate) fn observation(
+        &self,
+        views: &MatchViews,
+        candidate: &Candidate,
+    ) -> FiducialObservation {
         let [x, y] = candidate.matched.world_xy_m;
-        let [u, v] = views.camera.project(Vector3::new(x, y, self.site.fiducial_height_m)).unwrap_or([f64::NAN; 2]);
+        let [u, v] = views
+            .camera
+            .project(Vector3::new(x, y, self.site.fiducial_height_m))
+            .unwrap_or([f64::NAN; 2]);
         FiducialObservation {
             u_px: u,
             v_px: v,
@@ -262,18 +370,32 @@ impl Localiser {
             zncc: candidate.matched.zncc,
             margin: candidate.margin,
             contrast_dn: candidate.matched.contrast_dn,
+            modulation: candidate.matched.modulation,
         }
     }
 }
 
-pub(crate) fn refine_candidate(views: &MatchViews, frame: &image::GrayImage, peak: CoarsePeak, scratch: &mut SearchScratch) -> Option<Candidate> {
-    views.refine(frame, peak.world_xy_m, scratch).map(|matched| Candidate { matched, coarse: peak, margin: f64::NAN })
+pub(crate) fn refine_candidate(
+    views: &MatchViews,
+    frame: &image::GrayImage,
+    peak: CoarsePeak,
+    scratch: &mut SearchScratch,
+) -> Option<Candidate> {
+    views
+        .refine(frame, peak.world_xy_m, scratch)
+        .map(|matched| Candidate {
+            matched,
+            coarse: peak,
+            margin: f64::NAN,
+        })
 }
 
 /// Adds a candidate unless a better one sits within one fiducial radius (the same fiducial seen
 /// from two neighbouring subregions); replaces a worse one there.
 fn merge_candidate(candidates: &mut Vec<Candidate>, candidate: Candidate, radius_m: f64) {
-    let near = candidates.iter().position(|c| distance_m(c.matched.world_xy_m, candidate.matched.world_xy_m) < radius_m);
+    let near = candidates
+        .iter()
+        .position(|c| distance_m(c.matched.world_xy_m, candidate.matched.world_xy_m) < radius_m);
     match near {
         Some(i) if candidates[i].matched.zncc >= candidate.matched.zncc => {}
         Some(i) => candidates[i] = candidate,

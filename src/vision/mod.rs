@@ -12,7 +12,9 @@ pub mod track;
 
 use crate::calib::Calibration;
 use image::GrayImage;
-pub use localise::{DetectConfig, FiducialObservation, Localisation, Localiser, NotFound, Outcome, SearchPrior};
+pub use localise::{
+    DetectConfig, FiducialObservation, Localisation, Localiser, NotFound, Outcome, SearchPrior,
+};
 use search::{CoarseScan, MatchViews, SearchScratch, ViewConfig};
 use std::sync::Arc;
 pub use track::{FrameReport, Mode, TrackConfig, Tracker};
@@ -22,7 +24,12 @@ pub use track::{FrameReport, Mode, TrackConfig, Tracker};
 pub enum VisionError {
     /// The frame's size differs from the calibrated camera's.
     #[error("frame is {got_width}x{got_height}, the calibration says {width}x{height}")]
-    FrameSize { width: u32, height: u32, got_width: u32, got_height: u32 },
+    FrameSize {
+        width: u32,
+        height: u32,
+        got_width: u32,
+        got_height: u32,
+    },
 }
 
 /// Localisation with its buffers: one per thread; the views are shared.
@@ -56,19 +63,29 @@ impl Vision {
     }
 
     /// Initial localisation of one still frame.
-    pub fn locate(&mut self, frame: &GrayImage, prior: SearchPrior) -> Result<Outcome, VisionError> {
+    pub fn locate(
+        &mut self,
+        frame: &GrayImage,
+        prior: SearchPrior,
+    ) -> Result<Outcome, VisionError> {
         self.check_frame(frame)?;
         Ok(self.locate_checked(frame, prior))
     }
 
     fn locate_checked(&mut self, frame: &GrayImage, prior: SearchPrior) -> Outcome {
-        self.localiser.locate(&self.views, frame, prior, &mut self.scratch, &mut self.scan)
+        self.localiser
+            .locate(&self.views, frame, prior, &mut self.scratch, &mut self.scan)
     }
 
     fn check_frame(&self, frame: &GrayImage) -> Result<(), VisionError> {
         let (width, height) = (self.views.camera.width_px, self.views.camera.height_px);
         if frame.width() != width || frame.height() != height {
-            return Err(VisionError::FrameSize { width, height, got_width: frame.width(), got_height: frame.height() });
+            return Err(VisionError::FrameSize {
+                width,
+                height,
+                got_width: frame.width(),
+                got_height: frame.height(),
+            });
         }
         Ok(())
     }

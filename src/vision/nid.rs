@@ -19,7 +19,13 @@ const KERNEL_COLUMNS: usize = 4;
 
 /// The exact NID of eq. 7 for the block whose top-left pixel is `(col, row)`; `None` for a flat
 /// block (sigmaB below [`MIN_BLOCK_SIGMA_DN`]).
-pub fn nid_reference(template: &Template, image: &[f32], width: usize, col: usize, row: usize) -> Option<f64> {
+pub fn nid_reference(
+    template: &Template,
+    image: &[f32],
+    width: usize,
+    col: usize,
+    row: usize,
+) -> Option<f64> {
     let side = template.side_px();
     let block: Vec<f32> = (0..side)
         .flat_map(|r| image[(row + r) * width + col..][..side].iter().copied())
@@ -33,7 +39,10 @@ pub fn nid_reference(template: &Template, image: &[f32], width: usize, col: usiz
         .values()
         .iter()
         .zip(&block)
-        .map(|(t, b)| ((f64::from(*t) - t_mean) / t_sigma - (f64::from(*b) - block_mean) / block_sigma).powi(2))
+        .map(|(t, b)| {
+            ((f64::from(*t) - t_mean) / t_sigma - (f64::from(*b) - block_mean) / block_sigma)
+                .powi(2)
+        })
         .sum();
     Some(eps)
 }
@@ -52,6 +61,8 @@ pub struct ScoreMap {
     pub zncc: Vec<f32>,
     /// Standard deviation of each block, gray levels.
     pub block_sigma: Vec<f32>,
+    /// Mean of each block, gray levels.
+    pub block_mean: Vec<f32>,
 }
 
 impl ScoreMap {
@@ -60,7 +71,13 @@ impl ScoreMap {
     }
 
     /// The best (highest ZNCC) position inside the rectangle `[col0, col1) x [row0, row1)`.
-    pub fn best_in(&self, col0: usize, row0: usize, col1: usize, row1: usize) -> Option<(usize, usize, f32)> {
+    pub fn best_in(
+        &self,
+        col0: usize,
+        row0: usize,
+        col1: usize,
+        row1: usize,
+    ) -> Option<(usize, usize, f32)> {
         let mut best: Option<(usize, usize, f32)> = None;
         for row in row0..row1.min(self.height) {
             for col in col0..col1.min(self.width) {
@@ -109,12 +126,20 @@ pub struct ScoreScratch {
 
 /// Fills `map` with the ZNCC of every block of the `width x height` image (eq. 9 evaluated for
 /// every block, converted to ZNCC).
-pub fn score_map(template: &Template, image: &[f32], width: usize, height: usize, scratch: &mut ScoreScratch, map: &mut ScoreMap) {
+pub fn score_map(
+    template: &Template,
+    image: &[f32],
+    width: usize,
+    height: usize,
+    scratch: &mut ScoreScratch,
+    map: &mut ScoreMap,
+) {
     let side = template.side_px();
     map.width = (width + 1).saturating_sub(side);
     map.height = (height + 1).saturating_sub(side);
     map.zncc.clear();
     map.block_sigma.clear();
+    map.block_mean.clear();
     if map.width == 0 || map.height == 0 {
         map.width = 0;
         map.height = 0;
@@ -123,14 +148,24 @@ pub fn score_map(template: &Template, image: &[f32], width: usize, height: usize
     integral_images(image, width, height, scratch);
     map.zncc.reserve(map.width * map.height);
     map.block_sigma.reserve(map.width * map.height);
+    map.block_mean.reserve(map.width * map.height);
     let area = template.area_px() as f64;
     let normaliser = area * template.sigma();
     let stride = width + 1;
     for row in 0..map.height {
-        correlate_row(template.zero_mean(), side, image, width, row, map.width, &mut scratch.correlation);
+        correlate_row(
+            template.zero_mean(),
+            side,
+            image,
+            width,
+            row,
+            map.width,
+            &mut scratch.correlation,
+        );
         for col in 0..map.width {
             let rect = |table: &[f64]| {
-                table[(row + side) * stride + col + side] - table[row * stride + col + side]
+                table[(row + side) * stride + col + side]
+                    - table[row * stride + col + side]
                     - table[(row + side) * stride + col]
                     + table[row * stride + col]
             };
@@ -138,6 +173,7 @@ pub fn score_map(template: &Template, image: &[f32], width: usize, height: usize
             let variance = (rect(&scratch.integral_sq) / area - mean * mean).max(0.0);
             let sigma = variance.sqrt();
             map.block_sigma.push(sigma as f32);
+            map.block_mean.push(mean as f32);
             map.zncc.push(if sigma < MIN_BLOCK_SIGMA_DN {
                 FLAT_BLOCK_ZNCC
             } else {
@@ -168,12 +204,21 @@ fn integral_images(image: &[f32], width: usize, height: usize, scratch: &mut Sco
 }
 
 /// `out[col] = sum_{i,j} T'(i, j) B(row + i, col + j)` for one row of block positions.
-fn correlate_row(zero_mean: &[f32], side: usize, image: &[f32], width: usize, row: usize, out_width: usize, out: &mut Vec<f32>) {
+fn correlate_row(
+    zero_mean: &[f32],
+    side: usize,
+    image: &[f32],
+    width: usize,
+    row: usize,
+    out_width: usize,
+    out: &mut Vec<f32>,
+) {
     out.clear();
     out.resize(out_width, 0.0);
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             // SAFETY: the CPU supports the features the function is compiled for (checked above).
             unsafe { correlate_row_avx2(zero_mean, side, image, width, row, out) };
             return;
@@ -184,21 +229,40 @@ fn correlate_row(zero_mean: &[f32], side: usize, image: &[f32], width: usize, ro
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn correlate_row_avx2(zero_mean: &[f32], side: usize, image: &[f32], width: usize, row: usize, out: &mut [f32]) {
+fn correlate_row_avx2(
+    zero_mean: &[f32],
+    side: usize,
+    image: &[f32],
+    width: usize,
+    row: usize,
+    out: &mut [f32],
+) {
     correlate_row_portable(zero_mean, side, image, width, row, out);
 }
 
 /// The kernel: for each template row, four template columns at a time are applied to a whole
 /// row of outputs, a loop the compiler vectorises along the outputs.
 #[inline(always)]
-fn correlate_row_portable(zero_mean: &[f32], side: usize, image: &[f32], width: usize, row: usize, out: &mut [f32]) {
+fn correlate_row_portable(
+    zero_mean: &[f32],
+    side: usize,
+    image: &[f32],
+    width: usize,
+    row: usize,
+    out: &mut [f32],
+) {
     let out_width = out.len();
     for i in 0..side {
         let image_row = &image[(row + i) * width..][..width];
         let template_row = &zero_mean[i * side..][..side];
         let mut j = 0;
         while j + KERNEL_COLUMNS <= side {
-            let (t0, t1, t2, t3) = (template_row[j], template_row[j + 1], template_row[j + 2], template_row[j + 3]);
+            let (t0, t1, t2, t3) = (
+                template_row[j],
+                template_row[j + 1],
+                template_row[j + 2],
+                template_row[j + 3],
+            );
             let b0 = &image_row[j..][..out_width];
             let b1 = &image_row[j + 1..][..out_width];
             let b2 = &image_row[j + 2..][..out_width];
@@ -225,21 +289,41 @@ mod tests {
 
     fn template() -> Template {
         let rings = [
-            Ring { radius_m: 0.030, gray: 0.0 },
-            Ring { radius_m: 0.021, gray: 0.6 },
-            Ring { radius_m: 0.010, gray: 0.0 },
+            Ring {
+                radius_m: 0.030,
+                gray: 0.0,
+            },
+            Ring {
+                radius_m: 0.021,
+                gray: 0.6,
+            },
+            Ring {
+                radius_m: 0.010,
+                gray: 0.0,
+            },
         ];
         Template::from_rings(&rings, 0.005)
     }
 
     /// A noisy image with the template pasted at `(col, row)` under gain and offset.
-    fn scene(t: &Template, width: usize, height: usize, at: (usize, usize), gain: f32, offset: f32, seed: u64) -> Vec<f32> {
+    fn scene(
+        t: &Template,
+        width: usize,
+        height: usize,
+        at: (usize, usize),
+        gain: f32,
+        offset: f32,
+        seed: u64,
+    ) -> Vec<f32> {
         let mut rng = SmallRng::seed_from_u64(seed);
-        let mut image: Vec<f32> = (0..width * height).map(|_| rng.random_range(20.0..120.0)).collect();
+        let mut image: Vec<f32> = (0..width * height)
+            .map(|_| rng.random_range(20.0..120.0))
+            .collect();
         let side = t.side_px();
         for r in 0..side {
             for c in 0..side {
-                image[(at.1 + r) * width + at.0 + c] = t.values()[r * side + c] * gain + offset + rng.random_range(-2.0..2.0);
+                image[(at.1 + r) * width + at.0 + c] =
+                    t.values()[r * side + c] * gain + offset + rng.random_range(-2.0..2.0);
             }
         }
         image
@@ -247,7 +331,14 @@ mod tests {
 
     fn map_of(t: &Template, image: &[f32], width: usize, height: usize) -> ScoreMap {
         let mut map = ScoreMap::default();
-        score_map(t, image, width, height, &mut ScoreScratch::default(), &mut map);
+        score_map(
+            t,
+            image,
+            width,
+            height,
+            &mut ScoreScratch::default(),
+            &mut map,
+        );
         map
     }
 
@@ -303,7 +394,11 @@ mod tests {
     fn score_is_invariant_to_the_printed_gray_levels() {
         let t = template();
         // The same design printed with black 0.2 and white 0.9 instead of 0 and 0.6.
-        let printed: Vec<f32> = t.values().iter().map(|v| 0.2 * 255.0 + v / 153.0 * 0.7 * 255.0).collect();
+        let printed: Vec<f32> = t
+            .values()
+            .iter()
+            .map(|v| 0.2 * 255.0 + v / 153.0 * 0.7 * 255.0)
+            .collect();
         let side = t.side_px();
         let map = map_of(&t, &printed, side, side);
         assert!((map.at(0, 0) - 1.0).abs() < 1e-5);
@@ -322,7 +417,13 @@ mod tests {
 
     #[test]
     fn subpixel_offset_finds_the_vertex_of_a_parabola() {
-        let mut map = ScoreMap { width: 3, height: 3, zncc: vec![0.0; 9], block_sigma: vec![1.0; 9] };
+        let mut map = ScoreMap {
+            width: 3,
+            height: 3,
+            zncc: vec![0.0; 9],
+            block_sigma: vec![1.0; 9],
+            block_mean: vec![1.0; 9],
+        };
         // f(x) = 1 - (x - 0.3)^2 along columns; flat along rows.
         for c in 0..3 {
             let x = c as f32 - 1.0;

@@ -50,8 +50,14 @@ pub struct WorldRect {
 impl WorldRect {
     pub fn around(centre_xy_m: [f64; 2], half_extent_m: f64) -> Self {
         Self {
-            min_xy_m: [centre_xy_m[0] - half_extent_m, centre_xy_m[1] - half_extent_m],
-            max_xy_m: [centre_xy_m[0] + half_extent_m, centre_xy_m[1] + half_extent_m],
+            min_xy_m: [
+                centre_xy_m[0] - half_extent_m,
+                centre_xy_m[1] - half_extent_m,
+            ],
+            max_xy_m: [
+                centre_xy_m[0] + half_extent_m,
+                centre_xy_m[1] + half_extent_m,
+            ],
         }
     }
 
@@ -74,6 +80,9 @@ pub struct Match {
     pub nid: f64,
     /// Standard deviation of the matched block, gray levels (how much signal the fiducial has).
     pub contrast_dn: f64,
+    /// Standard deviation over mean of the matched block: high for printed black on a light
+    /// gray, low for texture; independent of the light level.
+    pub modulation: f64,
 }
 
 /// The best coarse peak of a region of a coarse scan.
@@ -103,6 +112,9 @@ pub struct MatchViews {
     coarse: WarpLut,
     pub fine_template: Template,
     pub coarse_template: Template,
+    /// sigma / mean of the ideal printed design (with its dark surround): the modulation a
+    /// perfectly imaged fiducial would have.
+    pub design_modulation: f64,
 }
 
 /// Per-user buffers, so that searching allocates nothing in steady state.
@@ -118,7 +130,11 @@ impl MatchViews {
     pub fn new(calib: &Calibration, config: ViewConfig) -> Self {
         let camera = CameraModel::new(&calib.camera);
         let site = &calib.site;
-        let reach_m = site.fiducials_chair_m.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max);
+        let reach_m = site
+            .fiducials_chair_m
+            .iter()
+            .map(|p| p[0].hypot(p[1]))
+            .fold(0.0, f64::max);
         let margin = config.coverage_margin_m + reach_m;
         let [hx, hy] = [site.handoff_pose.x_m, site.handoff_pose.y_m];
         let [tx, ty, _] = site.handoff_tolerance;
@@ -129,11 +145,25 @@ impl MatchViews {
         let fine_grid = PlaneGrid::covering(min, max, config.fine_metres_per_px, plane_z);
         let coarse_scale = config.fine_metres_per_px * config.coarse_factor as f64;
         let coarse_grid = PlaneGrid::covering(min, max, coarse_scale, plane_z);
+        let handoff_fiducial = site
+            .handoff_pose
+            .world_from_chair(site.fiducials_chair_m[0]);
+        let footprint = pixel_footprint(&camera, handoff_fiducial, plane_z);
+        let design = Template::from_rings(&site.fiducial_rings, config.fine_metres_per_px);
         Self {
+            design_modulation: design.sigma() / design.mean().max(f64::EPSILON),
             fine: WarpLut::build(&camera, fine_grid),
             coarse: WarpLut::build(&camera, coarse_grid),
-            fine_template: Template::from_rings(&site.fiducial_rings, config.fine_metres_per_px),
-            coarse_template: Template::from_rings(&site.fiducial_rings, coarse_scale),
+            fine_template: Template::from_rings_seen_through(
+                &site.fiducial_rings,
+                config.fine_metres_per_px,
+                footprint,
+            ),
+            coarse_template: Template::from_rings_seen_through(
+                &site.fiducial_rings,
+                coarse_scale,
+                footprint,
+            ),
             camera,
             config,
         }
@@ -148,7 +178,13 @@ impl MatchViews {
     }
 
     /// Scans `rect` exhaustively in the coarse view.
-    pub fn coarse_scan(&self, frame: &GrayImage, rect: WorldRect, scratch: &mut SearchScratch, scan: &mut CoarseScan) {
+    pub fn coarse_scan(
+        &self,
+        frame: &GrayImage,
+        rect: WorldRect,
+        scratch: &mut SearchScratch,
+        scan: &mut CoarseScan,
+    ) {
         let grid = self.coarse.grid();
         let half = self.coarse_template.half_px() as isize;
         let [col_a, row_a] = grid.pixel_of(rect.min_xy_m);
@@ -161,19 +197,35 @@ impl MatchViews {
             height: (row_b.ceil() - row_a.floor()) as usize + 1 + 2 * half as usize,
         };
         self.coarse.warp_window(frame, window, &mut scratch.view);
-        score_map(&self.coarse_template, &scratch.view, window.width, window.height, &mut scratch.score, &mut scan.map);
+        score_map(
+            &self.coarse_template,
+            &scratch.view,
+            window.width,
+            window.height,
+            &mut scratch.score,
+            &mut scan.map,
+        );
         scan.col0 = window.col0 + half;
         scan.row0 = window.row0 + half;
     }
 
     /// World position of the block centred at map position `(col, row)` of a scan.
     pub fn coarse_world(&self, scan: &CoarseScan, col: f64, row: f64) -> [f64; 2] {
-        self.coarse.grid().world_of(scan.col0 as f64 + col, scan.row0 as f64 + row)
+        self.coarse
+            .grid()
+            .world_of(scan.col0 as f64 + col, scan.row0 as f64 + row)
     }
 
     /// The best peak of the map region `[col0, col1) x [row0, row1)`.
-    pub fn coarse_peak(&self, scan: &CoarseScan, cols: std::ops::Range<usize>, rows: std::ops::Range<usize>) -> Option<CoarsePeak> {
-        let (map_col, map_row, zncc) = scan.map.best_in(cols.start, rows.start, cols.end, rows.end)?;
+    pub fn coarse_peak(
+        &self,
+        scan: &CoarseScan,
+        cols: std::ops::Range<usize>,
+        rows: std::ops::Range<usize>,
+    ) -> Option<CoarsePeak> {
+        let (map_col, map_row, zncc) = scan
+            .map
+            .best_in(cols.start, rows.start, cols.end, rows.end)?;
         Some(CoarsePeak {
             world_xy_m: self.coarse_world(scan, map_col as f64, map_row as f64),
             zncc: f64::from(zncc),
@@ -191,7 +243,9 @@ impl MatchViews {
         let (col, row) = (peak.map_col as isize, peak.map_row as isize);
         let (mut own, mut runner_up) = (-1.0f32, -1.0f32);
         for r in peak.map_row.saturating_sub(half)..(peak.map_row + half + 1).min(scan.map.height) {
-            for c in peak.map_col.saturating_sub(half)..(peak.map_col + half + 1).min(scan.map.width) {
+            for c in
+                peak.map_col.saturating_sub(half)..(peak.map_col + half + 1).min(scan.map.width)
+            {
                 let (dc, dr) = (c as isize - col, r as isize - row);
                 let score = scan.map.at(c, r);
                 if dc * dc + dr * dr > 4 * exclusion * exclusion {
@@ -205,7 +259,12 @@ impl MatchViews {
     }
 
     /// Re-matches around `guess_xy_m` in the fine view, with a sub-pixel peak.
-    pub fn refine(&self, frame: &GrayImage, guess_xy_m: [f64; 2], scratch: &mut SearchScratch) -> Option<Match> {
+    pub fn refine(
+        &self,
+        frame: &GrayImage,
+        guess_xy_m: [f64; 2],
+        scratch: &mut SearchScratch,
+    ) -> Option<Match> {
         let grid = self.fine.grid();
         let half = self.fine_template.half_px() as isize;
         let radius = self.config.refine_radius_px as isize;
@@ -217,7 +276,14 @@ impl MatchViews {
             height: (2 * (half + radius) + 1) as usize,
         };
         self.fine.warp_window(frame, window, &mut scratch.view);
-        score_map(&self.fine_template, &scratch.view, window.width, window.height, &mut scratch.score, &mut scratch.fine_map);
+        score_map(
+            &self.fine_template,
+            &scratch.view,
+            window.width,
+            window.height,
+            &mut scratch.score,
+            &mut scratch.fine_map,
+        );
         let map = &scratch.fine_map;
         let (best_col, best_row, zncc) = map.best_in(0, 0, map.width, map.height)?;
         let [dcol, drow] = map.subpixel_offset(best_col, best_row);
@@ -231,12 +297,32 @@ impl MatchViews {
             zncc,
             nid: nid_from_zncc(&self.fine_template, zncc),
             contrast_dn: f64::from(map.block_sigma[best_row * map.width + best_col]),
+            modulation: f64::from(
+                map.block_sigma[best_row * map.width + best_col]
+                    / map.block_mean[best_row * map.width + best_col].max(f32::EPSILON),
+            ),
         })
     }
 
     /// The fine template's side, pixels (m = n).
     pub fn fine_template_side_px(&self) -> usize {
         self.fine_template.side_px()
+    }
+}
+
+/// World (x, y) displacement on the plane z = `plane_z_m` of one real pixel step along u and v,
+/// at the world point `at_xy_m` (zero if the point is not seen).
+pub fn pixel_footprint(camera: &CameraModel, at_xy_m: [f64; 2], plane_z_m: f64) -> [[f64; 2]; 2] {
+    let Some([u, v]) = camera.project(nalgebra::Vector3::new(at_xy_m[0], at_xy_m[1], plane_z_m))
+    else {
+        return [[0.0; 2]; 2];
+    };
+    let hit = |pixel: [f64; 2]| camera.pixel_to_plane(pixel, plane_z_m);
+    match (hit([u, v]), hit([u + 1.0, v]), hit([u, v + 1.0])) {
+        (Some(c), Some(du), Some(dv)) => {
+            [[du[0] - c[0], du[1] - c[1]], [dv[0] - c[0], dv[1] - c[1]]]
+        }
+        _ => [[0.0; 2]; 2],
     }
 }
 

@@ -3,7 +3,9 @@
 //! virtual view centred there is searched, the pair is validated as in localisation, and after a
 //! loss the chair is re-localised about its last known pose.
 
-use super::localise::{Localisation, Localiser, NotFound, Outcome, SearchPrior, distance_m, refine_candidate};
+use super::localise::{
+    Localisation, Localiser, NotFound, Outcome, SearchPrior, distance_m, refine_candidate,
+};
 use super::search::{CoarseScan, MatchViews, SearchScratch, WorldRect};
 use super::{Vision, VisionError};
 use crate::geometry::pose_from_point_pair;
@@ -21,7 +23,10 @@ pub struct TrackConfig {
 
 impl Default for TrackConfig {
     fn default() -> Self {
-        Self { window_px: 144, min_zncc: 0.60 }
+        Self {
+            window_px: 144,
+            min_zncc: 0.60,
+        }
     }
 }
 
@@ -54,7 +59,12 @@ pub struct Tracker {
 
 impl Tracker {
     pub fn new(vision: Vision, config: TrackConfig) -> Self {
-        Self { vision, config, history: Vec::with_capacity(2), last_found: None }
+        Self {
+            vision,
+            config,
+            history: Vec::with_capacity(2),
+            last_found: None,
+        }
     }
 
     pub fn vision(&self) -> &Vision {
@@ -84,7 +94,11 @@ impl Tracker {
             Some(predicted) => {
                 let tracked = self.track(frame, predicted);
                 match tracked {
-                    Ok(found) => FrameReport { mode: Mode::Track, outcome: Ok(found), predicted_xy_m: Some(predicted) },
+                    Ok(found) => FrameReport {
+                        mode: Mode::Track,
+                        outcome: Ok(found),
+                        predicted_xy_m: Some(predicted),
+                    },
                     Err(_) => self.relocalise(frame, Some(predicted)),
                 }
             }
@@ -100,12 +114,23 @@ impl Tracker {
         let Some(previous) = self.history.len().checked_sub(2).map(|i| self.history[i]) else {
             return Some(last);
         };
-        Some(std::array::from_fn(|i| [2.0 * last[i][0] - previous[i][0], 2.0 * last[i][1] - previous[i][1]]))
+        Some(std::array::from_fn(|i| {
+            [
+                2.0 * last[i][0] - previous[i][0],
+                2.0 * last[i][1] - previous[i][1],
+            ]
+        }))
     }
 
     fn relocalise(&mut self, frame: &GrayImage, predicted: Option<[[f64; 2]; 2]>) -> FrameReport {
-        let prior = self.last_found.map_or(SearchPrior::Handoff, |found| SearchPrior::Near(found.pose));
-        FrameReport { mode: Mode::Locate, outcome: self.vision.locate_checked(frame, prior), predicted_xy_m: predicted }
+        let prior = self
+            .last_found
+            .map_or(SearchPrior::Handoff, |found| SearchPrior::Near(found.pose));
+        FrameReport {
+            mode: Mode::Locate,
+            outcome: self.vision.locate_checked(frame, prior),
+            predicted_xy_m: predicted,
+        }
     }
 
     fn remember(&mut self, outcome: &Outcome) {
@@ -114,7 +139,10 @@ impl Tracker {
                 if self.history.len() == 2 {
                     self.history.remove(0);
                 }
-                self.history.push([[found.fiducials[0].x_m, found.fiducials[0].y_m], [found.fiducials[1].x_m, found.fiducials[1].y_m]]);
+                self.history.push([
+                    [found.fiducials[0].x_m, found.fiducials[0].y_m],
+                    [found.fiducials[1].x_m, found.fiducials[1].y_m],
+                ]);
                 self.last_found = Some(*found);
             }
             Err(_) => self.history.clear(),
@@ -122,26 +150,74 @@ impl Tracker {
     }
 
     fn track(&mut self, frame: &GrayImage, predicted: [[f64; 2]; 2]) -> Outcome {
-        let Vision { views, localiser, scratch, scan } = &mut self.vision;
-        let half_extent_m = (self.config.window_px / 2).saturating_sub(views.fine_template.half_px()) as f64 * views.fine_grid().metres_per_px;
+        let Vision {
+            views,
+            localiser,
+            scratch,
+            scan,
+        } = &mut self.vision;
+        let half_extent_m = (self.config.window_px / 2)
+            .saturating_sub(views.fine_template.half_px()) as f64
+            * views.fine_grid().metres_per_px;
         let first = track_one(views, frame, predicted[0], half_extent_m, scratch, scan);
         let second = track_one(views, frame, predicted[1], half_extent_m, scratch, scan);
         let (Some(first), Some(second)) = (first, second) else {
-            return Err(NotFound::TrackScoreLow { zncc: -1.0, threshold: self.config.min_zncc });
+            return Err(NotFound::TrackScoreLow {
+                zncc: -1.0,
+                threshold: self.config.min_zncc,
+            });
         };
         let weakest = first.matched.zncc.min(second.matched.zncc);
         if weakest < self.config.min_zncc {
-            return Err(NotFound::TrackScoreLow { zncc: weakest, threshold: self.config.min_zncc });
+            return Err(NotFound::TrackScoreLow {
+                zncc: weakest,
+                threshold: self.config.min_zncc,
+            });
         }
-        validate_pair(localiser, first.matched.world_xy_m, second.matched.world_xy_m)?;
+        if let Some(washed) = [&first, &second]
+            .into_iter()
+            .find(|c| !localiser.is_printed(views, &c.matched))
+        {
+            return Err(NotFound::TrackWashedOut {
+                modulation: washed.matched.modulation,
+            });
+        }
+        validate_pair(
+            localiser,
+            first.matched.world_xy_m,
+            second.matched.world_xy_m,
+        )?;
         let [left, right] = localiser.site().fiducials_chair_m;
-        let pose = pose_from_point_pair(left, right, first.matched.world_xy_m, second.matched.world_xy_m);
-        Ok(Localisation { pose, fiducials: [localiser.observation(views, &first), localiser.observation(views, &second)] })
+        let pose = pose_from_point_pair(
+            left,
+            right,
+            first.matched.world_xy_m,
+            second.matched.world_xy_m,
+        );
+        Ok(Localisation {
+            pose,
+            fiducials: [
+                localiser.observation(views, &first),
+                localiser.observation(views, &second),
+            ],
+        })
     }
 }
 
-fn track_one(views: &MatchViews, frame: &GrayImage, predicted_xy_m: [f64; 2], half_extent_m: f64, scratch: &mut SearchScratch, scan: &mut CoarseScan) -> Option<super::localise::Candidate> {
-    views.coarse_scan(frame, WorldRect::around(predicted_xy_m, half_extent_m), scratch, scan);
+fn track_one(
+    views: &MatchViews,
+    frame: &GrayImage,
+    predicted_xy_m: [f64; 2],
+    half_extent_m: f64,
+    scratch: &mut SearchScratch,
+    scan: &mut CoarseScan,
+) -> Option<super::localise::Candidate> {
+    views.coarse_scan(
+        frame,
+        WorldRect::around(predicted_xy_m, half_extent_m),
+        scratch,
+        scan,
+    );
     let peak = views.coarse_peak(scan, 0..scan.map.width, 0..scan.map.height)?;
     let mut candidate = refine_candidate(views, frame, peak, scratch)?;
     candidate.margin = views.margin(scan, &peak, half_extent_m);
@@ -152,7 +228,9 @@ fn validate_pair(localiser: &Localiser, a: [f64; 2], b: [f64; 2]) -> Result<(), 
     let distance = distance_m(a, b);
     let spacing = localiser.site().fiducial_spacing_m();
     if (distance - spacing).abs() > localiser.config().pair_distance_tolerance_m {
-        return Err(NotFound::TrackPairDistance { distance_m: distance });
+        return Err(NotFound::TrackPairDistance {
+            distance_m: distance,
+        });
     }
     Ok(())
 }

@@ -35,7 +35,12 @@ pub struct ChairModel {
 }
 
 fn part(min: [f64; 3], max: [f64; 3], albedo: f32) -> ChairBox {
-    ChairBox { min: Vector3::from(min), max: Vector3::from(max), albedo, fiducial: None }
+    ChairBox {
+        min: Vector3::from(min),
+        max: Vector3::from(max),
+        albedo,
+        fiducial: None,
+    }
 }
 
 impl ChairModel {
@@ -63,7 +68,13 @@ impl ChairModel {
             extent_min = extent_min.inf(&b.min);
             extent_max = extent_max.sup(&b.max);
         }
-        Self { boxes, fiducials_chair_m: site.fiducials_chair_m, rings: site.fiducial_rings.clone(), extent_min, extent_max }
+        Self {
+            boxes,
+            fiducials_chair_m: site.fiducials_chair_m,
+            rings: site.fiducial_rings.clone(),
+            extent_min,
+            extent_max,
+        }
     }
 
     /// Adds a strap over part of a fiducial, just above its surface.
@@ -71,9 +82,17 @@ impl ChairModel {
         let mut model = self.clone();
         let [fx, fy] = self.fiducials_chair_m[fiducial.min(1)];
         let radius = self.rings[0].radius_m;
-        let top = self.boxes.iter().filter_map(|b| b.fiducial.map(|_| b.max.z)).fold(0.0, f64::max);
+        let top = self
+            .boxes
+            .iter()
+            .filter_map(|b| b.fiducial.map(|_| b.max.z))
+            .fold(0.0, f64::max);
         let back_edge = fx + radius - 2.0 * radius * covered_fraction.clamp(0.0, 1.0);
-        model.boxes.push(part([back_edge, fy - 0.06, top + 0.002], [fx + radius + 0.04, fy + 0.06, top + 0.02], OCCLUDER_ALBEDO));
+        model.boxes.push(part(
+            [back_edge, fy - 0.06, top + 0.002],
+            [fx + radius + 0.04, fy + 0.06, top + 0.02],
+            OCCLUDER_ALBEDO,
+        ));
         model
     }
 
@@ -87,7 +106,12 @@ impl ChairModel {
     }
 
     /// Nearest hit of a chair-frame ray `origin + t dir` (t in (0, t_max)) and its albedo.
-    pub fn intersect(&self, origin: Vector3<f64>, dir: Vector3<f64>, t_max: f64) -> Option<(f64, f32)> {
+    pub fn intersect(
+        &self,
+        origin: Vector3<f64>,
+        dir: Vector3<f64>,
+        t_max: f64,
+    ) -> Option<(f64, f32)> {
         let mut best: Option<(f64, f32)> = None;
         let inverse = Vector3::new(1.0 / dir.x, 1.0 / dir.y, 1.0 / dir.z);
         for part in &self.boxes {
@@ -107,7 +131,11 @@ impl ChairModel {
                 continue;
             }
             let hit = origin + dir * t_near;
-            let albedo = if entry_axis == 2 && dir.z < 0.0 { self.top_albedo(part, hit.x, hit.y) } else { part.albedo * side_shading(entry_axis) };
+            let albedo = if entry_axis == 2 && dir.z < 0.0 {
+                self.top_albedo(part, hit.x, hit.y)
+            } else {
+                part.albedo * side_shading(entry_axis)
+            };
             best = Some((t_near, albedo));
         }
         best

@@ -82,7 +82,10 @@ impl Renderer {
                 None => [f32::NAN; 2],
             })
             .collect();
-        let cos4 = rays.iter().map(|ray| (ray.dot(&axis).max(0.0) as f32).powi(4)).collect();
+        let cos4 = rays
+            .iter()
+            .map(|ray| (ray.dot(&axis).max(0.0) as f32).powi(4))
+            .collect();
         let mut renderer = Self {
             chair: ChairModel::new(&calib.site),
             rings: calib.site.fiducial_rings.clone(),
@@ -106,7 +109,10 @@ impl Renderer {
     /// Renders one frame of the scene.
     pub fn render(&self, scene: &Scene) -> Result<GrayImage, RenderError> {
         let mut radiance = self.lit_background(scene.shadow);
-        let chair = scene.occluder.map_or_else(|| self.chair.clone(), |o| self.chair.with_occluder(o.fiducial, o.covered_fraction));
+        let chair = scene.occluder.map_or_else(
+            || self.chair.clone(),
+            |o| self.chair.with_occluder(o.fiducial, o.covered_fraction),
+        );
         let poses = exposure_poses(scene);
         for region in self.dynamic_regions(scene, &chair, &poses) {
             self.render_region(region, scene, &chair, &poses, &mut radiance);
@@ -118,7 +124,12 @@ impl Renderer {
             *value *= exposure * (1.0 - vignetting * (1.0 - cos4));
         }
         sensor::bloom(&mut radiance, self.width, self.height);
-        let frame = sensor::quantise_with_noise(&radiance, self.width as u32, self.height as u32, scene.seed);
+        let frame = sensor::quantise_with_noise(
+            &radiance,
+            self.width as u32,
+            self.height as u32,
+            scene.seed,
+        );
         Ok(match scene.jpeg_quality {
             Some(quality) => sensor::jpeg_round_trip(&frame, quality)?,
             None => frame,
@@ -132,7 +143,8 @@ impl Renderer {
                 let mut sum = 0.0;
                 for (du, dv) in subsample_offsets() {
                     let ray = self.subsample_ray(u, v, du, dv);
-                    sum += ground_hit(self.centre, &ray).map_or(SKY_ALBEDO, |[x, y]| site_albedo(x, y));
+                    sum += ground_hit(self.centre, &ray)
+                        .map_or(SKY_ALBEDO, |[x, y]| site_albedo(x, y));
                 }
                 sum / (SAMPLES_PER_SIDE * SAMPLES_PER_SIDE) as f32
             })
@@ -146,7 +158,13 @@ impl Renderer {
         self.background
             .iter()
             .zip(&self.ground_xy)
-            .map(|(albedo, xy)| if xy[0].is_nan() { *albedo } else { albedo * light_factor(Some(edge), [f64::from(xy[0]), f64::from(xy[1])]) })
+            .map(|(albedo, xy)| {
+                if xy[0].is_nan() {
+                    *albedo
+                } else {
+                    albedo * light_factor(Some(edge), [f64::from(xy[0]), f64::from(xy[1])])
+                }
+            })
             .collect()
     }
 
@@ -167,7 +185,13 @@ impl Renderer {
             let mut corners = Vec::new();
             for pose in poses {
                 for corner in 0..8 {
-                    let pick = |axis: usize| if corner >> axis & 1 == 0 { chair.extent_min[axis] } else { chair.extent_max[axis] };
+                    let pick = |axis: usize| {
+                        if corner >> axis & 1 == 0 {
+                            chair.extent_min[axis]
+                        } else {
+                            chair.extent_max[axis]
+                        }
+                    };
                     let [x, y] = pose.world_from_chair([pick(0), pick(1)]);
                     corners.push(Vector3::new(x, y, pick(2)));
                 }
@@ -177,7 +201,13 @@ impl Renderer {
         for ring in &scene.ground_rings {
             let r = self.rings[0].radius_m * ring.scale;
             let corners: Vec<Vector3<f64>> = (0..4)
-                .map(|k| Vector3::new(ring.xy_m[0] + if k & 1 == 0 { -r } else { r }, ring.xy_m[1] + if k & 2 == 0 { -r } else { r }, 0.0))
+                .map(|k| {
+                    Vector3::new(
+                        ring.xy_m[0] + if k & 1 == 0 { -r } else { r },
+                        ring.xy_m[1] + if k & 2 == 0 { -r } else { r },
+                        0.0,
+                    )
+                })
                 .collect();
             regions.extend(self.footprint(&corners));
         }
@@ -186,7 +216,12 @@ impl Renderer {
 
     /// Pixel bounding box of projected points, with a margin, clipped to the image.
     fn footprint(&self, points: &[Vector3<f64>]) -> Option<PixelRect> {
-        let full = PixelRect { u0: 0, v0: 0, u1: self.width, v1: self.height };
+        let full = PixelRect {
+            u0: 0,
+            v0: 0,
+            u1: self.width,
+            v1: self.height,
+        };
         let mut min = [f64::INFINITY; 2];
         let mut max = [f64::NEG_INFINITY; 2];
         for point in points {
@@ -208,7 +243,14 @@ impl Renderer {
         (rect.u0 < rect.u1 && rect.v0 < rect.v1).then_some(rect)
     }
 
-    fn render_region(&self, region: PixelRect, scene: &Scene, chair: &ChairModel, poses: &[Pose], radiance: &mut [f32]) {
+    fn render_region(
+        &self,
+        region: PixelRect,
+        scene: &Scene,
+        chair: &ChairModel,
+        poses: &[Pose],
+        radiance: &mut [f32],
+    ) {
         for v in region.v0..region.v1 {
             for u in region.u0..region.u1 {
                 let mut sum = 0.0;
@@ -223,12 +265,23 @@ impl Renderer {
     }
 
     /// Lit albedo seen along one world ray: the chair if it is nearer than the ground.
-    fn shade(&self, ray: &Vector3<f64>, scene: &Scene, chair: &ChairModel, pose: Option<Pose>) -> f32 {
-        let ground_t = if ray.z < 0.0 { -self.centre.z / ray.z } else { f64::INFINITY };
+    fn shade(
+        &self,
+        ray: &Vector3<f64>,
+        scene: &Scene,
+        chair: &ChairModel,
+        pose: Option<Pose>,
+    ) -> f32 {
+        let ground_t = if ray.z < 0.0 {
+            -self.centre.z / ray.z
+        } else {
+            f64::INFINITY
+        };
         if let Some(pose) = pose {
             let (s, c) = pose.theta_rad.sin_cos();
             let offset = self.centre - Vector3::new(pose.x_m, pose.y_m, 0.0);
-            let to_chair = |w: Vector3<f64>| Vector3::new(c * w.x + s * w.y, -s * w.x + c * w.y, w.z);
+            let to_chair =
+                |w: Vector3<f64>| Vector3::new(c * w.x + s * w.y, -s * w.x + c * w.y, w.z);
             if let Some((t, albedo)) = chair.intersect(to_chair(offset), to_chair(*ray), ground_t) {
                 let hit = self.centre + ray * t;
                 return albedo * light_factor(scene.shadow, [hit.x, hit.y]);
@@ -241,7 +294,12 @@ impl Renderer {
         let albedo = scene
             .ground_rings
             .iter()
-            .find_map(|ring| ring_albedo(&self.rings, (hit.x - ring.xy_m[0]).hypot(hit.y - ring.xy_m[1]) / ring.scale))
+            .find_map(|ring| {
+                ring_albedo(
+                    &self.rings,
+                    (hit.x - ring.xy_m[0]).hypot(hit.y - ring.xy_m[1]) / ring.scale,
+                )
+            })
             .unwrap_or_else(|| site_albedo(hit.x, hit.y));
         albedo * light_factor(scene.shadow, [hit.x, hit.y])
     }
@@ -250,7 +308,12 @@ impl Renderer {
 /// Sub-pixel sample offsets of a pixel, a regular 3 x 3 grid.
 fn subsample_offsets() -> impl Iterator<Item = (f64, f64)> {
     let n = SAMPLES_PER_SIDE;
-    (0..n * n).map(move |k| (((k % n) as f64 + 0.5) / n as f64 - 0.5, ((k / n) as f64 + 0.5) / n as f64 - 0.5))
+    (0..n * n).map(move |k| {
+        (
+            ((k % n) as f64 + 0.5) / n as f64 - 0.5,
+            ((k / n) as f64 + 0.5) / n as f64 - 0.5,
+        )
+    })
 }
 
 /// The chair's poses over the exposure (one without motion), for motion blur.
@@ -267,7 +330,11 @@ fn exposure_poses(scene: &Scene) -> Vec<Pose> {
             let back_s = motion.exposure_s * k as f64 / (steps - 1) as f64;
             let theta = pose.theta_rad - motion.turn_rate_radps * back_s;
             let distance = motion.speed_mps * back_s;
-            Pose::new(pose.x_m - distance * theta.cos(), pose.y_m - distance * theta.sin(), theta)
+            Pose::new(
+                pose.x_m - distance * theta.cos(),
+                pose.y_m - distance * theta.sin(),
+                theta,
+            )
         })
         .collect()
 }
@@ -311,7 +378,8 @@ fn value_noise(x: f64, y: f64) -> f32 {
     let (fx, fy) = (x - ix, y - iy);
     let smooth = |t: f64| t * t * (3.0 - 2.0 * t);
     let lattice = |i: f64, j: f64| {
-        let mut h = (i as i64 as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (j as i64 as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        let mut h = (i as i64 as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (j as i64 as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
         h ^= h >> 29;
         h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
         h ^= h >> 32;
@@ -336,7 +404,10 @@ mod tests {
         let r = renderer();
         let scene = Scene::chair_at(Pose::new(-1.8, 0.1, 0.2), 30.0, 11);
         assert_eq!(r.render(&scene).unwrap(), r.render(&scene).unwrap());
-        let other = Scene { seed: 12, ..scene.clone() };
+        let other = Scene {
+            seed: 12,
+            ..scene.clone()
+        };
         assert_ne!(r.render(&scene).unwrap(), r.render(&other).unwrap());
     }
 
@@ -369,15 +440,24 @@ mod tests {
     #[test]
     fn shadow_edge_darkens_the_shaded_side_only() {
         let r = renderer();
-        let edge = ShadowEdge { normal_rad: 0.0, offset_m: -1.0, shade_fraction: 0.2, penumbra_m: 0.02 };
-        let frame = Scene { shadow: Some(edge), ..Scene::empty(40.0, 5) };
+        let edge = ShadowEdge {
+            normal_rad: 0.0,
+            offset_m: -1.0,
+            shade_fraction: 0.2,
+            penumbra_m: 0.02,
+        };
+        let frame = Scene {
+            shadow: Some(edge),
+            ..Scene::empty(40.0, 5)
+        };
         let lit = r.render(&Scene::empty(40.0, 5)).unwrap();
         let shaded = r.render(&frame).unwrap();
         let pixel_at = |x: f64| r.camera().project(Vector3::new(x, 0.7, 0.0)).unwrap();
         let [u, v] = pixel_at(-0.6);
         assert!(shaded.get_pixel(u as u32, v as u32)[0] < lit.get_pixel(u as u32, v as u32)[0] / 2);
         let [u, v] = pixel_at(-2.0);
-        let diff = i32::from(shaded.get_pixel(u as u32, v as u32)[0]) - i32::from(lit.get_pixel(u as u32, v as u32)[0]);
+        let diff = i32::from(shaded.get_pixel(u as u32, v as u32)[0])
+            - i32::from(lit.get_pixel(u as u32, v as u32)[0]);
         assert!(diff.abs() < 12);
     }
 }

@@ -78,6 +78,9 @@ impl Scene {
 
     /// The site with no chair.
     pub fn empty(lux_klux: f64, seed: u64) -> Self {
-        Self { chair: None, ..Self::chair_at(Pose::default(), lux_klux, seed) }
+        Self {
+            chair: None,
+            ..Self::chair_at(Pose::default(), lux_klux, seed)
+        }
     }
 }

@@ -35,7 +35,14 @@ pub fn box_blur(values: &mut [f32], width: usize, height: usize, radius: usize) 
 }
 
 /// Running-sum box filter along one line of `len` values spaced `step` apart from `start`.
-fn blur_line(values: &mut [f32], start: usize, step: usize, len: usize, radius: usize, line: &mut Vec<f32>) {
+fn blur_line(
+    values: &mut [f32],
+    start: usize,
+    step: usize,
+    len: usize,
+    radius: usize,
+    line: &mut Vec<f32>,
+) {
     line.clear();
     line.extend((0..len).map(|i| values[start + i * step]));
     let at = |i: isize| line[i.clamp(0, len as isize - 1) as usize];
@@ -52,7 +59,10 @@ fn blur_line(values: &mut [f32], start: usize, step: usize, len: usize, radius: 
 /// half downwards, filling the neighbours in turn, so that whites grow with the light; a smaller
 /// share spreads isotropically (lens glare).
 pub fn bloom(signal_dn: &mut [f32], width: usize, height: usize) {
-    let mut glare: Vec<f32> = signal_dn.iter().map(|s| (s - FULL_SCALE_DN).max(0.0)).collect();
+    let mut glare: Vec<f32> = signal_dn
+        .iter()
+        .map(|s| (s - FULL_SCALE_DN).max(0.0))
+        .collect();
     if glare.iter().all(|e| *e == 0.0) {
         return;
     }
@@ -68,7 +78,12 @@ pub fn bloom(signal_dn: &mut [f32], width: usize, height: usize) {
 
 /// One direction of the column spill: each pixel passes half its excess (times the share the
 /// anti-blooming drain leaves) to the next.
-fn spill_column(signal_dn: &mut [f32], col: usize, width: usize, rows: impl Iterator<Item = usize>) {
+fn spill_column(
+    signal_dn: &mut [f32],
+    col: usize,
+    width: usize,
+    rows: impl Iterator<Item = usize>,
+) {
     let mut carry = 0.0;
     for row in rows {
         let value = &mut signal_dn[row * width + col];
@@ -95,7 +110,8 @@ pub fn quantise_with_noise(signal_dn: &[f32], width: u32, height: u32, seed: u64
 /// Passes a frame through a JPEG encoder and decoder at `quality` (1-100).
 pub fn jpeg_round_trip(frame: &GrayImage, quality: u8) -> Result<GrayImage, image::ImageError> {
     let mut bytes = Vec::new();
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, quality.clamp(1, 100)).encode_image(frame)?;
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, quality.clamp(1, 100))
+        .encode_image(frame)?;
     Ok(image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)?.to_luma8())
 }
 
@@ -120,9 +136,20 @@ mod tests {
         let mut signal = vec![10.0f32; 81];
         signal[40] = 2000.0;
         bloom(&mut signal, 9, 9);
-        assert!(signal[40 + 9] > FULL_SCALE_DN, "the pixel below saturates too: {}", signal[49]);
-        assert!(signal[40 - 9] > FULL_SCALE_DN, "and the one above: {}", signal[31]);
-        assert!(signal[41] > 10.0 && signal[41] < FULL_SCALE_DN, "glare only sideways");
+        assert!(
+            signal[40 + 9] > FULL_SCALE_DN,
+            "the pixel below saturates too: {}",
+            signal[49]
+        );
+        assert!(
+            signal[40 - 9] > FULL_SCALE_DN,
+            "and the one above: {}",
+            signal[31]
+        );
+        assert!(
+            signal[41] > 10.0 && signal[41] < FULL_SCALE_DN,
+            "glare only sideways"
+        );
         assert!(signal[0] == 10.0);
     }
 
@@ -132,7 +159,13 @@ mod tests {
         let bright = vec![200.0f32; 4096];
         let spread = |image: &GrayImage| {
             let mean = image.as_raw().iter().map(|v| f64::from(*v)).sum::<f64>() / 4096.0;
-            (image.as_raw().iter().map(|v| (f64::from(*v) - mean).powi(2)).sum::<f64>() / 4096.0).sqrt()
+            (image
+                .as_raw()
+                .iter()
+                .map(|v| (f64::from(*v) - mean).powi(2))
+                .sum::<f64>()
+                / 4096.0)
+                .sqrt()
         };
         let a = quantise_with_noise(&dark, 64, 64, 7);
         assert_eq!(a, quantise_with_noise(&dark, 64, 64, 7));

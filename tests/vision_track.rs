@@ -1,0 +1,69 @@
+//! Tracking a rendered 15 Hz docking approach, through a sudden change of light.
+
+mod common;
+
+use atrs::sim::sequences::docking_sequence;
+use atrs::vision::{Mode, TrackConfig, Tracker};
+use common::{nominal, pose_error};
+
+#[test]
+fn docking_sequence_with_a_sudden_20_to_90_klux_step_is_tracked_without_loss() {
+    let (calib, renderer, vision) = nominal();
+    // 1.8 m at 0.3 m/s is 90 frames; the step comes halfway.
+    let mut scenes = docking_sequence(&calib.site, 90, 20.0, 5);
+    for scene in &mut scenes[45..] {
+        scene.lux_klux = 90.0;
+    }
+    let mut tracker = Tracker::new(vision, TrackConfig::default());
+    let mut worst_error_m: f64 = 0.0;
+    for (index, scene) in scenes.iter().enumerate() {
+        let report = tracker.step(&renderer.render(scene).unwrap()).unwrap();
+        let truth = scene.chair.unwrap();
+        let (metres, radians) = pose_error(&report.outcome, truth)
+            .unwrap_or_else(|| panic!("frame {index} lost: {:?}", report.outcome));
+        assert!(
+            radians.to_degrees() < 1.0,
+            "frame {index}: heading off by {radians} rad"
+        );
+        worst_error_m = worst_error_m.max(metres);
+        let expected_mode = if index == 0 {
+            Mode::Locate
+        } else {
+            Mode::Track
+        };
+        assert_eq!(report.mode, expected_mode, "frame {index}");
+    }
+    assert!(
+        worst_error_m < 0.01,
+        "worst tracking error {worst_error_m} m"
+    );
+}
+
+#[test]
+fn after_the_chair_leaves_the_view_the_tracker_relocalises_when_it_returns() {
+    let (calib, renderer, vision) = nominal();
+    let mut scenes = docking_sequence(&calib.site, 12, 40.0, 9);
+    for scene in &mut scenes[4..7] {
+        scene.chair = None;
+    }
+    let mut tracker = Tracker::new(vision, TrackConfig::default());
+    let modes: Vec<(Mode, bool)> = scenes
+        .iter()
+        .map(|scene| {
+            let report = tracker.step(&renderer.render(scene).unwrap()).unwrap();
+            (report.mode, report.outcome.is_ok())
+        })
+        .collect();
+    assert!(
+        modes[4..7]
+            .iter()
+            .all(|(mode, found)| *mode == Mode::Locate && !found),
+        "{modes:?}"
+    );
+    assert_eq!(
+        modes[7],
+        (Mode::Locate, true),
+        "re-localised about the last pose"
+    );
+    assert_eq!(modes[8], (Mode::Track, true));
+}
