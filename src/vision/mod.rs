@@ -33,7 +33,7 @@ pub enum VisionError {
 }
 
 /// Localisation with its buffers: one per thread; the views are shared.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Vision {
     views: Arc<MatchViews>,
     localiser: Localiser,

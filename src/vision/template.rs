@@ -101,7 +101,7 @@ impl Template {
     /// The composite of aligned crops (each `side x side`, fiducial centred): every crop is
     /// z-normalised (so that differing light levels weigh alike) and the results averaged.
     pub fn from_aligned_crops(side: usize, crops: &[Vec<f32>]) -> Result<Self, TemplateError> {
-        if side < 3 || side % 2 == 0 {
+        if side < 3 || side.is_multiple_of(2) {
             return Err(TemplateError::BadSide { side });
         }
         if crops.is_empty() {

@@ -48,7 +48,7 @@ pub struct FrameReport {
 }
 
 /// The sequence tracker: windowed search between frames, localisation at the start and after a loss.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Tracker {
     vision: Vision,
     config: TrackConfig,

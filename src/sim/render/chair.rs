@@ -10,6 +10,8 @@ const ARMREST_ALBEDO: f32 = 0.05;
 const PRINT_BLACK_ALBEDO: f32 = 0.03;
 /// Albedo of a strap or hand over a fiducial.
 pub const OCCLUDER_ALBEDO: f32 = 0.45;
+/// Around a fiducial, this multiple of its outer radius counts as print (sampled finely).
+const PRINT_ZONE_PER_RADIUS: f64 = 1.3;
 /// Armrest pad width as a multiple of the fiducial's outer radius.
 const ARMREST_WIDTH_PER_RADIUS: f64 = 2.8;
 
@@ -21,6 +23,17 @@ pub struct ChairBox {
     pub albedo: f32,
     /// Index of the fiducial printed on its top face.
     pub fiducial: Option<usize>,
+}
+
+/// Where a chair-frame ray hits the chair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChairHit {
+    pub t: f64,
+    pub albedo: f32,
+    /// Index of the box hit.
+    pub part: usize,
+    /// On or near a printed fiducial.
+    pub on_print: bool,
 }
 
 /// The chair: boxes, the fiducial centres and the ring design.
@@ -96,26 +109,32 @@ impl ChairModel {
         model
     }
 
-    /// Albedo seen on the top face of a box at chair-frame point (x, y).
-    fn top_albedo(&self, part: &ChairBox, x: f64, y: f64) -> f32 {
+    /// Albedo seen on the top face of a box at chair-frame point (x, y), and whether the point
+    /// lies in a fiducial's print zone.
+    fn top_albedo(&self, part: &ChairBox, x: f64, y: f64) -> (f32, bool) {
         let Some(index) = part.fiducial else {
-            return part.albedo;
+            return (part.albedo, false);
         };
         let [fx, fy] = self.fiducials_chair_m[index];
-        ring_albedo(&self.rings, (x - fx).hypot(y - fy)).unwrap_or(part.albedo)
+        let radius = (x - fx).hypot(y - fy);
+        let on_print = radius <= PRINT_ZONE_PER_RADIUS * self.rings[0].radius_m;
+        (
+            ring_albedo(&self.rings, radius).unwrap_or(part.albedo),
+            on_print,
+        )
     }
 
-    /// Nearest hit of a chair-frame ray `origin + t dir` (t in (0, t_max)) and its albedo.
+    /// Nearest hit of a chair-frame ray `origin + t dir` with t in (0, t_max) (slab test).
     pub fn intersect(
         &self,
         origin: Vector3<f64>,
         dir: Vector3<f64>,
         t_max: f64,
-    ) -> Option<(f64, f32)> {
-        let mut best: Option<(f64, f32)> = None;
+    ) -> Option<ChairHit> {
+        let mut best: Option<ChairHit> = None;
         let inverse = Vector3::new(1.0 / dir.x, 1.0 / dir.y, 1.0 / dir.z);
-        for part in &self.boxes {
-            let (mut t_near, mut t_far) = (0.0f64, best.map_or(t_max, |b| b.0));
+        for (index, part) in self.boxes.iter().enumerate() {
+            let (mut t_near, mut t_far) = (0.0f64, best.map_or(t_max, |b| b.t));
             let mut entry_axis = usize::MAX;
             for axis in 0..3 {
                 let t0 = (part.min[axis] - origin[axis]) * inverse[axis];
@@ -131,12 +150,17 @@ impl ChairModel {
                 continue;
             }
             let hit = origin + dir * t_near;
-            let albedo = if entry_axis == 2 && dir.z < 0.0 {
+            let (albedo, on_print) = if entry_axis == 2 && dir.z < 0.0 {
                 self.top_albedo(part, hit.x, hit.y)
             } else {
-                part.albedo * side_shading(entry_axis)
+                (part.albedo * side_shading(entry_axis), false)
             };
-            best = Some((t_near, albedo));
+            best = Some(ChairHit {
+                t: t_near,
+                albedo,
+                part: index,
+                on_print,
+            });
         }
         best
     }

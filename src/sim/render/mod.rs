@@ -14,6 +14,19 @@ use crate::calib::{Calibration, Ring};
 use crate::camera::CameraModel;
 use crate::geometry::Pose;
 use chair::{ChairModel, ring_albedo};
+
+/// What a ray sees, to decide where a pixel needs more than its centre sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Surface {
+    Sky,
+    Ground,
+    /// A ground look-alike ring.
+    Ring,
+    /// A chair part (box index).
+    Part(usize),
+    /// The printed fiducial zone of a chair part.
+    Print(usize),
+}
 use image::GrayImage;
 use nalgebra::Vector3;
 pub use scene::{GroundRing, Motion, Occluder, Scene, ShadowEdge};
@@ -22,6 +35,8 @@ pub use scene::{GroundRing, Motion, Occluder, Scene, ShadowEdge};
 const SAMPLES_PER_SIDE: usize = 3;
 /// Pixels added around a projected bounding box (box edges bow under lens distortion).
 const FOOTPRINT_MARGIN_PX: f64 = 8.0;
+/// Around a ground ring, this multiple of its outer radius is sampled finely.
+const RING_ZONE_PER_RADIUS: f64 = 1.3;
 /// Albedo of the sky, seen above the horizon.
 const SKY_ALBEDO: f32 = 1.0;
 /// Far edge (towards the vehicle) and near edge of the lift platform, world x, metres.
@@ -136,16 +151,32 @@ impl Renderer {
         })
     }
 
+    /// The static site, 3 x 3 samples a pixel at ground points interpolated between the pixel
+    /// centres' ground points (the ground mapping is smooth, so no ray is cast again).
     fn render_background(&self) -> Vec<f32> {
         (0..self.width * self.height)
             .map(|i| {
                 let (u, v) = (i % self.width, i / self.width);
-                let mut sum = 0.0;
-                for (du, dv) in subsample_offsets() {
-                    let ray = self.subsample_ray(u, v, du, dv);
-                    sum += ground_hit(self.centre, &ray)
-                        .map_or(SKY_ALBEDO, |[x, y]| site_albedo(x, y));
+                let centre = self.ground_xy[i];
+                if centre[0].is_nan() {
+                    return SKY_ALBEDO;
                 }
+                let neighbour = |uu: usize, vv: usize| {
+                    let xy = self.ground_xy[vv * self.width + uu];
+                    if xy[0].is_nan() { centre } else { xy }
+                };
+                let right = neighbour((u + 1).min(self.width - 1), v);
+                let down = neighbour(u, (v + 1).min(self.height - 1));
+                let sum: f32 = subsample_offsets()
+                    .map(|(du, dv)| {
+                        let (du, dv) = (du as f32, dv as f32);
+                        let x =
+                            centre[0] + du * (right[0] - centre[0]) + dv * (down[0] - centre[0]);
+                        let y =
+                            centre[1] + du * (right[1] - centre[1]) + dv * (down[1] - centre[1]);
+                        site_albedo(f64::from(x), f64::from(y))
+                    })
+                    .sum();
                 sum / (SAMPLES_PER_SIDE * SAMPLES_PER_SIDE) as f32
             })
             .collect()
@@ -243,6 +274,9 @@ impl Renderer {
         (rect.u0 < rect.u1 && rect.v0 < rect.v1).then_some(rect)
     }
 
+    /// Re-renders a region: one centre sample a pixel to see what is there, then 3 x 3 samples
+    /// where it matters — across edges between surfaces, on print and look-alike rings, and on
+    /// the chair when it moves during the exposure. Plain ground keeps the static background.
     fn render_region(
         &self,
         region: PixelRect,
@@ -251,27 +285,70 @@ impl Renderer {
         poses: &[Pose],
         radiance: &mut [f32],
     ) {
+        let region_width = region.u1 - region.u0;
+        let pose = scene.chair.map(|_| poses[0]);
+        let centre: Vec<(f32, Surface)> = (region.v0..region.v1)
+            .flat_map(|v| (region.u0..region.u1).map(move |u| (u, v)))
+            .map(|(u, v)| self.shade(&self.rays[v * self.width + u], scene, chair, pose))
+            .collect();
+        let moving = poses.len() > 1;
+        let surface_at = |u: isize, v: isize| {
+            let inside = u >= region.u0 as isize
+                && u < region.u1 as isize
+                && v >= region.v0 as isize
+                && v < region.v1 as isize;
+            inside
+                .then(|| centre[(v as usize - region.v0) * region_width + u as usize - region.u0].1)
+        };
         for v in region.v0..region.v1 {
             for u in region.u0..region.u1 {
-                let mut sum = 0.0;
-                for (sample, (du, dv)) in subsample_offsets().enumerate() {
-                    let ray = self.subsample_ray(u, v, du, dv);
-                    let pose = scene.chair.map(|_| poses[sample % poses.len()]);
-                    sum += self.shade(&ray, scene, chair, pose);
-                }
-                radiance[v * self.width + u] = sum / (SAMPLES_PER_SIDE * SAMPLES_PER_SIDE) as f32;
+                let (value, surface) = centre[(v - region.v0) * region_width + (u - region.u0)];
+                let (ui, vi) = (u as isize, v as isize);
+                let on_edge = [(-1, 0), (1, 0), (0, -1), (0, 1)]
+                    .iter()
+                    .any(|(du, dv)| surface_at(ui + du, vi + dv).is_some_and(|s| s != surface));
+                let fine = on_edge
+                    || matches!(surface, Surface::Print(_) | Surface::Ring)
+                    || (moving && matches!(surface, Surface::Part(_)));
+                let index = v * self.width + u;
+                radiance[index] = match (fine, surface) {
+                    (true, _) => self.supersample(u, v, scene, chair, poses),
+                    (false, Surface::Ground | Surface::Sky) => radiance[index],
+                    (false, _) => value,
+                };
             }
         }
     }
 
-    /// Lit albedo seen along one world ray: the chair if it is nearer than the ground.
+    /// The mean of 3 x 3 samples of a pixel, spread over the exposure's poses.
+    fn supersample(
+        &self,
+        u: usize,
+        v: usize,
+        scene: &Scene,
+        chair: &ChairModel,
+        poses: &[Pose],
+    ) -> f32 {
+        let sum: f32 = subsample_offsets()
+            .enumerate()
+            .map(|(sample, (du, dv))| {
+                let pose = scene.chair.map(|_| poses[sample % poses.len()]);
+                self.shade(&self.subsample_ray(u, v, du, dv), scene, chair, pose)
+                    .0
+            })
+            .sum();
+        sum / (SAMPLES_PER_SIDE * SAMPLES_PER_SIDE) as f32
+    }
+
+    /// Lit albedo seen along one world ray, and what was hit: the chair if it is nearer than
+    /// the ground.
     fn shade(
         &self,
         ray: &Vector3<f64>,
         scene: &Scene,
         chair: &ChairModel,
         pose: Option<Pose>,
-    ) -> f32 {
+    ) -> (f32, Surface) {
         let ground_t = if ray.z < 0.0 {
             -self.centre.z / ray.z
         } else {
@@ -282,26 +359,35 @@ impl Renderer {
             let offset = self.centre - Vector3::new(pose.x_m, pose.y_m, 0.0);
             let to_chair =
                 |w: Vector3<f64>| Vector3::new(c * w.x + s * w.y, -s * w.x + c * w.y, w.z);
-            if let Some((t, albedo)) = chair.intersect(to_chair(offset), to_chair(*ray), ground_t) {
-                let hit = self.centre + ray * t;
-                return albedo * light_factor(scene.shadow, [hit.x, hit.y]);
+            if let Some(hit) = chair.intersect(to_chair(offset), to_chair(*ray), ground_t) {
+                let point = self.centre + ray * hit.t;
+                let surface = if hit.on_print {
+                    Surface::Print(hit.part)
+                } else {
+                    Surface::Part(hit.part)
+                };
+                return (
+                    hit.albedo * light_factor(scene.shadow, [point.x, point.y]),
+                    surface,
+                );
             }
         }
         if !ground_t.is_finite() {
-            return SKY_ALBEDO;
+            return (SKY_ALBEDO, Surface::Sky);
         }
         let hit = self.centre + ray * ground_t;
-        let albedo = scene
-            .ground_rings
-            .iter()
-            .find_map(|ring| {
-                ring_albedo(
-                    &self.rings,
-                    (hit.x - ring.xy_m[0]).hypot(hit.y - ring.xy_m[1]) / ring.scale,
-                )
+        let near_ring = scene.ground_rings.iter().find_map(|ring| {
+            let radius = (hit.x - ring.xy_m[0]).hypot(hit.y - ring.xy_m[1]) / ring.scale;
+            let zone = radius <= RING_ZONE_PER_RADIUS * self.rings[0].radius_m;
+            zone.then(|| {
+                ring_albedo(&self.rings, radius).unwrap_or_else(|| site_albedo(hit.x, hit.y))
             })
-            .unwrap_or_else(|| site_albedo(hit.x, hit.y));
-        albedo * light_factor(scene.shadow, [hit.x, hit.y])
+        });
+        let (albedo, surface) = match near_ring {
+            Some(albedo) => (albedo, Surface::Ring),
+            None => (site_albedo(hit.x, hit.y), Surface::Ground),
+        };
+        (albedo * light_factor(scene.shadow, [hit.x, hit.y]), surface)
     }
 }
 

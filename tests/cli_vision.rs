@@ -1,0 +1,169 @@
+//! The `atrs` vision commands as scripts use them: CONTRACT.md's JSON lines, and one clear line
+//! on stderr with a non-zero exit for bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn atrs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_atrs"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run atrs")
+}
+
+fn scratch_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("atrs-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn render(out: &Path, pose: &str) {
+    let output = atrs(&[
+        "render",
+        "--calib",
+        "calib",
+        &format!("--pose={pose}"),
+        "--lux",
+        "40",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
+fn json_lines(output: &Output) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
+        .collect()
+}
+
+#[test]
+fn locate_prints_the_contract_fields_for_each_image_in_order() {
+    let dir = scratch_dir("locate");
+    let (chair, empty) = (dir.join("b_chair.png"), dir.join("a_empty.png"));
+    render(&chair, "-1.7,0.05,0.1");
+    assert!(
+        atrs(&["render", "--no-chair", "--out", empty.to_str().unwrap()])
+            .status
+            .success()
+    );
+    let output = atrs(&[
+        "locate",
+        "--calib",
+        "calib",
+        chair.to_str().unwrap(),
+        empty.to_str().unwrap(),
+    ]);
+    assert!(output.status.success());
+    let lines = json_lines(&output);
+    assert_eq!(lines.len(), 2);
+    let found = &lines[0];
+    assert_eq!(found["frame"], "b_chair.png");
+    assert_eq!(found["found"], true);
+    assert!((found["pose"]["x_m"].as_f64().unwrap() + 1.7).abs() < 0.01);
+    assert!((found["pose"]["theta_rad"].as_f64().unwrap() - 0.1).abs() < 0.01);
+    for fiducial in found["fiducials"].as_array().unwrap() {
+        for key in ["u_px", "v_px", "x_m", "y_m", "nid", "margin", "contrast_dn"] {
+            assert!(fiducial[key].is_number(), "{key} in {fiducial}");
+        }
+    }
+    assert!(found["ms"].is_number());
+    assert_eq!(lines[1]["found"], false);
+    assert!(lines[1]["reason"].as_str().unwrap().contains("candidate"));
+    assert!(lines[1].get("pose").is_none());
+}
+
+#[test]
+fn locate_near_a_prior_finds_the_docked_chair() {
+    let dir = scratch_dir("near");
+    let docked = dir.join("docked.png");
+    render(&docked, "0,0,0");
+    let lines = json_lines(&atrs(&[
+        "locate",
+        "--near",
+        "0,0",
+        docked.to_str().unwrap(),
+    ]));
+    assert_eq!(lines[0]["found"], true);
+    assert!(lines[0]["pose"]["x_m"].as_f64().unwrap().abs() < 0.01);
+    // The default window is about the handoff site, 1.8 m away: not found there.
+    assert_eq!(
+        json_lines(&atrs(&["locate", docked.to_str().unwrap()]))[0]["found"],
+        false
+    );
+}
+
+#[test]
+fn track_prints_a_mode_per_frame() {
+    let dir = scratch_dir("track");
+    for (index, x) in [-1.8, -1.78, -1.76, -1.74].iter().enumerate() {
+        render(&dir.join(format!("{index:06}.png")), &format!("{x},0,0"));
+    }
+    let output = atrs(&["track", "--calib", "calib", dir.to_str().unwrap()]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let modes: Vec<String> = json_lines(&output)
+        .iter()
+        .map(|l| l["mode"].as_str().unwrap().to_owned())
+        .collect();
+    assert_eq!(modes, ["locate", "track", "track", "track"]);
+}
+
+#[test]
+fn an_unreadable_image_is_named_and_the_others_still_processed() {
+    let dir = scratch_dir("bad");
+    let (good, bad) = (dir.join("good.png"), dir.join("bad.png"));
+    render(&good, "-1.8,0,0");
+    std::fs::write(&bad, b"not a png").unwrap();
+    let output = atrs(&["locate", bad.to_str().unwrap(), good.to_str().unwrap()]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("bad.png") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+    assert_eq!(json_lines(&output).len(), 1);
+}
+
+#[test]
+fn a_wrong_size_image_and_a_missing_calibration_are_clear_errors() {
+    let dir = scratch_dir("size");
+    let small = dir.join("small.png");
+    image::GrayImage::new(320, 240).save(&small).unwrap();
+    let stderr =
+        String::from_utf8_lossy(&atrs(&["locate", small.to_str().unwrap()]).stderr).into_owned();
+    assert!(
+        stderr.contains("320x240") && stderr.contains("1024x768"),
+        "{stderr}"
+    );
+    let output = atrs(&["locate", "--calib", "/nonexistent", small.to_str().unwrap()]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("/nonexistent/camera.json") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn bad_flags_are_reported_not_panicked() {
+    let output = atrs(&["render", "--pose=1,2", "--out", "/tmp/x.png"]);
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("expected 3"));
+}
+
+#[test]
+fn no_subcommand_prints_the_help() {
+    let output = atrs(&[]);
+    assert!(output.status.success());
+    assert!(String::from_utf8_lossy(&output.stdout).contains("locate"));
+}
