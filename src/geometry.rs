@@ -44,8 +44,12 @@ impl Pose {
     }
 }
 
-/// Wraps an angle into [-pi, pi).
+/// Wraps an angle into [-pi, pi). Angles already there (nearly all, in control loops) return
+/// unchanged without the division.
 pub fn wrap_angle(angle_rad: f64) -> f64 {
+    if (-PI..PI).contains(&angle_rad) {
+        return angle_rad;
+    }
     (angle_rad + PI).rem_euclid(2.0 * PI) - PI
 }
 

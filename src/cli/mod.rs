@@ -3,6 +3,7 @@
 //! non-zero exit status here, with anyhow context naming the file.
 
 mod bench;
+mod montecarlo;
 mod output;
 mod render;
 mod vision_cmds;
@@ -32,6 +33,8 @@ enum Command {
     Render(render::RenderArgs),
     /// Time localisation and tracking on rendered frames.
     Bench(bench::BenchArgs),
+    /// The controller-only Monte Carlo study (the paper's Figs. 9-10, and beyond).
+    Montecarlo(montecarlo::MonteCarloArgs),
 }
 
 /// Arguments shared by the commands that read a calibration.
@@ -66,6 +69,7 @@ pub fn run() -> ExitCode {
         Some(Command::Track(args)) => vision_cmds::track(&args),
         Some(Command::Render(args)) => render::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),
+        Some(Command::Montecarlo(args)) => montecarlo::run(&args),
     };
     result.unwrap_or_else(|error| {
         eprintln!("atrs: {error:#}");

@@ -1,0 +1,292 @@
+//! The hybrid supervisor: an explicit state machine around the path follower and the recovery
+//! mode, with the safety aborts (leaving the rail corridor, no progress) and undocking.
+//!
+//! Idle -> Localising -> [Recovery(phase)] -> PathFollowing -> Docked | Aborted(reason);
+//! Docked -> Undocking -> Undocked. A missing estimate stops the chair for that step.
+
+use super::follower::PathFollower;
+use super::kinematics::{ChairLimits, Command, integrate_arc};
+use super::recovery::{Recovery, RecoveryPhase};
+use crate::calib::SiteCalib;
+use crate::geometry::Pose;
+use serde::Serialize;
+use std::fmt;
+
+/// Step of the forward simulation that predicts where the path follower will arrive, seconds.
+const PREDICTION_STEP_S: f64 = 1.0 / 15.0;
+/// The forward simulation gives up after this long (it is then a predicted miss), seconds.
+const PREDICTION_HORIZON_S: f64 = 60.0;
+
+/// Why the supervisor stopped the chair for good.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum AbortReason {
+    /// Outside the corridor the rails' clearance allows, at the platform edge.
+    LeftCorridor { y_m: f64, theta_rad: f64 },
+    /// No progress towards the dock for the configured time.
+    NoProgress,
+    /// The recovery manoeuvre took too long.
+    RecoveryTimeout,
+}
+
+/// The supervisor's state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum DockingState {
+    Idle,
+    Localising,
+    Recovery(RecoveryPhase),
+    PathFollowing,
+    Docked,
+    Undocking,
+    Undocked,
+    Aborted(AbortReason),
+}
+
+impl fmt::Display for DockingState {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Idle => write!(f, "idle"),
+            Self::Localising => write!(f, "looking for the chair"),
+            Self::Recovery(RecoveryPhase::FacePerpendicular) => write!(f, "recovering: turning to face the docking line"),
+            Self::Recovery(RecoveryPhase::CrossToAxis) => write!(f, "recovering: driving onto the docking line"),
+            Self::Recovery(RecoveryPhase::FaceAlong) => write!(f, "recovering: turning towards the lift"),
+            Self::PathFollowing => write!(f, "docking"),
+            Self::Docked => write!(f, "docked"),
+            Self::Undocking => write!(f, "undocking"),
+            Self::Undocked => write!(f, "undocked at the handoff site"),
+            Self::Aborted(AbortReason::LeftCorridor { y_m, .. }) => write!(f, "stopped: {:.0} cm off the line at the platform edge", y_m.abs() * 100.0),
+            Self::Aborted(AbortReason::NoProgress) => write!(f, "stopped: no progress towards the lift"),
+            Self::Aborted(AbortReason::RecoveryTimeout) => write!(f, "stopped: recovery took too long"),
+        }
+    }
+}
+
+/// The supervisor's configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisorConfig {
+    pub follower: PathFollower,
+    pub limits: ChairLimits,
+    /// Handoff pose and tolerance box: outside it, recovery runs first.
+    pub handoff_pose: Pose,
+    pub handoff_tolerance: [f64; 3],
+    /// Success at x = 0 (site.json `dock_tolerance`).
+    pub dock_tolerance_y_m: f64,
+    pub dock_tolerance_theta_rad: f64,
+    /// World x where the wheels enter between the rails.
+    pub platform_edge_x_m: f64,
+    /// Lateral clearance between wheels and rails (the paper's 4 cm).
+    pub rail_clearance_m: f64,
+    /// Consecutive out-of-corridor estimates before aborting (one noisy fix is not enough).
+    pub corridor_violations_to_abort: usize,
+    /// Recovery also runs when the forward simulation predicts a miss (beyond the paper).
+    pub predictive_recovery: bool,
+    /// A predicted arrival error beyond this fraction of the dock tolerance is a predicted miss.
+    pub predicted_miss_fraction: f64,
+    /// Prediction is re-checked while path following until this world x (then it is too late
+    /// to recover), metres.
+    pub last_recovery_x_m: f64,
+    /// Abort when x has advanced less than `min_progress_m` over `progress_window_s`.
+    pub progress_window_s: f64,
+    pub min_progress_m: f64,
+    /// Abort a recovery that lasts longer than this, seconds.
+    pub max_recovery_s: f64,
+}
+
+impl SupervisorConfig {
+    pub fn for_site(site: &SiteCalib, follower: PathFollower) -> Self {
+        Self {
+            follower,
+            limits: ChairLimits::default(),
+            handoff_pose: site.handoff_pose,
+            handoff_tolerance: site.handoff_tolerance,
+            dock_tolerance_y_m: site.dock_tolerance.y_m,
+            dock_tolerance_theta_rad: site.dock_tolerance.theta_rad,
+            platform_edge_x_m: -0.55,
+            rail_clearance_m: 0.04,
+            corridor_violations_to_abort: 3,
+            predictive_recovery: true,
+            predicted_miss_fraction: 0.5,
+            last_recovery_x_m: -1.0,
+            progress_window_s: 10.0,
+            min_progress_m: 0.05,
+            max_recovery_s: 60.0,
+        }
+    }
+}
+
+/// The hybrid docking supervisor.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    config: SupervisorConfig,
+    state: DockingState,
+    recovery: Option<Recovery>,
+    corridor_violations: usize,
+    /// Elapsed time in the current state, seconds.
+    state_time_s: f64,
+    /// (time, x) at the start of the current progress window.
+    progress_mark: (f64, f64),
+}
+
+impl Supervisor {
+    pub fn new(config: SupervisorConfig) -> Self {
+        Self { config, state: DockingState::Idle, recovery: None, corridor_violations: 0, state_time_s: 0.0, progress_mark: (0.0, f64::NEG_INFINITY) }
+    }
+
+    pub fn state(&self) -> DockingState {
+        self.state
+    }
+
+    pub fn config(&self) -> &SupervisorConfig {
+        &self.config
+    }
+
+    /// Begins a docking: the next estimate decides between recovery and path following.
+    pub fn start_docking(&mut self) {
+        self.enter(DockingState::Localising);
+    }
+
+    /// Begins undocking from the dock: reverse along the axis to the handoff pose.
+    pub fn start_undocking(&mut self) {
+        self.enter(DockingState::Undocking);
+    }
+
+    /// Stops whatever runs; the supervisor idles.
+    pub fn stop(&mut self) {
+        self.enter(DockingState::Idle);
+    }
+
+    fn enter(&mut self, state: DockingState) {
+        self.state = state;
+        self.state_time_s = 0.0;
+        self.progress_mark = (0.0, f64::NEG_INFINITY);
+        self.corridor_violations = 0;
+        if !matches!(state, DockingState::Recovery(_)) {
+            self.recovery = None;
+        }
+    }
+
+    /// One control step from the current estimate (`None`: no fix this frame, which stops the
+    /// chair for this step).
+    pub fn step(&mut self, estimate: Option<Pose>, dt_s: f64) -> Command {
+        self.state_time_s += dt_s;
+        let Some(pose) = estimate else {
+            return Command::STOP;
+        };
+        let command = match self.state {
+            DockingState::Idle | DockingState::Docked | DockingState::Undocked | DockingState::Aborted(_) => Command::STOP,
+            DockingState::Localising => self.choose_approach(&pose),
+            DockingState::Recovery(_) => self.recover(&pose),
+            DockingState::PathFollowing => self.follow(&pose),
+            DockingState::Undocking => self.undock(&pose),
+        };
+        command.limited(&self.config.limits)
+    }
+
+    fn choose_approach(&mut self, pose: &Pose) -> Command {
+        if self.needs_recovery(pose) {
+            self.begin_recovery(pose);
+            self.recover(pose)
+        } else {
+            self.enter(DockingState::PathFollowing);
+            self.follow(pose)
+        }
+    }
+
+    fn begin_recovery(&mut self, pose: &Pose) {
+        let recovery = Recovery::start(pose, self.config.limits);
+        self.enter(DockingState::Recovery(recovery.phase()));
+        self.recovery = Some(recovery);
+    }
+
+    /// Outside the handoff box (the paper's trigger), or a predicted miss (beyond it).
+    fn needs_recovery(&self, pose: &Pose) -> bool {
+        let h = self.config.handoff_pose;
+        let [tx, ty, tt] = self.config.handoff_tolerance;
+        let outside = (pose.x_m - h.x_m).abs() > tx || (pose.y_m - h.y_m).abs() > ty || (pose.theta_rad - h.theta_rad).abs() > tt;
+        outside || (self.config.predictive_recovery && self.predicts_miss(pose))
+    }
+
+    /// Forward-simulates the noise-free path follower from `pose` to x = 0.
+    pub fn predicted_arrival(&self, pose: &Pose) -> Option<Pose> {
+        let mut simulated = *pose;
+        let mut elapsed_s = 0.0;
+        while simulated.x_m < 0.0 {
+            simulated = integrate_arc(simulated, self.config.follower.step(&simulated), PREDICTION_STEP_S);
+            elapsed_s += PREDICTION_STEP_S;
+            if elapsed_s > PREDICTION_HORIZON_S {
+                return None;
+            }
+        }
+        Some(simulated)
+    }
+
+    fn predicts_miss(&self, pose: &Pose) -> bool {
+        let fraction = self.config.predicted_miss_fraction;
+        self.predicted_arrival(pose).is_none_or(|arrival| {
+            arrival.y_m.abs() > fraction * self.config.dock_tolerance_y_m || arrival.theta_rad.abs() > fraction * self.config.dock_tolerance_theta_rad
+        })
+    }
+
+    fn recover(&mut self, pose: &Pose) -> Command {
+        if self.state_time_s > self.config.max_recovery_s {
+            self.enter(DockingState::Aborted(AbortReason::RecoveryTimeout));
+            return Command::STOP;
+        }
+        let Some(recovery) = self.recovery.as_mut() else {
+            self.begin_recovery(pose);
+            return Command::STOP;
+        };
+        match recovery.step(pose) {
+            Some(command) => {
+                self.state = DockingState::Recovery(recovery.phase());
+                command
+            }
+            None => {
+                self.enter(DockingState::PathFollowing);
+                self.follow(pose)
+            }
+        }
+    }
+
+    fn follow(&mut self, pose: &Pose) -> Command {
+        if pose.x_m >= 0.0 {
+            self.enter(DockingState::Docked);
+            return Command::STOP;
+        }
+        if let Some(reason) = self.safety_abort(pose) {
+            self.enter(DockingState::Aborted(reason));
+            return Command::STOP;
+        }
+        if self.config.predictive_recovery && pose.x_m < self.config.last_recovery_x_m && self.predicts_miss(pose) {
+            self.begin_recovery(pose);
+            return self.recover(pose);
+        }
+        self.config.follower.step(pose)
+    }
+
+    /// The corridor check at the platform edge and the progress check.
+    fn safety_abort(&mut self, pose: &Pose) -> Option<AbortReason> {
+        let in_corridor = pose.y_m.abs() <= self.config.rail_clearance_m && pose.theta_rad.abs() <= self.config.dock_tolerance_theta_rad;
+        if pose.x_m >= self.config.platform_edge_x_m && !in_corridor {
+            self.corridor_violations += 1;
+            if self.corridor_violations >= self.config.corridor_violations_to_abort {
+                return Some(AbortReason::LeftCorridor { y_m: pose.y_m, theta_rad: pose.theta_rad });
+            }
+        } else {
+            self.corridor_violations = 0;
+        }
+        if pose.x_m > self.progress_mark.1 + self.config.min_progress_m {
+            self.progress_mark = (self.state_time_s, pose.x_m);
+        } else if self.state_time_s - self.progress_mark.0 > self.config.progress_window_s {
+            return Some(AbortReason::NoProgress);
+        }
+        None
+    }
+
+    fn undock(&mut self, pose: &Pose) -> Command {
+        if pose.x_m <= self.config.handoff_pose.x_m {
+            self.enter(DockingState::Undocked);
+            return Command::STOP;
+        }
+        self.config.follower.reversing().step(pose)
+    }
+}
