@@ -2,7 +2,9 @@
 //! otherwise; progress on stderr).
 
 use super::CalibArg;
-use crate::sim::montecarlo::{ControllerKind, Gains, NoisePreset, Row, StartBox, StudyConfig, run_study, write_plots};
+use crate::sim::montecarlo::{
+    ControllerKind, Gains, NoisePreset, Row, StartBox, StudyConfig, run_study, write_plots,
+};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -56,11 +58,13 @@ fn parse_list(text: &str) -> Result<GainList, String> {
     let values = match text.split(':').collect::<Vec<_>>()[..] {
         [start, stop, step] => {
             let (start, stop, step) = (number(start)?, number(stop)?, number(step)?);
-            if !(step > 0.0) || stop < start {
+            if step.is_nan() || step <= 0.0 || stop < start {
                 return Err(format!("`{text}`: need start <= stop and a positive step"));
             }
             let count = ((stop - start) / step + 1e-9).floor() as usize + 1;
-            (0..count).map(|i| ((start + i as f64 * step) * 1e9).round() / 1e9).collect()
+            (0..count)
+                .map(|i| ((start + i as f64 * step) * 1e9).round() / 1e9)
+                .collect()
         }
         [_] => text.split(',').map(number).collect::<Result<Vec<_>, _>>()?,
         _ => return Err(format!("`{text}`: a comma list or start:stop:step")),
@@ -73,7 +77,14 @@ fn parse_list(text: &str) -> Result<GainList, String> {
 
 fn parse_start_box(text: &str) -> Result<[f64; 4], String> {
     let parts: Vec<&str> = text.split([',', ':']).collect();
-    let values: Vec<f64> = parts.iter().map(|s| s.trim().parse::<f64>().map_err(|e| format!("`{text}`: {e}"))).collect::<Result<_, _>>()?;
+    let values: Vec<f64> = parts
+        .iter()
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|e| format!("`{text}`: {e}"))
+        })
+        .collect::<Result<_, _>>()?;
     match values[..] {
         [x0, x1, y0, y1] if x0 <= x1 && y0 <= y1 && x1 < 0.0 => Ok([x0, x1, y0, y1]),
         [_, _, _, _] => Err(format!("`{text}`: need X0 <= X1 < 0 and Y0 <= Y1")),
@@ -90,37 +101,66 @@ struct Document<'a> {
     rows: &'a [Row],
 }
 
-fn study_config(args: &MonteCarloArgs, site: &crate::calib::SiteCalib) -> anyhow::Result<StudyConfig> {
+fn study_config(
+    args: &MonteCarloArgs,
+    site: &crate::calib::SiteCalib,
+) -> anyhow::Result<StudyConfig> {
     let kp = &args.kp.0;
     let kd: Vec<f64> = match (&args.kd, args.controller) {
         (_, ControllerKind::P) => vec![0.0; kp.len()],
         (None, _) => kp.iter().map(|k| 2.0 * k.sqrt()).collect(),
         (Some(GainList(list)), _) if list.len() == 1 => vec![list[0]; kp.len()],
         (Some(GainList(list)), _) if list.len() == kp.len() => list.clone(),
-        (Some(GainList(list)), _) => anyhow::bail!("--kd has {} values for {} kp values: give one, or one per kp", list.len(), kp.len()),
+        (Some(GainList(list)), _) => anyhow::bail!(
+            "--kd has {} values for {} kp values: give one, or one per kp",
+            list.len(),
+            kp.len()
+        ),
     };
     anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
     let mut config = StudyConfig::paper(site);
     config.trials = args.trials;
     config.seed = args.seed;
     config.controller = args.controller;
-    config.gains = kp.iter().zip(&kd).map(|(&kp, &kd)| Gains { kp, kd }).collect();
+    config.gains = kp
+        .iter()
+        .zip(&kd)
+        .map(|(&kp, &kd)| Gains { kp, kd })
+        .collect();
     config.noise = args.noise.model();
     if let Some(latency) = args.latency {
         config.noise.latency_frames = usize::from(latency);
     }
     if let Some([x0, x1, y0, y1]) = args.start_box {
-        config.start_box = StartBox { x_m: [x0, x1], y_m: [y0, y1], ..StartBox::default() };
+        config.start_box = StartBox {
+            x_m: [x0, x1],
+            y_m: [y0, y1],
+            ..StartBox::default()
+        };
     }
     Ok(config)
 }
 
 fn table(rows: &[Row]) -> String {
-    let mut text = format!("{:<8} {:>5} {:>6} {:>8} {:>10} {:>19} {:>8} {:>8} {:>8} {:>8}\n", "control", "kp", "kd", "trials", "success", "95% interval", "lateral", "heading", "timeout", "aborted");
+    let mut text = format!(
+        "{:<8} {:>5} {:>6} {:>8} {:>10} {:>19} {:>8} {:>8} {:>8} {:>8} {:>9} {:>7}\n",
+        "control",
+        "kp",
+        "kd",
+        "trials",
+        "success",
+        "95% interval",
+        "lateral",
+        "heading",
+        "timeout",
+        "aborted",
+        "recovered",
+        "time s"
+    );
     for row in rows {
         let f = &row.failures;
         text += &format!(
-            "{:<8} {:>5.2} {:>6.3} {:>8} {:>9.2}% {:>8.2}% - {:>6.2}% {:>8} {:>8} {:>8} {:>8}\n",
+            "{:<8} {:>5.2} {:>6.3} {:>8} {:>9.2}% {:>8.2}% - {:>6.2}% {:>8} {:>8} {:>8} {:>8} {:>9} {:>7.1}\n",
             format!("{:?}", row.controller).to_lowercase(),
             row.kp,
             row.kd,
@@ -131,7 +171,9 @@ fn table(rows: &[Row]) -> String {
             f.lateral,
             f.heading,
             f.timeout,
-            f.aborted
+            f.aborted,
+            row.recoveries,
+            row.mean_time_s
         );
     }
     text
@@ -147,7 +189,10 @@ pub fn run(args: &MonteCarloArgs) -> anyhow::Result<ExitCode> {
     }
     let pool = pool.build().context("cannot start the worker threads")?;
     let bar = ProgressBar::new((config.trials * config.gains.len()) as u64);
-    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed_precise}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed_precise}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
     let start = Instant::now();
     let rows = pool.install(|| run_study(&config, &|done| bar.inc(done as u64)));
     let elapsed_s = start.elapsed().as_secs_f64();
@@ -155,14 +200,24 @@ pub fn run(args: &MonteCarloArgs) -> anyhow::Result<ExitCode> {
     let text = table(&rows);
     if args.json {
         eprint!("{text}");
-        let document = Document { trials: config.trials, seed: config.seed, elapsed_s, noise: config.noise, rows: &rows };
+        let document = Document {
+            trials: config.trials,
+            seed: config.seed,
+            elapsed_s,
+            noise: config.noise,
+            rows: &rows,
+        };
         println!("{}", serde_json::to_string(&document)?);
     } else {
         print!("{text}");
-        println!("{} trials in {elapsed_s:.2} s", config.trials * config.gains.len());
+        println!(
+            "{} trials in {elapsed_s:.2} s",
+            config.trials * config.gains.len()
+        );
     }
     if let Some(dir) = &args.plot {
-        write_plots(&config, &rows, dir).with_context(|| format!("cannot write the plots in {}", dir.display()))?;
+        write_plots(&config, &rows, dir)
+            .with_context(|| format!("cannot write the plots in {}", dir.display()))?;
         eprintln!("plots written to {}", dir.display());
     }
     Ok(ExitCode::SUCCESS)

@@ -24,7 +24,11 @@ pub struct SpeedProfile {
 impl SpeedProfile {
     /// The paper's profile: constant speed.
     pub fn constant(speed_mps: f64) -> Self {
-        Self { cruise_mps: speed_mps, min_mps: speed_mps, slow_at_lateral_m: f64::INFINITY }
+        Self {
+            cruise_mps: speed_mps,
+            min_mps: speed_mps,
+            slow_at_lateral_m: f64::INFINITY,
+        }
     }
 
     /// Speed for the current lateral and heading errors, interpolated between cruise and min.
@@ -32,7 +36,9 @@ impl SpeedProfile {
         if !self.slow_at_lateral_m.is_finite() {
             return self.cruise_mps;
         }
-        let badness = (pose.y_m.abs() / self.slow_at_lateral_m).max(pose.theta_rad.abs() / 0.5).min(1.0);
+        let badness = (pose.y_m.abs() / self.slow_at_lateral_m)
+            .max(pose.theta_rad.abs() / 0.5)
+            .min(1.0);
         self.cruise_mps - (self.cruise_mps - self.min_mps) * badness
     }
 }
@@ -56,12 +62,21 @@ impl PathFollower {
     }
 
     pub fn new(kp: f64, kd: f64, profile: SpeedProfile) -> Self {
-        Self { kp, kd, profile, direction: 1.0, limits: ChairLimits::default() }
+        Self {
+            kp,
+            kd,
+            profile,
+            direction: 1.0,
+            limits: ChairLimits::default(),
+        }
     }
 
     /// The same law driven backwards.
     pub fn reversing(self) -> Self {
-        Self { direction: -1.0, ..self }
+        Self {
+            direction: -1.0,
+            ..self
+        }
     }
 
     /// One control step from the pose estimate (eq. 14, saturated to the limits).
@@ -70,7 +85,11 @@ impl PathFollower {
     }
 
     /// [`Self::step`] for loops that already hold `(sin, cos)` of the estimate's heading.
-    pub fn step_with_sin_cos(&self, estimate: &Pose, (sin_theta, cos_theta): (f64, f64)) -> Command {
+    pub fn step_with_sin_cos(
+        &self,
+        estimate: &Pose,
+        (sin_theta, cos_theta): (f64, f64),
+    ) -> Command {
         let v = self.direction * self.profile.speed_mps(estimate);
         if cos_theta < COS_THETA_GUARD {
             // Facing (nearly) across or away from the path: turn back towards heading 0.
@@ -102,9 +121,16 @@ mod tests {
     fn pd_converges_without_overshoot_where_p_only_overshoots_and_crosses_the_axis() {
         let start = Pose::new(-6.0, 0.2, 0.0);
         let pd = drive(&PathFollower::critically_damped(1.0, 0.3), start);
-        assert!(pd.iter().all(|y| *y > -0.002), "PD crossed the axis: min {}", pd.iter().cloned().fold(f64::INFINITY, f64::min));
+        assert!(
+            pd.iter().all(|y| *y > -0.002),
+            "PD crossed the axis: min {}",
+            pd.iter().cloned().fold(f64::INFINITY, f64::min)
+        );
         assert!(pd.last().unwrap().abs() < 0.01);
-        let p_only = drive(&PathFollower::new(1.0, 0.0, SpeedProfile::constant(0.3)), start);
+        let p_only = drive(
+            &PathFollower::new(1.0, 0.0, SpeedProfile::constant(0.3)),
+            start,
+        );
         assert!(p_only.iter().any(|y| *y < -0.05), "P-only should overshoot");
     }
 
@@ -136,12 +162,19 @@ mod tests {
         for _ in 0..150 {
             pose = integrate_arc(pose, follower.step(&pose), 1.0 / 15.0);
         }
-        assert!(pose.x_m < -2.5 && pose.y_m.abs() < 0.01 && pose.theta_rad.abs() < 0.02, "{pose:?}");
+        assert!(
+            pose.x_m < -2.5 && pose.y_m.abs() < 0.01 && pose.theta_rad.abs() < 0.02,
+            "{pose:?}"
+        );
     }
 
     #[test]
     fn the_speed_profile_slows_when_far_from_the_path() {
-        let profile = SpeedProfile { cruise_mps: 0.3, min_mps: 0.15, slow_at_lateral_m: 0.3 };
+        let profile = SpeedProfile {
+            cruise_mps: 0.3,
+            min_mps: 0.15,
+            slow_at_lateral_m: 0.3,
+        };
         assert_eq!(profile.speed_mps(&Pose::new(-1.0, 0.0, 0.0)), 0.3);
         assert_eq!(profile.speed_mps(&Pose::new(-1.0, 0.6, 0.0)), 0.15);
     }

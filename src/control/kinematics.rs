@@ -16,7 +16,10 @@ pub struct ChairLimits {
 
 impl Default for ChairLimits {
     fn default() -> Self {
-        Self { max_speed_mps: 0.3, max_turn_rate_radps: 0.25 }
+        Self {
+            max_speed_mps: 0.3,
+            max_turn_rate_radps: 0.25,
+        }
     }
 }
 
@@ -28,10 +31,16 @@ pub struct Command {
 }
 
 impl Command {
-    pub const STOP: Self = Self { speed_mps: 0.0, turn_rate_radps: 0.0 };
+    pub const STOP: Self = Self {
+        speed_mps: 0.0,
+        turn_rate_radps: 0.0,
+    };
 
     pub fn new(speed_mps: f64, turn_rate_radps: f64) -> Self {
-        Self { speed_mps, turn_rate_radps }
+        Self {
+            speed_mps,
+            turn_rate_radps,
+        }
     }
 
     /// The command clamped to the limits; a non-finite component becomes a stop.
@@ -40,8 +49,12 @@ impl Command {
             return Self::STOP;
         }
         Self {
-            speed_mps: self.speed_mps.clamp(-limits.max_speed_mps, limits.max_speed_mps),
-            turn_rate_radps: self.turn_rate_radps.clamp(-limits.max_turn_rate_radps, limits.max_turn_rate_radps),
+            speed_mps: self
+                .speed_mps
+                .clamp(-limits.max_speed_mps, limits.max_speed_mps),
+            turn_rate_radps: self
+                .turn_rate_radps
+                .clamp(-limits.max_turn_rate_radps, limits.max_turn_rate_radps),
         }
     }
 }
@@ -55,7 +68,12 @@ pub fn integrate_arc(pose: Pose, command: Command, dt_s: f64) -> Pose {
 
 /// [`integrate_arc`] for loops that already hold `(sin, cos)` of the start heading: returns the
 /// end pose and `(sin, cos)` of its heading, so each step costs one `sin_cos`.
-pub fn advance(pose: Pose, start_sin_cos: (f64, f64), command: Command, dt_s: f64) -> (Pose, (f64, f64)) {
+pub fn advance(
+    pose: Pose,
+    start_sin_cos: (f64, f64),
+    command: Command,
+    dt_s: f64,
+) -> (Pose, (f64, f64)) {
     let (v, omega) = (command.speed_mps, command.turn_rate_radps);
     let turn = omega * dt_s;
     let theta_end = pose.theta_rad + turn;
@@ -65,9 +83,15 @@ pub fn advance(pose: Pose, start_sin_cos: (f64, f64), command: Command, dt_s: f6
         (v * dt_s * cos_start, v * dt_s * sin_start)
     } else {
         let radius = v / omega;
-        (radius * (end_sin_cos.0 - sin_start), -radius * (end_sin_cos.1 - cos_start))
+        (
+            radius * (end_sin_cos.0 - sin_start),
+            -radius * (end_sin_cos.1 - cos_start),
+        )
     };
-    (Pose::new(pose.x_m + dx, pose.y_m + dy, wrap_angle(theta_end)), end_sin_cos)
+    (
+        Pose::new(pose.x_m + dx, pose.y_m + dy, wrap_angle(theta_end)),
+        end_sin_cos,
+    )
 }
 
 /// Turns up to this size are applied to (sin, cos) by angle addition with Taylor series (their
@@ -107,7 +131,10 @@ mod tests {
         for _ in 0..steps {
             pose = integrate_arc(pose, Command::new(0.3, 0.25), quarter_s / steps as f64);
         }
-        assert!((pose.x_m - 1.2).abs() < 1e-12 && (pose.y_m - 1.2).abs() < 1e-12, "{pose:?}");
+        assert!(
+            (pose.x_m - 1.2).abs() < 1e-12 && (pose.y_m - 1.2).abs() < 1e-12,
+            "{pose:?}"
+        );
         assert!((pose.theta_rad - PI / 2.0).abs() < 1e-12);
     }
 
@@ -125,7 +152,10 @@ mod tests {
         for (theta, turn) in [(0.3, 0.0167), (-2.9, -0.025), (1.2, 1e-6)] {
             let (s, c) = rotated_sin_cos(f64::sin_cos(theta), turn).unwrap();
             let (s_ref, c_ref) = f64::sin_cos(theta + turn);
-            assert!((s - s_ref).abs() < 2e-15 && (c - c_ref).abs() < 2e-15, "{theta} {turn}");
+            assert!(
+                (s - s_ref).abs() < 2e-15 && (c - c_ref).abs() < 2e-15,
+                "{theta} {turn}"
+            );
         }
         assert!(rotated_sin_cos((0.0, 1.0), 0.05).is_none());
     }
@@ -139,7 +169,10 @@ mod tests {
     #[test]
     fn limits_clamp_and_reject_non_finite_commands() {
         let limits = ChairLimits::default();
-        assert_eq!(Command::new(1.0, -3.0).limited(&limits), Command::new(0.3, -0.25));
+        assert_eq!(
+            Command::new(1.0, -3.0).limited(&limits),
+            Command::new(0.3, -0.25)
+        );
         assert_eq!(Command::new(f64::NAN, 0.1).limited(&limits), Command::STOP);
     }
 }

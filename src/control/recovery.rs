@@ -43,8 +43,17 @@ pub struct Recovery {
 impl Recovery {
     pub fn start(estimate: &Pose, limits: ChairLimits) -> Self {
         let start_side = if estimate.y_m >= 0.0 { 1.0 } else { -1.0 };
-        let phase = if estimate.y_m.abs() <= LATERAL_DONE_M { RecoveryPhase::FaceAlong } else { RecoveryPhase::FacePerpendicular };
-        Self { phase, crossing_heading_rad: -start_side * FRAC_PI_2, start_side, limits }
+        let phase = if estimate.y_m.abs() <= LATERAL_DONE_M {
+            RecoveryPhase::FaceAlong
+        } else {
+            RecoveryPhase::FacePerpendicular
+        };
+        Self {
+            phase,
+            crossing_heading_rad: -start_side * FRAC_PI_2,
+            start_side,
+            limits,
+        }
     }
 
     pub fn phase(&self) -> RecoveryPhase {
@@ -55,7 +64,9 @@ impl Recovery {
     pub fn step(&mut self, estimate: &Pose) -> Option<Command> {
         loop {
             let command = match self.phase {
-                RecoveryPhase::FacePerpendicular => self.rotate_towards(estimate, self.crossing_heading_rad),
+                RecoveryPhase::FacePerpendicular => {
+                    self.rotate_towards(estimate, self.crossing_heading_rad)
+                }
                 RecoveryPhase::CrossToAxis => self.cross(estimate),
                 RecoveryPhase::FaceAlong => self.rotate_towards(estimate, 0.0),
             };
@@ -108,7 +119,17 @@ mod tests {
             steps += 1;
             assert!(steps < 2000, "recovery did not finish");
         }
-        assert_eq!(phases, [RecoveryPhase::FacePerpendicular, RecoveryPhase::CrossToAxis, RecoveryPhase::FaceAlong]);
-        assert!(pose.y_m.abs() <= 0.015 && pose.theta_rad.abs() <= 0.03, "{pose:?}");
+        assert_eq!(
+            phases,
+            [
+                RecoveryPhase::FacePerpendicular,
+                RecoveryPhase::CrossToAxis,
+                RecoveryPhase::FaceAlong
+            ]
+        );
+        assert!(
+            pose.y_m.abs() <= 0.015 && pose.theta_rad.abs() <= 0.03,
+            "{pose:?}"
+        );
     }
 }

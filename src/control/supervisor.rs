@@ -16,6 +16,8 @@ use std::fmt;
 const PREDICTION_STEP_S: f64 = 1.0 / 15.0;
 /// The forward simulation gives up after this long (it is then a predicted miss), seconds.
 const PREDICTION_HORIZON_S: f64 = 60.0;
+/// While path following, the prediction is re-checked this often, seconds.
+const PREDICTION_PERIOD_S: f64 = 1.0;
 
 /// Why the supervisor stopped the chair for good.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -46,16 +48,30 @@ impl fmt::Display for DockingState {
         match self {
             Self::Idle => write!(f, "idle"),
             Self::Localising => write!(f, "looking for the chair"),
-            Self::Recovery(RecoveryPhase::FacePerpendicular) => write!(f, "recovering: turning to face the docking line"),
-            Self::Recovery(RecoveryPhase::CrossToAxis) => write!(f, "recovering: driving onto the docking line"),
-            Self::Recovery(RecoveryPhase::FaceAlong) => write!(f, "recovering: turning towards the lift"),
+            Self::Recovery(RecoveryPhase::FacePerpendicular) => {
+                write!(f, "recovering: turning to face the docking line")
+            }
+            Self::Recovery(RecoveryPhase::CrossToAxis) => {
+                write!(f, "recovering: driving onto the docking line")
+            }
+            Self::Recovery(RecoveryPhase::FaceAlong) => {
+                write!(f, "recovering: turning towards the lift")
+            }
             Self::PathFollowing => write!(f, "docking"),
             Self::Docked => write!(f, "docked"),
             Self::Undocking => write!(f, "undocking"),
             Self::Undocked => write!(f, "undocked at the handoff site"),
-            Self::Aborted(AbortReason::LeftCorridor { y_m, .. }) => write!(f, "stopped: {:.0} cm off the line at the platform edge", y_m.abs() * 100.0),
-            Self::Aborted(AbortReason::NoProgress) => write!(f, "stopped: no progress towards the lift"),
-            Self::Aborted(AbortReason::RecoveryTimeout) => write!(f, "stopped: recovery took too long"),
+            Self::Aborted(AbortReason::LeftCorridor { y_m, .. }) => write!(
+                f,
+                "stopped: {:.0} cm off the line at the platform edge",
+                y_m.abs() * 100.0
+            ),
+            Self::Aborted(AbortReason::NoProgress) => {
+                write!(f, "stopped: no progress towards the lift")
+            }
+            Self::Aborted(AbortReason::RecoveryTimeout) => {
+                write!(f, "stopped: recovery took too long")
+            }
         }
     }
 }
@@ -124,11 +140,21 @@ pub struct Supervisor {
     state_time_s: f64,
     /// (time, x) at the start of the current progress window.
     progress_mark: (f64, f64),
+    /// State time of the last prediction check.
+    last_prediction_s: f64,
 }
 
 impl Supervisor {
     pub fn new(config: SupervisorConfig) -> Self {
-        Self { config, state: DockingState::Idle, recovery: None, corridor_violations: 0, state_time_s: 0.0, progress_mark: (0.0, f64::NEG_INFINITY) }
+        Self {
+            config,
+            state: DockingState::Idle,
+            recovery: None,
+            corridor_violations: 0,
+            state_time_s: 0.0,
+            progress_mark: (0.0, f64::NEG_INFINITY),
+            last_prediction_s: 0.0,
+        }
     }
 
     pub fn state(&self) -> DockingState {
@@ -159,6 +185,7 @@ impl Supervisor {
         self.state_time_s = 0.0;
         self.progress_mark = (0.0, f64::NEG_INFINITY);
         self.corridor_violations = 0;
+        self.last_prediction_s = 0.0;
         if !matches!(state, DockingState::Recovery(_)) {
             self.recovery = None;
         }
@@ -172,7 +199,10 @@ impl Supervisor {
             return Command::STOP;
         };
         let command = match self.state {
-            DockingState::Idle | DockingState::Docked | DockingState::Undocked | DockingState::Aborted(_) => Command::STOP,
+            DockingState::Idle
+            | DockingState::Docked
+            | DockingState::Undocked
+            | DockingState::Aborted(_) => Command::STOP,
             DockingState::Localising => self.choose_approach(&pose),
             DockingState::Recovery(_) => self.recover(&pose),
             DockingState::PathFollowing => self.follow(&pose),
@@ -201,28 +231,46 @@ impl Supervisor {
     fn needs_recovery(&self, pose: &Pose) -> bool {
         let h = self.config.handoff_pose;
         let [tx, ty, tt] = self.config.handoff_tolerance;
-        let outside = (pose.x_m - h.x_m).abs() > tx || (pose.y_m - h.y_m).abs() > ty || (pose.theta_rad - h.theta_rad).abs() > tt;
+        let outside = (pose.x_m - h.x_m).abs() > tx
+            || (pose.y_m - h.y_m).abs() > ty
+            || (pose.theta_rad - h.theta_rad).abs() > tt;
         outside || (self.config.predictive_recovery && self.predicts_miss(pose))
     }
 
-    /// Forward-simulates the noise-free path follower from `pose` to x = 0.
-    pub fn predicted_arrival(&self, pose: &Pose) -> Option<Pose> {
+    /// Forward-simulates the noise-free path follower from `pose`: the poses where it reaches
+    /// the platform edge and x = 0 (`None` if it does not within the horizon).
+    pub fn predicted_arrival(&self, pose: &Pose) -> Option<(Pose, Pose)> {
         let mut simulated = *pose;
+        let mut at_edge = (pose.x_m >= self.config.platform_edge_x_m).then_some(*pose);
         let mut elapsed_s = 0.0;
         while simulated.x_m < 0.0 {
-            simulated = integrate_arc(simulated, self.config.follower.step(&simulated), PREDICTION_STEP_S);
+            simulated = integrate_arc(
+                simulated,
+                self.config.follower.step(&simulated),
+                PREDICTION_STEP_S,
+            );
+            if at_edge.is_none() && simulated.x_m >= self.config.platform_edge_x_m {
+                at_edge = Some(simulated);
+            }
             elapsed_s += PREDICTION_STEP_S;
             if elapsed_s > PREDICTION_HORIZON_S {
                 return None;
             }
         }
-        Some(simulated)
+        at_edge.map(|edge| (edge, simulated))
     }
 
+    /// A miss: predicted outside a fraction of the rail corridor at the platform edge, or of the
+    /// dock tolerance at x = 0.
     fn predicts_miss(&self, pose: &Pose) -> bool {
         let fraction = self.config.predicted_miss_fraction;
-        self.predicted_arrival(pose).is_none_or(|arrival| {
-            arrival.y_m.abs() > fraction * self.config.dock_tolerance_y_m || arrival.theta_rad.abs() > fraction * self.config.dock_tolerance_theta_rad
+        let outside = |p: &Pose, y_m: f64| {
+            p.y_m.abs() > fraction * y_m
+                || p.theta_rad.abs() > fraction * self.config.dock_tolerance_theta_rad
+        };
+        self.predicted_arrival(pose).is_none_or(|(edge, dock)| {
+            outside(&edge, self.config.rail_clearance_m)
+                || outside(&dock, self.config.dock_tolerance_y_m)
         })
     }
 
@@ -256,20 +304,29 @@ impl Supervisor {
             self.enter(DockingState::Aborted(reason));
             return Command::STOP;
         }
-        if self.config.predictive_recovery && pose.x_m < self.config.last_recovery_x_m && self.predicts_miss(pose) {
-            self.begin_recovery(pose);
-            return self.recover(pose);
+        let check_due = self.state_time_s - self.last_prediction_s >= PREDICTION_PERIOD_S;
+        if self.config.predictive_recovery && check_due && pose.x_m < self.config.last_recovery_x_m
+        {
+            self.last_prediction_s = self.state_time_s;
+            if self.predicts_miss(pose) {
+                self.begin_recovery(pose);
+                return self.recover(pose);
+            }
         }
         self.config.follower.step(pose)
     }
 
     /// The corridor check at the platform edge and the progress check.
     fn safety_abort(&mut self, pose: &Pose) -> Option<AbortReason> {
-        let in_corridor = pose.y_m.abs() <= self.config.rail_clearance_m && pose.theta_rad.abs() <= self.config.dock_tolerance_theta_rad;
+        let in_corridor = pose.y_m.abs() <= self.config.rail_clearance_m
+            && pose.theta_rad.abs() <= self.config.dock_tolerance_theta_rad;
         if pose.x_m >= self.config.platform_edge_x_m && !in_corridor {
             self.corridor_violations += 1;
             if self.corridor_violations >= self.config.corridor_violations_to_abort {
-                return Some(AbortReason::LeftCorridor { y_m: pose.y_m, theta_rad: pose.theta_rad });
+                return Some(AbortReason::LeftCorridor {
+                    y_m: pose.y_m,
+                    theta_rad: pose.theta_rad,
+                });
             }
         } else {
             self.corridor_violations = 0;
@@ -288,5 +345,165 @@ impl Supervisor {
             return Command::STOP;
         }
         self.config.follower.reversing().step(pose)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calib::Calibration;
+    use crate::control::SpeedProfile;
+
+    const DT_S: f64 = 1.0 / 15.0;
+
+    fn supervisor() -> Supervisor {
+        let site = Calibration::nominal().unwrap().site;
+        Supervisor::new(SupervisorConfig::for_site(
+            &site,
+            PathFollower::new(1.0, 2.0, SpeedProfile::constant(0.3)),
+        ))
+    }
+
+    /// Runs the closed loop on perfect estimates; returns the final pose, the states visited and
+    /// the last command sent while moving.
+    fn run(
+        supervisor: &mut Supervisor,
+        start: Pose,
+        max_steps: usize,
+    ) -> (Pose, Vec<DockingState>, Command) {
+        let mut pose = start;
+        let mut states = vec![supervisor.state()];
+        let mut last_moving = Command::STOP;
+        for _ in 0..max_steps {
+            let command = supervisor.step(Some(pose), DT_S);
+            if command != Command::STOP {
+                last_moving = command;
+            }
+            if states.last() != Some(&supervisor.state()) {
+                states.push(supervisor.state());
+            }
+            if matches!(
+                supervisor.state(),
+                DockingState::Docked | DockingState::Undocked | DockingState::Aborted(_)
+            ) {
+                break;
+            }
+            pose = integrate_arc(pose, command, DT_S);
+        }
+        (pose, states, last_moving)
+    }
+
+    #[test]
+    fn recovery_docks_a_gross_error_start() {
+        let mut s = supervisor();
+        s.start_docking();
+        let (pose, states, _) = run(&mut s, Pose::new(-1.8, 0.9, 80f64.to_radians()), 3000);
+        assert_eq!(s.state(), DockingState::Docked, "{states:?}");
+        assert!(states.contains(&DockingState::Recovery(RecoveryPhase::CrossToAxis)));
+        assert!(
+            pose.y_m.abs() <= 0.04 && pose.theta_rad.abs() <= 0.2618,
+            "{pose:?}"
+        );
+    }
+
+    #[test]
+    fn a_start_inside_the_box_that_would_miss_is_recovered_first() {
+        let mut s = supervisor();
+        s.start_docking();
+        // Inside the handoff box, but heading away: PD alone cannot make the corridor.
+        let start = Pose::new(-1.4, 0.45, 0.45);
+        assert!(s.predicts_miss(&start));
+        let (_, states, _) = run(&mut s, start, 3000);
+        assert!(matches!(states[2], DockingState::Recovery(_)), "{states:?}");
+        assert_eq!(s.state(), DockingState::Docked);
+    }
+
+    #[test]
+    fn the_chair_arrives_at_the_dock_with_clearly_positive_speed() {
+        let mut s = supervisor();
+        s.start_docking();
+        let (_, _, last) = run(&mut s, Pose::new(-1.8, 0.1, 0.0), 2000);
+        assert_eq!(s.state(), DockingState::Docked);
+        assert!(last.speed_mps >= 0.25, "arrival speed {}", last.speed_mps);
+    }
+
+    #[test]
+    fn leaving_the_corridor_at_the_platform_edge_aborts_and_stops() {
+        let mut s = supervisor();
+        s.start_docking();
+        s.step(Some(Pose::new(-1.8, 0.0, 0.0)), DT_S);
+        assert_eq!(s.state(), DockingState::PathFollowing);
+        // One noisy fix outside the corridor is tolerated...
+        assert_ne!(
+            s.step(Some(Pose::new(-0.5, 0.08, 0.0)), DT_S),
+            Command::STOP
+        );
+        assert_ne!(
+            s.step(Some(Pose::new(-0.49, 0.0, 0.0)), DT_S),
+            Command::STOP
+        );
+        // ...three in a row are not.
+        for _ in 0..3 {
+            s.step(Some(Pose::new(-0.48, 0.08, 0.0)), DT_S);
+        }
+        assert!(
+            matches!(
+                s.state(),
+                DockingState::Aborted(AbortReason::LeftCorridor { .. })
+            ),
+            "{:?}",
+            s.state()
+        );
+        assert_eq!(
+            s.step(Some(Pose::new(-0.47, 0.0, 0.0)), DT_S),
+            Command::STOP,
+            "aborted stays stopped"
+        );
+    }
+
+    #[test]
+    fn no_progress_towards_the_dock_aborts() {
+        let mut s = supervisor();
+        s.start_docking();
+        let stuck = Pose::new(-0.9, 0.0, 0.0);
+        for _ in 0..(15 * 11) {
+            s.step(Some(stuck), DT_S);
+        }
+        assert_eq!(s.state(), DockingState::Aborted(AbortReason::NoProgress));
+    }
+
+    #[test]
+    fn a_missing_estimate_stops_the_chair_for_that_step() {
+        let mut s = supervisor();
+        s.start_docking();
+        assert_ne!(s.step(Some(Pose::new(-1.8, 0.0, 0.0)), DT_S), Command::STOP);
+        assert_eq!(s.step(None, DT_S), Command::STOP);
+        assert_eq!(s.state(), DockingState::PathFollowing);
+    }
+
+    #[test]
+    fn undocking_reverses_out_to_the_handoff_pose() {
+        let mut s = supervisor();
+        s.start_undocking();
+        let (pose, _, last) = run(&mut s, Pose::new(0.0, 0.01, 0.02), 1000);
+        assert_eq!(s.state(), DockingState::Undocked);
+        assert!(last.speed_mps < 0.0);
+        assert!(
+            (pose.x_m + 1.8).abs() < 0.03 && pose.y_m.abs() < 0.01,
+            "{pose:?}"
+        );
+    }
+
+    #[test]
+    fn every_state_reads_as_plain_language() {
+        assert_eq!(DockingState::PathFollowing.to_string(), "docking");
+        let aborted = DockingState::Aborted(AbortReason::LeftCorridor {
+            y_m: 0.06,
+            theta_rad: 0.0,
+        });
+        assert_eq!(
+            aborted.to_string(),
+            "stopped: 6 cm off the line at the platform edge"
+        );
     }
 }

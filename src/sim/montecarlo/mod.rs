@@ -1,13 +1,13 @@
 //! The controller-only Monte Carlo study (PAPER_NOTES, "Results to reproduce", Figs. 9-10):
 //! kinematics, noise and limits, no images. Each trial draws from its own generator, seeded from
-//! (study seed, row, trial), so results are identical whatever the thread count.
+//! (study seed, trial), so results are identical whatever the thread count.
 
 mod plots;
 mod trial;
 
 use crate::calib::SiteCalib;
 use crate::control::ChairLimits;
-pub use plots::write_plots;
+pub use plots::{PlotError, write_plots};
 use rayon::prelude::*;
 use serde::Serialize;
 pub use trial::{TrialOutcome, TrialResult, run_trial};
@@ -64,7 +64,12 @@ impl NoisePreset {
             Self::Vision => (0.003, 0.3, 0.05, 1),
             Self::Harsh => (0.02, 3.0, 0.10, 2),
         };
-        NoiseModel { position_sigma_m, heading_sigma_rad: f64::to_radians(heading_deg), actuation_sigma, latency_frames }
+        NoiseModel {
+            position_sigma_m,
+            heading_sigma_rad: f64::to_radians(heading_deg),
+            actuation_sigma,
+            latency_frames,
+        }
     }
 }
 
@@ -79,7 +84,11 @@ pub struct StartBox {
 impl Default for StartBox {
     /// The paper's: the 1 m square about the handoff pose, heading ~ N(0, 0.1 rad).
     fn default() -> Self {
-        Self { x_m: [-2.3, -1.3], y_m: [-0.5, 0.5], heading_sigma_rad: 0.1 }
+        Self {
+            x_m: [-2.3, -1.3],
+            y_m: [-0.5, 0.5],
+            heading_sigma_rad: 0.1,
+        }
     }
 }
 
@@ -110,7 +119,13 @@ pub struct StudyConfig {
 impl StudyConfig {
     /// The paper's study: 25,000 trials per gain, kp 0.1:2.0:0.1 with kd = 2 sqrt(kp).
     pub fn paper(site: &SiteCalib) -> Self {
-        let gains = (1..=20).map(|i| i as f64 / 10.0).map(|kp| Gains { kp, kd: 2.0 * f64::sqrt(kp) }).collect();
+        let gains = (1..=20)
+            .map(|i| i as f64 / 10.0)
+            .map(|kp| Gains {
+                kp,
+                kd: 2.0 * f64::sqrt(kp),
+            })
+            .collect();
         Self {
             trials: 25_000,
             seed: 1,
@@ -151,6 +166,10 @@ pub struct Row {
     pub reliability: f64,
     pub ci95: [f64; 2],
     pub failures: Failures,
+    /// Trials in which the hybrid supervisor ran its recovery mode.
+    pub recoveries: usize,
+    /// Mean simulated time of the successful trials, seconds.
+    pub mean_time_s: f64,
 }
 
 /// The Wilson score interval at 95 % for `successes` of `trials`.
@@ -171,11 +190,17 @@ pub fn wilson_interval(successes: usize, trials: usize) -> [f64; 2] {
 struct Tally {
     successes: usize,
     failures: Failures,
+    recoveries: usize,
+    success_time_s: f64,
 }
 
 impl Tally {
-    fn add(&mut self, outcome: TrialOutcome) {
-        match outcome {
+    fn add(&mut self, trial: &TrialResult) {
+        self.recoveries += usize::from(trial.recovered);
+        if trial.outcome == TrialOutcome::Success {
+            self.success_time_s += trial.duration_s;
+        }
+        match trial.outcome {
             TrialOutcome::Success => self.successes += 1,
             TrialOutcome::Lateral => self.failures.lateral += 1,
             TrialOutcome::Heading => self.failures.heading += 1,
@@ -190,6 +215,8 @@ impl Tally {
         self.failures.heading += other.failures.heading;
         self.failures.timeout += other.failures.timeout;
         self.failures.aborted += other.failures.aborted;
+        self.recoveries += other.recoveries;
+        self.success_time_s += other.success_time_s;
         self
     }
 }
@@ -197,7 +224,9 @@ impl Tally {
 /// Runs every row on the current rayon pool; `progress(trials_done)` is called per chunk.
 pub fn run_study(config: &StudyConfig, progress: &(dyn Fn(usize) + Sync)) -> Vec<Row> {
     let chunks_per_row = config.trials.div_ceil(TRIALS_PER_CHUNK);
-    let units: Vec<(usize, usize)> = (0..config.gains.len()).flat_map(|row| (0..chunks_per_row).map(move |chunk| (row, chunk))).collect();
+    let units: Vec<(usize, usize)> = (0..config.gains.len())
+        .flat_map(|row| (0..chunks_per_row).map(move |chunk| (row, chunk)))
+        .collect();
     let tallies: Vec<(usize, Tally)> = units
         .par_iter()
         .map(|&(row, chunk)| {
@@ -205,7 +234,7 @@ pub fn run_study(config: &StudyConfig, progress: &(dyn Fn(usize) + Sync)) -> Vec
             let last = (first + TRIALS_PER_CHUNK).min(config.trials);
             let mut tally = Tally::default();
             for trial in first..last {
-                tally.add(run_trial(config, row, trial, false).outcome);
+                tally.add(&run_trial(config, row, trial, false));
             }
             progress(last - first);
             (row, tally)
@@ -216,7 +245,10 @@ pub fn run_study(config: &StudyConfig, progress: &(dyn Fn(usize) + Sync)) -> Vec
         .iter()
         .enumerate()
         .map(|(row, gains)| {
-            let tally = tallies.iter().filter(|(r, _)| *r == row).fold(Tally::default(), |acc, (_, t)| acc.merge(*t));
+            let tally = tallies
+                .iter()
+                .filter(|(r, _)| *r == row)
+                .fold(Tally::default(), |acc, (_, t)| acc.merge(*t));
             Row {
                 controller: config.controller,
                 kp: gains.kp,
@@ -226,6 +258,8 @@ pub fn run_study(config: &StudyConfig, progress: &(dyn Fn(usize) + Sync)) -> Vec
                 reliability: tally.successes as f64 / config.trials.max(1) as f64,
                 ci95: wilson_interval(tally.successes, config.trials),
                 failures: tally.failures,
+                recoveries: tally.recoveries,
+                mean_time_s: tally.success_time_s / tally.successes.max(1) as f64,
             }
         })
         .collect()
@@ -238,8 +272,11 @@ mod tests {
     #[test]
     fn wilson_interval_matches_known_values() {
         let [lo, hi] = wilson_interval(20_213, 25_000);
-        assert!((lo - 0.8036).abs() < 1e-3 && (hi - 0.8134).abs() < 1e-3, "{lo} {hi}");
+        assert!(
+            (lo - 0.8036).abs() < 1e-3 && (hi - 0.8134).abs() < 1e-3,
+            "{lo} {hi}"
+        );
         let [lo, hi] = wilson_interval(10, 10);
-        assert!(hi == 1.0 && lo > 0.69 && lo < 0.73);
+        assert!((hi - 1.0).abs() < 1e-12 && lo > 0.69 && lo < 0.73);
     }
 }

@@ -1,3 +1,296 @@
-//! placeholder
-use super::{Row, StudyConfig};
-pub fn write_plots(_c: &StudyConfig, _r: &[Row], _d: &std::path::Path) -> anyhow::Result<()> { Ok(()) }
+//! The study's figures as PNG (plotters, with an embedded font so no system fonts are needed):
+//! reliability against kp with 95 % intervals (the paper's Fig. 10), start poses by outcome
+//! (Fig. 9) and sample trajectories. Outcomes differ by marker shape as well as colour.
+
+use super::{Row, StudyConfig, TrialOutcome, run_trial};
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Figure size, pixels.
+const FIGURE_PX: (u32, u32) = (900, 600);
+/// Trials drawn in the start-pose figure and trajectories drawn in the paths figure.
+const STARTS_SHOWN: usize = 3000;
+const PATHS_SHOWN: usize = 40;
+/// The gain whose starts and paths are drawn is the swept one closest to the paper's.
+const PAPER_KP: f64 = 0.5;
+const FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
+const SUCCESS_COLOUR: RGBColor = RGBColor(0, 114, 178);
+const FAILURE_COLOUR: RGBColor = RGBColor(213, 94, 0);
+
+/// Errors while drawing or saving a figure.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// The embedded font could not be registered.
+    #[error("the embedded font is invalid")]
+    Font,
+    /// Plotters failed to draw.
+    #[error("drawing {figure}: {message}")]
+    Draw {
+        figure: &'static str,
+        message: String,
+    },
+    /// The PNG could not be written.
+    #[error("writing {}: {source}", path.display())]
+    Save {
+        path: std::path::PathBuf,
+        #[source]
+        source: image::ImageError,
+    },
+    /// The output folder could not be created.
+    #[error("creating {}: {source}", path.display())]
+    Folder {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Writes `reliability_vs_kp.png`, `start_poses.png` and `trajectories.png` into `dir`.
+pub fn write_plots(config: &StudyConfig, rows: &[Row], dir: &Path) -> Result<(), PlotError> {
+    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+        .map_err(|_| PlotError::Font)?;
+    std::fs::create_dir_all(dir).map_err(|source| PlotError::Folder {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let Some(row) = (0..rows.len()).min_by(|a, b| {
+        (rows[*a].kp - PAPER_KP)
+            .abs()
+            .total_cmp(&(rows[*b].kp - PAPER_KP).abs())
+    }) else {
+        return Ok(());
+    };
+    figure(dir, "reliability_vs_kp.png", |area| {
+        reliability_figure(area, rows)
+    })?;
+    let trials: Vec<_> = (0..STARTS_SHOWN.min(config.trials))
+        .map(|t| run_trial(config, row, t, t < PATHS_SHOWN))
+        .collect();
+    let title = format!(
+        "{:?} kp = {:.2}, kd = {:.2}",
+        rows[row].controller, rows[row].kp, rows[row].kd
+    )
+    .to_lowercase();
+    figure(dir, "start_poses.png", |area| {
+        starts_figure(area, &trials, &title)
+    })?;
+    figure(dir, "trajectories.png", |area| {
+        paths_figure(area, &trials[..PATHS_SHOWN.min(trials.len())], &title)
+    })
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+type DrawResult = Result<(), Box<dyn std::error::Error + 'static>>;
+
+fn figure(
+    dir: &Path,
+    name: &'static str,
+    draw: impl FnOnce(&Area) -> DrawResult,
+) -> Result<(), PlotError> {
+    let mut pixels = vec![0u8; (FIGURE_PX.0 * FIGURE_PX.1 * 3) as usize];
+    {
+        let area = BitMapBackend::with_buffer(&mut pixels, FIGURE_PX).into_drawing_area();
+        let drawn = area
+            .fill(&WHITE)
+            .map_err(|e| e.to_string())
+            .and_then(|_| draw(&area).map_err(|e| e.to_string()))
+            .and_then(|_| area.present().map_err(|e| e.to_string()));
+        drawn.map_err(|message| PlotError::Draw {
+            figure: name,
+            message,
+        })?;
+    }
+    let path = dir.join(name);
+    let image =
+        image::RgbImage::from_raw(FIGURE_PX.0, FIGURE_PX.1, pixels).ok_or(PlotError::Draw {
+            figure: name,
+            message: "buffer size".into(),
+        })?;
+    image
+        .save(&path)
+        .map_err(|source| PlotError::Save { path, source })
+}
+
+fn reliability_figure(area: &Area, rows: &[Row]) -> DrawResult {
+    let max_kp = rows.iter().map(|r| r.kp).fold(0.0, f64::max) + 0.1;
+    let min_reliability = rows.iter().map(|r| r.ci95[0]).fold(1.0, f64::min);
+    let floor = (min_reliability * 100.0 - 5.0).clamp(0.0, 95.0);
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "Docking reliability against kp (95 % Wilson intervals)",
+            ("sans-serif", 24),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..max_kp, floor..100.5)?;
+    chart
+        .configure_mesh()
+        .x_desc("kp")
+        .y_desc("success (%)")
+        .label_style(("sans-serif", 16))
+        .draw()?;
+    let points: Vec<(f64, f64)> = rows.iter().map(|r| (r.kp, 100.0 * r.reliability)).collect();
+    chart
+        .draw_series(LineSeries::new(
+            points.clone(),
+            SUCCESS_COLOUR.stroke_width(2),
+        ))?
+        .label(format!("{:?}", rows[0].controller).to_lowercase())
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], SUCCESS_COLOUR));
+    chart.draw_series(rows.iter().map(|r| {
+        ErrorBar::new_vertical(
+            r.kp,
+            100.0 * r.ci95[0],
+            100.0 * r.reliability,
+            100.0 * r.ci95[1],
+            SUCCESS_COLOUR.filled(),
+            8,
+        )
+    }))?;
+    chart.draw_series(
+        points
+            .iter()
+            .map(|p| Circle::new(*p, 4, SUCCESS_COLOUR.filled())),
+    )?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .label_font(("sans-serif", 16))
+        .draw()?;
+    Ok(())
+}
+
+fn starts_figure(area: &Area, trials: &[super::TrialResult], title: &str) -> DrawResult {
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            format!("Start poses by outcome, {title}"),
+            ("sans-serif", 24),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-2.4..-1.2, -0.55..0.55)?;
+    chart
+        .configure_mesh()
+        .x_desc("start x (m)")
+        .y_desc("start y (m)")
+        .label_style(("sans-serif", 16))
+        .draw()?;
+    let (ok, failed): (Vec<_>, Vec<_>) = trials
+        .iter()
+        .partition(|t| t.outcome == TrialOutcome::Success);
+    chart
+        .draw_series(
+            ok.iter()
+                .map(|t| Circle::new((t.start.x_m, t.start.y_m), 2, SUCCESS_COLOUR.filled())),
+        )?
+        .label(format!("docked ({})", ok.len()))
+        .legend(|(x, y)| Circle::new((x + 10, y), 4, SUCCESS_COLOUR.filled()));
+    chart
+        .draw_series(failed.iter().map(|t| {
+            Cross::new(
+                (t.start.x_m, t.start.y_m),
+                4,
+                FAILURE_COLOUR.stroke_width(2),
+            )
+        }))?
+        .label(format!("missed ({})", failed.len()))
+        .legend(|(x, y)| Cross::new((x + 10, y), 5, FAILURE_COLOUR.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .label_font(("sans-serif", 16))
+        .draw()?;
+    Ok(())
+}
+
+fn paths_figure(area: &Area, trials: &[super::TrialResult], title: &str) -> DrawResult {
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("Sample trajectories, {title}"), ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-2.4..0.1, -1.0..1.0)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style(("sans-serif", 16))
+        .draw()?;
+    for trial in trials {
+        let points: Vec<(f64, f64)> = trial.path.iter().map(|p| (p.x_m, p.y_m)).collect();
+        let success = trial.outcome == TrialOutcome::Success;
+        let style = if success {
+            SUCCESS_COLOUR.stroke_width(1)
+        } else {
+            FAILURE_COLOUR.stroke_width(3)
+        };
+        chart.draw_series(LineSeries::new(points, style))?;
+    }
+    // The dock tolerance at x = 0.
+    chart
+        .draw_series(LineSeries::new(
+            [(0.0, -0.04), (0.0, 0.04)],
+            BLACK.stroke_width(4),
+        ))?
+        .label("dock: |y| <= 4 cm")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(4)));
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            [(0.0, 0.0), (0.0, 0.0)],
+            SUCCESS_COLOUR,
+        )))?
+        .label("docked (thin)")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], SUCCESS_COLOUR.stroke_width(1)));
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            [(0.0, 0.0), (0.0, 0.0)],
+            FAILURE_COLOUR,
+        )))?
+        .label("missed (thick)")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], FAILURE_COLOUR.stroke_width(3)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .label_font(("sans-serif", 16))
+        .draw()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calib::Calibration;
+    use crate::sim::montecarlo::{ControllerKind, Gains, run_study};
+
+    #[test]
+    fn the_three_figures_are_written_as_png() {
+        let mut config = StudyConfig::paper(&Calibration::nominal().unwrap().site);
+        config.trials = 200;
+        config.controller = ControllerKind::Hybrid;
+        config.gains = vec![Gains { kp: 0.5, kd: 1.41 }, Gains { kp: 1.0, kd: 2.0 }];
+        let rows = run_study(&config, &|_| {});
+        let dir = std::env::temp_dir().join(format!("atrs-plots-{}", std::process::id()));
+        write_plots(&config, &rows, &dir).unwrap();
+        for name in [
+            "reliability_vs_kp.png",
+            "start_poses.png",
+            "trajectories.png",
+        ] {
+            let image = image::open(dir.join(name)).unwrap().to_rgb8();
+            assert_eq!(image.dimensions(), FIGURE_PX);
+            assert!(
+                image
+                    .pixels()
+                    .any(|p| p.0 == [SUCCESS_COLOUR.0, SUCCESS_COLOUR.1, SUCCESS_COLOUR.2]),
+                "{name} shows data"
+            );
+        }
+    }
+}
