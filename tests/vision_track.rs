@@ -2,6 +2,7 @@
 
 mod common;
 
+use atrs::sim::render::ShadowEdge;
 use atrs::sim::sequences::docking_sequence;
 use atrs::vision::{Mode, TrackConfig, Tracker};
 use common::{nominal, pose_error};
@@ -66,4 +67,36 @@ fn after_the_chair_leaves_the_view_the_tracker_relocalises_when_it_returns() {
         "re-localised about the last pose"
     );
     assert_eq!(modes[8], (Mode::Track, true));
+}
+
+#[test]
+fn a_shadow_sweeping_across_the_moving_chair_never_gives_a_wrong_pose() {
+    let (calib, renderer, vision) = nominal();
+    let mut scenes = docking_sequence(&calib.site, 40, 60.0, 13);
+    for (k, scene) in scenes.iter_mut().enumerate() {
+        // A cloud edge crossing the site sideways at 0.4 m/s.
+        let offset_m = -0.9 + 0.4 * k as f64 / 15.0;
+        scene.shadow = Some(ShadowEdge {
+            normal_rad: std::f64::consts::FRAC_PI_2,
+            offset_m,
+            shade_fraction: 0.15,
+            penumbra_m: 0.05,
+        });
+    }
+    let mut tracker = Tracker::new(vision, TrackConfig::default());
+    let mut found = 0;
+    for (index, scene) in scenes.iter().enumerate() {
+        let report = tracker.step(&renderer.render(scene).unwrap()).unwrap();
+        if let Some((metres, radians)) = pose_error(&report.outcome, scene.chair.unwrap()) {
+            assert!(
+                metres < 0.03 && radians < 0.0524,
+                "frame {index}: wrong pose, {metres} m off"
+            );
+            found += 1;
+        }
+    }
+    assert!(
+        found >= 36,
+        "found {found} of 40 frames under the sweeping shadow"
+    );
 }

@@ -161,6 +161,22 @@ impl WarpLut {
         }
     }
 
+    /// Warps the whole grid into an 8-bit image (the unwarped overhead view the UI shows).
+    pub fn warp_to_image(&self, image: &GrayImage) -> GrayImage {
+        let mut values = Vec::new();
+        self.warp(image, &mut values);
+        let pixels = values
+            .iter()
+            .map(|v| v.round().clamp(0.0, 255.0) as u8)
+            .collect();
+        GrayImage::from_raw(
+            self.grid.width_px as u32,
+            self.grid.height_px as u32,
+            pixels,
+        )
+        .unwrap_or_else(|| GrayImage::new(self.grid.width_px as u32, self.grid.height_px as u32))
+    }
+
     /// Warps the whole grid.
     pub fn warp(&self, image: &GrayImage, out: &mut Vec<f32>) {
         let window = WindowPx {
@@ -304,6 +320,23 @@ mod tests {
         );
         assert_eq!(out[0], 0.0);
         assert!((out[4 + 2] - 200.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn the_overview_image_has_the_grid_size_and_the_scene() {
+        let camera = camera();
+        let image = plane_textured_image(&camera, |w| if w[1] > 0.0 { 200.0 } else { 40.0 });
+        let grid = PlaneGrid::covering([-2.4, -0.9], [0.3, 0.9], 0.01, 0.75);
+        let overview = WarpLut::build(&camera, grid).warp_to_image(&image);
+        assert_eq!(
+            overview.dimensions(),
+            (grid.width_px as u32, grid.height_px as u32)
+        );
+        let row = grid.height_px as u32 / 2;
+        assert!(
+            overview.get_pixel(10, row)[0] < 60
+                && overview.get_pixel(grid.width_px as u32 - 10, row)[0] > 180
+        );
     }
 
     #[test]
