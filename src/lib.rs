@@ -6,6 +6,7 @@ pub mod calib;
 pub mod camera;
 pub mod cli;
 pub mod control;
+pub mod engine;
 pub mod geometry;
 pub mod sim;
 pub mod vision;

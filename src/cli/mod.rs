@@ -6,6 +6,7 @@ mod bench;
 mod montecarlo;
 mod output;
 mod render;
+mod simulate;
 mod vision_cmds;
 
 use clap::{Parser, Subcommand};
@@ -35,6 +36,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// The controller-only Monte Carlo study (the paper's Figs. 9-10, and beyond).
     Montecarlo(montecarlo::MonteCarloArgs),
+    /// Closed-loop dockings with vision in the loop on the simulated site.
+    Simulate(simulate::SimulateArgs),
 }
 
 /// Arguments shared by the commands that read a calibration.
@@ -70,6 +73,7 @@ pub fn run() -> ExitCode {
         Some(Command::Render(args)) => render::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::Montecarlo(args)) => montecarlo::run(&args),
+        Some(Command::Simulate(args)) => simulate::run(&args),
     };
     result.unwrap_or_else(|error| {
         eprintln!("atrs: {error:#}");

@@ -175,6 +175,13 @@ impl Supervisor {
         self.enter(DockingState::Undocking);
     }
 
+    /// The dock's lock sensor confirms the arrival (the vision's x may read a hair short of 0).
+    pub fn lock_confirmed(&mut self) {
+        if self.state == DockingState::PathFollowing {
+            self.enter(DockingState::Docked);
+        }
+    }
+
     /// Stops whatever runs; the supervisor idles.
     pub fn stop(&mut self) {
         self.enter(DockingState::Idle);
@@ -491,6 +498,20 @@ mod tests {
         assert!(
             (pose.x_m + 1.8).abs() < 0.03 && pose.y_m.abs() < 0.01,
             "{pose:?}"
+        );
+    }
+
+    #[test]
+    fn the_lock_sensor_confirms_docking_when_vision_reads_short_of_the_dock() {
+        let mut s = supervisor();
+        s.start_docking();
+        s.step(Some(Pose::new(-0.0001, 0.0, 0.0)), DT_S);
+        assert_eq!(s.state(), DockingState::PathFollowing);
+        s.lock_confirmed();
+        assert_eq!(s.state(), DockingState::Docked);
+        assert_eq!(
+            s.step(Some(Pose::new(-0.0001, 0.0, 0.0)), DT_S),
+            Command::STOP
         );
     }
 

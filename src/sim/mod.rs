@@ -1,5 +1,9 @@
-//! The simulated site: a rendered camera, and (later) the chair, the lift and Monte Carlo studies.
+//! The simulated site: the rendered camera, the chair, the RF link and the lift behind the
+//! engine's traits, plus the Monte Carlo studies.
 
+pub mod lift;
 pub mod montecarlo;
 pub mod render;
 pub mod sequences;
+pub mod simulate;
+pub mod site;

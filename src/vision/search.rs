@@ -41,7 +41,7 @@ impl Default for ViewConfig {
 }
 
 /// A world rectangle on the fiducial plane: `[min_x, max_x] x [min_y, max_y]`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct WorldRect {
     pub min_xy_m: [f64; 2],
     pub max_xy_m: [f64; 2],

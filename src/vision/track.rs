@@ -82,6 +82,15 @@ impl Tracker {
         self.last_found = None;
     }
 
+    /// The two windows the next frame will be searched in (fiducial plane), when tracking; `None`
+    /// when the next frame will be localised over a whole window instead.
+    pub fn next_search_windows(&self) -> Option<[WorldRect; 2]> {
+        let predicted = self.prediction()?;
+        let views = self.vision.views();
+        let half_extent_m = (self.config.window_px / 2) as f64 * views.fine_grid().metres_per_px;
+        Some(predicted.map(|xy| WorldRect::around(xy, half_extent_m)))
+    }
+
     /// Drops the velocity history (a frame was missed) but keeps the last pose as the prior.
     pub fn forget_motion(&mut self) {
         self.history.clear();

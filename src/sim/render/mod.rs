@@ -15,6 +15,13 @@ use crate::camera::CameraModel;
 use crate::geometry::Pose;
 use chair::{ChairModel, ring_albedo};
 
+/// Whether [`Renderer::shade`] computes the ground's albedo or only recognises it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Ground {
+    Classify,
+    Shade,
+}
+
 /// What a ray sees, to decide where a pixel needs more than its centre sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Surface {
@@ -73,12 +80,33 @@ pub struct Renderer {
 }
 
 /// A rectangle of pixels `[u0, u1) x [v0, v1)`.
-#[derive(Debug, Clone, Copy)]
-struct PixelRect {
-    u0: usize,
-    v0: usize,
-    u1: usize,
-    v1: usize,
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PixelRect {
+    pub u0: usize,
+    pub v0: usize,
+    pub u1: usize,
+    pub v1: usize,
+}
+
+impl PixelRect {
+    fn intersection(&self, other: &PixelRect) -> Option<PixelRect> {
+        let r = PixelRect {
+            u0: self.u0.max(other.u0),
+            v0: self.v0.max(other.v0),
+            u1: self.u1.min(other.u1),
+            v1: self.v1.min(other.v1),
+        };
+        (r.u0 < r.u1 && r.v0 < r.v1).then_some(r)
+    }
+
+    fn clipped(&self, width: usize, height: usize) -> Option<PixelRect> {
+        self.intersection(&PixelRect {
+            u0: 0,
+            v0: 0,
+            u1: width,
+            v1: height,
+        })
+    }
 }
 
 impl Renderer {
@@ -123,32 +151,84 @@ impl Renderer {
 
     /// Renders one frame of the scene.
     pub fn render(&self, scene: &Scene) -> Result<GrayImage, RenderError> {
-        let mut radiance = self.lit_background(scene.shadow);
+        let full = PixelRect {
+            u0: 0,
+            v0: 0,
+            u1: self.width,
+            v1: self.height,
+        };
+        self.render_within(scene, &[full])
+    }
+
+    /// Renders only the pixels inside `rects` (the rest of the frame stays black): what a
+    /// headless simulation needs when the tracker will read nothing else. Each rectangle gets its
+    /// own light, optics and noise pass (blur and blooming clamp at its edges).
+    pub fn render_within(
+        &self,
+        scene: &Scene,
+        rects: &[PixelRect],
+    ) -> Result<GrayImage, RenderError> {
+        let mut frame = GrayImage::new(self.width as u32, self.height as u32);
         let chair = scene.occluder.map_or_else(
             || self.chair.clone(),
             |o| self.chair.with_occluder(o.fiducial, o.covered_fraction),
         );
         let poses = exposure_poses(scene);
-        for region in self.dynamic_regions(scene, &chair, &poses) {
-            self.render_region(region, scene, &chair, &poses, &mut radiance);
+        let dynamic = self.dynamic_regions(scene, &chair, &poses);
+        for (index, rect) in rects
+            .iter()
+            .filter_map(|r| r.clipped(self.width, self.height))
+            .enumerate()
+        {
+            let mut radiance = self.lit_background(rect, scene.shadow);
+            for region in dynamic.iter().filter_map(|d| d.intersection(&rect)) {
+                self.render_region(region, rect, scene, &chair, &poses, &mut radiance);
+            }
+            let (width, height) = (rect.u1 - rect.u0, rect.v1 - rect.v0);
+            sensor::box_blur(&mut radiance, width, height, scene.defocus_px);
+            let vignetting = scene.vignetting.clamp(0.0, 1.0) as f32;
+            let exposure = scene.lux_klux.max(0.0) as f32 * sensor::EXPOSURE_DN_PER_KLUX;
+            for (local, value) in radiance.iter_mut().enumerate() {
+                let cos4 = self.cos4[self.frame_index(rect, local)];
+                *value *= exposure * (1.0 - vignetting * (1.0 - cos4));
+            }
+            sensor::bloom(&mut radiance, width, height);
+            let seed = scene
+                .seed
+                .wrapping_add((index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let patch = sensor::quantise_with_noise(&radiance, width as u32, height as u32, seed);
+            image::imageops::replace(&mut frame, &patch, rect.u0 as i64, rect.v0 as i64);
         }
-        sensor::box_blur(&mut radiance, self.width, self.height, scene.defocus_px);
-        let vignetting = scene.vignetting.clamp(0.0, 1.0) as f32;
-        let exposure = scene.lux_klux.max(0.0) as f32 * sensor::EXPOSURE_DN_PER_KLUX;
-        for (value, cos4) in radiance.iter_mut().zip(&self.cos4) {
-            *value *= exposure * (1.0 - vignetting * (1.0 - cos4));
-        }
-        sensor::bloom(&mut radiance, self.width, self.height);
-        let frame = sensor::quantise_with_noise(
-            &radiance,
-            self.width as u32,
-            self.height as u32,
-            scene.seed,
-        );
         Ok(match scene.jpeg_quality {
             Some(quality) => sensor::jpeg_round_trip(&frame, quality)?,
             None => frame,
         })
+    }
+
+    /// The frame index of the `local`-th pixel (row-major) of `rect`.
+    fn frame_index(&self, rect: PixelRect, local: usize) -> usize {
+        let width = rect.u1 - rect.u0;
+        (rect.v0 + local / width) * self.width + rect.u0 + local % width
+    }
+
+    /// The pixel rectangle that sees a world rectangle of the horizontal plane z = `plane_z_m`
+    /// (with a margin for lens curvature), clipped to the image.
+    pub fn footprint_of(
+        &self,
+        min_xy_m: [f64; 2],
+        max_xy_m: [f64; 2],
+        plane_z_m: f64,
+    ) -> Option<PixelRect> {
+        let corners: Vec<Vector3<f64>> = (0..4)
+            .map(|k| {
+                Vector3::new(
+                    if k & 1 == 0 { min_xy_m[0] } else { max_xy_m[0] },
+                    if k & 2 == 0 { min_xy_m[1] } else { max_xy_m[1] },
+                    plane_z_m,
+                )
+            })
+            .collect();
+        self.footprint(&corners)
     }
 
     /// The static site, 3 x 3 samples a pixel at ground points interpolated between the pixel
@@ -182,18 +262,17 @@ impl Renderer {
             .collect()
     }
 
-    fn lit_background(&self, shadow: Option<ShadowEdge>) -> Vec<f32> {
-        let Some(edge) = shadow else {
-            return self.background.clone();
-        };
-        self.background
-            .iter()
-            .zip(&self.ground_xy)
-            .map(|(albedo, xy)| {
+    /// The static site's lit albedo inside `rect`, row-major.
+    fn lit_background(&self, rect: PixelRect, shadow: Option<ShadowEdge>) -> Vec<f32> {
+        let count = (rect.u1 - rect.u0) * (rect.v1 - rect.v0);
+        (0..count)
+            .map(|local| {
+                let index = self.frame_index(rect, local);
+                let (albedo, xy) = (self.background[index], self.ground_xy[index]);
                 if xy[0].is_nan() {
-                    *albedo
+                    albedo
                 } else {
-                    albedo * light_factor(Some(edge), [f64::from(xy[0]), f64::from(xy[1])])
+                    albedo * light_factor(shadow, [f64::from(xy[0]), f64::from(xy[1])])
                 }
             })
             .collect()
@@ -280,6 +359,7 @@ impl Renderer {
     fn render_region(
         &self,
         region: PixelRect,
+        within: PixelRect,
         scene: &Scene,
         chair: &ChairModel,
         poses: &[Pose],
@@ -289,7 +369,15 @@ impl Renderer {
         let pose = scene.chair.map(|_| poses[0]);
         let centre: Vec<(f32, Surface)> = (region.v0..region.v1)
             .flat_map(|v| (region.u0..region.u1).map(move |u| (u, v)))
-            .map(|(u, v)| self.shade(&self.rays[v * self.width + u], scene, chair, pose))
+            .map(|(u, v)| {
+                self.shade(
+                    &self.rays[v * self.width + u],
+                    scene,
+                    chair,
+                    pose,
+                    Ground::Classify,
+                )
+            })
             .collect();
         let moving = poses.len() > 1;
         let surface_at = |u: isize, v: isize| {
@@ -310,7 +398,7 @@ impl Renderer {
                 let fine = on_edge
                     || matches!(surface, Surface::Print(_) | Surface::Ring)
                     || (moving && matches!(surface, Surface::Part(_)));
-                let index = v * self.width + u;
+                let index = (v - within.v0) * (within.u1 - within.u0) + (u - within.u0);
                 radiance[index] = match (fine, surface) {
                     (true, _) => self.supersample(u, v, scene, chair, poses),
                     (false, Surface::Ground | Surface::Sky) => radiance[index],
@@ -333,21 +421,29 @@ impl Renderer {
             .enumerate()
             .map(|(sample, (du, dv))| {
                 let pose = scene.chair.map(|_| poses[sample % poses.len()]);
-                self.shade(&self.subsample_ray(u, v, du, dv), scene, chair, pose)
-                    .0
+                self.shade(
+                    &self.subsample_ray(u, v, du, dv),
+                    scene,
+                    chair,
+                    pose,
+                    Ground::Shade,
+                )
+                .0
             })
             .sum();
         sum / (SAMPLES_PER_SIDE * SAMPLES_PER_SIDE) as f32
     }
 
     /// Lit albedo seen along one world ray, and what was hit: the chair if it is nearer than
-    /// the ground.
+    /// the ground. With [`Ground::Classify`] plain ground is only recognised, not shaded (the
+    /// static background already holds it).
     fn shade(
         &self,
         ray: &Vector3<f64>,
         scene: &Scene,
         chair: &ChairModel,
         pose: Option<Pose>,
+        ground: Ground,
     ) -> (f32, Surface) {
         let ground_t = if ray.z < 0.0 {
             -self.centre.z / ray.z
@@ -383,9 +479,10 @@ impl Renderer {
                 ring_albedo(&self.rings, radius).unwrap_or_else(|| site_albedo(hit.x, hit.y))
             })
         });
-        let (albedo, surface) = match near_ring {
-            Some(albedo) => (albedo, Surface::Ring),
-            None => (site_albedo(hit.x, hit.y), Surface::Ground),
+        let (albedo, surface) = match (near_ring, ground) {
+            (Some(albedo), _) => (albedo, Surface::Ring),
+            (None, Ground::Classify) => return (0.0, Surface::Ground),
+            (None, Ground::Shade) => (site_albedo(hit.x, hit.y), Surface::Ground),
         };
         (albedo * light_factor(scene.shadow, [hit.x, hit.y]), surface)
     }
@@ -521,6 +618,32 @@ mod tests {
         assert!(mean(90.0) > 2.0 * mean(20.0));
         let bright = r.render(&Scene::empty(95.0, 3)).unwrap();
         assert!(bright.as_raw().contains(&255));
+    }
+
+    #[test]
+    fn rendering_within_a_region_reproduces_that_region_of_the_full_frame_up_to_noise() {
+        let r = renderer();
+        let scene = Scene::chair_at(Pose::new(-1.7, 0.05, 0.1), 40.0, 8);
+        let rect = r.footprint_of([-1.75, 0.25], [-1.45, 0.55], 0.75).unwrap();
+        let full = r.render(&scene).unwrap();
+        let partial = r.render_within(&scene, &[rect]).unwrap();
+        let mut worst = 0i32;
+        for v in rect.v0..rect.v1 {
+            for u in rect.u0..rect.u1 {
+                let (a, b) = (
+                    full.get_pixel(u as u32, v as u32)[0],
+                    partial.get_pixel(u as u32, v as u32)[0],
+                );
+                worst = worst.max((i32::from(a) - i32::from(b)).abs());
+            }
+        }
+        // Different noise draws only: well within a few sigma of the sensor noise.
+        assert!(worst <= 25, "worst difference {worst}");
+        assert_eq!(
+            partial.get_pixel(5, 5)[0],
+            0,
+            "outside the region stays black"
+        );
     }
 
     #[test]

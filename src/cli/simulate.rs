@@ -1,0 +1,95 @@
+//! `atrs simulate`: closed-loop dockings with vision in the loop (CONTRACT.md JSON with
+//! `--json`; a table by light level otherwise; progress on stderr).
+
+use super::CalibArg;
+use crate::sim::simulate::{SimulationKit, SimulationSummary, run_simulation, summarise};
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Debug, clap::Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    calib: CalibArg,
+    /// Dockings to simulate.
+    #[arg(long, default_value_t = 100)]
+    trials: usize,
+    /// Light levels in kilolux, used in turn.
+    #[arg(long, default_value = "5,20,50,95", value_delimiter = ',')]
+    lux: Vec<f64>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print the CONTRACT.md JSON document on stdout (the table goes to stderr).
+    #[arg(long)]
+    json: bool,
+}
+
+fn table(summary: &SimulationSummary) -> String {
+    let mut text = format!(
+        "{:>8} {:>8} {:>10} {:>9}\n",
+        "kLux", "trials", "successes", "success"
+    );
+    for row in &summary.by_lux {
+        text += &format!(
+            "{:>8.1} {:>8} {:>10} {:>8.1}%\n",
+            row.lux_klux,
+            row.trials,
+            row.successes,
+            100.0 * row.successes as f64 / row.trials.max(1) as f64
+        );
+    }
+    text += &format!(
+        "all: {}/{} docked ({:.1} %), {} false poses, mean docking {:.1} s; tracked engine step (track + control) median {:.3} ms, p99 {:.3} ms; {} localising steps, median {:.2} ms; {:.1} s\n",
+        summary.successes,
+        summary.trials,
+        100.0 * summary.reliability,
+        summary.false_poses,
+        summary.mean_docking_s,
+        summary.step_ms_median,
+        summary.step_ms_p99,
+        summary.locate_steps,
+        summary.locate_step_ms_median,
+        summary.elapsed_s
+    );
+    for (reason, count) in &summary.failures {
+        text += &format!("  failed, {reason}: {count}\n");
+    }
+    text
+}
+
+pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
+    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
+    anyhow::ensure!(
+        !args.lux.is_empty() && args.lux.iter().all(|l| l.is_finite() && *l >= 0.0),
+        "--lux needs non-negative light levels"
+    );
+    let calib = args.calib.load()?;
+    let mut pool = rayon::ThreadPoolBuilder::new().thread_name(|i| format!("simulate-{i}"));
+    if let Some(threads) = args.threads {
+        anyhow::ensure!(threads > 0, "--threads must be at least 1");
+        pool = pool.num_threads(threads);
+    }
+    let pool = pool.build().context("cannot start the worker threads")?;
+    let start = Instant::now();
+    let kit = SimulationKit::new(&calib);
+    let bar = ProgressBar::new(args.trials as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} dockings {elapsed_precise}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let runs =
+        pool.install(|| run_simulation(&kit, args.trials, args.seed, &args.lux, &|| bar.inc(1)));
+    bar.finish_and_clear();
+    let summary = summarise(&runs, args.seed, &args.lux, start.elapsed().as_secs_f64());
+    if args.json {
+        eprint!("{}", table(&summary));
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        print!("{}", table(&summary));
+    }
+    Ok(ExitCode::SUCCESS)
+}

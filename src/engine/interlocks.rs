@@ -1,0 +1,227 @@
+//! Interlocks as pure functions: whether a mode or a lift command is allowed now, and if not,
+//! why, in words the driver understands. The engine refuses what they forbid; the UI disables
+//! the button and shows the same reason.
+
+use crate::control::DockingState;
+use crate::engine::links::{LiftCommand, LiftPosition, LiftStatus};
+use crate::engine::messages::DriveMode;
+use serde::Serialize;
+
+/// What the interlocks look at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InterlockInputs {
+    pub mode: DriveMode,
+    pub docking: DockingState,
+    pub lift: LiftStatus,
+}
+
+impl InterlockInputs {
+    fn docked_and_locked(&self) -> bool {
+        self.docking == DockingState::Docked && self.lift.lock_engaged
+    }
+
+    fn chair_may_be_moving(&self) -> bool {
+        !matches!(self.mode, DriveMode::Stopped) && !matches!(self.docking, DockingState::Docked)
+    }
+}
+
+/// Why a lift command is refused, or `None` if allowed. The lift moves only with the chair
+/// docked and locked on it, or with no chair involved (deploying an empty platform).
+pub fn lift_refusal(command: LiftCommand, inputs: &InterlockInputs) -> Option<String> {
+    use LiftPosition::*;
+    let position = inputs.lift.position;
+    let refusal = match command {
+        LiftCommand::Stop => return None,
+        _ if inputs.chair_may_be_moving() => "the chair is moving: stop it first",
+        LiftCommand::Deploy if position != Stowed => "the lift is already deployed",
+        LiftCommand::Raise | LiftCommand::Stow if !inputs.docked_and_locked() => {
+            "the chair is not docked and locked on the lift"
+        }
+        LiftCommand::Raise if !matches!(position, AtGround | Halted) => {
+            "the lift is not at the ground"
+        }
+        LiftCommand::Stow if position != AtFloor => "raise the lift to the vehicle floor first",
+        LiftCommand::Lower if !matches!(position, AtFloor | Halted) => "the lift is not raised",
+        _ => return None,
+    };
+    Some(format!("Lift {}: {refusal}", lift_verb(command)))
+}
+
+/// Why a drive mode is refused, or `None` if allowed.
+pub fn mode_refusal(mode: DriveMode, inputs: &InterlockInputs) -> Option<String> {
+    let at_ground = inputs.lift.position == LiftPosition::AtGround;
+    let refusal = match mode {
+        DriveMode::Stopped => return None,
+        DriveMode::Dock if inputs.docking == DockingState::Docked => "the chair is already docked",
+        DriveMode::Dock if !at_ground => "deploy the lift to the ground first",
+        DriveMode::Undock
+            if inputs.docking != DockingState::Docked && !inputs.lift.lock_engaged =>
+        {
+            "the chair is not docked"
+        }
+        DriveMode::Undock if !at_ground => "lower the lift to the ground first",
+        DriveMode::Manual if inputs.lift.lock_engaged && !at_ground => {
+            "the chair is locked on a raised lift"
+        }
+        _ => return None,
+    };
+    Some(format!("{mode:?}: {refusal}"))
+}
+
+fn lift_verb(command: LiftCommand) -> &'static str {
+    match command {
+        LiftCommand::Deploy => "deploy",
+        LiftCommand::Stow => "stow",
+        LiftCommand::Raise => "raise",
+        LiftCommand::Lower => "lower",
+        LiftCommand::Stop => "stop",
+    }
+}
+
+/// Every button's permission, sent with the telemetry so that the UI can disable with a reason.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct Permissions {
+    pub manual: Option<String>,
+    pub dock: Option<String>,
+    pub undock: Option<String>,
+    pub deploy: Option<String>,
+    pub raise: Option<String>,
+    pub lower: Option<String>,
+    pub stow: Option<String>,
+}
+
+impl Permissions {
+    pub fn evaluate(inputs: &InterlockInputs) -> Self {
+        Self {
+            manual: mode_refusal(DriveMode::Manual, inputs),
+            dock: mode_refusal(DriveMode::Dock, inputs),
+            undock: mode_refusal(DriveMode::Undock, inputs),
+            deploy: lift_refusal(LiftCommand::Deploy, inputs),
+            raise: lift_refusal(LiftCommand::Raise, inputs),
+            lower: lift_refusal(LiftCommand::Lower, inputs),
+            stow: lift_refusal(LiftCommand::Stow, inputs),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn inputs(
+        mode: DriveMode,
+        docking: DockingState,
+        position: LiftPosition,
+        lock_engaged: bool,
+    ) -> InterlockInputs {
+        InterlockInputs {
+            mode,
+            docking,
+            lift: LiftStatus {
+                position,
+                height_fraction: 0.0,
+                lock_engaged,
+            },
+        }
+    }
+
+    #[test]
+    fn the_lift_raises_only_with_the_chair_docked_and_locked() {
+        let docked_locked = inputs(
+            DriveMode::Dock,
+            DockingState::Docked,
+            LiftPosition::AtGround,
+            true,
+        );
+        assert_eq!(lift_refusal(LiftCommand::Raise, &docked_locked), None);
+        let docked_unlocked = inputs(
+            DriveMode::Dock,
+            DockingState::Docked,
+            LiftPosition::AtGround,
+            false,
+        );
+        assert!(
+            lift_refusal(LiftCommand::Raise, &docked_unlocked)
+                .unwrap()
+                .contains("not docked and locked")
+        );
+        let docking = inputs(
+            DriveMode::Dock,
+            DockingState::PathFollowing,
+            LiftPosition::AtGround,
+            false,
+        );
+        assert!(
+            lift_refusal(LiftCommand::Raise, &docking)
+                .unwrap()
+                .contains("moving")
+        );
+    }
+
+    #[test]
+    fn the_lift_stows_only_from_the_floor_with_the_chair_locked() {
+        let raised = inputs(
+            DriveMode::Stopped,
+            DockingState::Docked,
+            LiftPosition::AtFloor,
+            true,
+        );
+        assert_eq!(lift_refusal(LiftCommand::Stow, &raised), None);
+        let raised_unlocked = inputs(
+            DriveMode::Stopped,
+            DockingState::Docked,
+            LiftPosition::AtFloor,
+            false,
+        );
+        assert!(lift_refusal(LiftCommand::Stow, &raised_unlocked).is_some());
+        let ground = inputs(
+            DriveMode::Stopped,
+            DockingState::Docked,
+            LiftPosition::AtGround,
+            true,
+        );
+        assert!(
+            lift_refusal(LiftCommand::Stow, &ground)
+                .unwrap()
+                .contains("raise the lift")
+        );
+    }
+
+    #[test]
+    fn stop_is_never_refused() {
+        let moving = inputs(
+            DriveMode::Manual,
+            DockingState::Idle,
+            LiftPosition::Raising,
+            false,
+        );
+        assert_eq!(lift_refusal(LiftCommand::Stop, &moving), None);
+    }
+
+    #[test]
+    fn docking_needs_the_lift_at_the_ground() {
+        let stowed = inputs(
+            DriveMode::Stopped,
+            DockingState::Idle,
+            LiftPosition::Stowed,
+            false,
+        );
+        assert!(
+            mode_refusal(DriveMode::Dock, &stowed)
+                .unwrap()
+                .contains("deploy the lift")
+        );
+        let ready = inputs(
+            DriveMode::Stopped,
+            DockingState::Idle,
+            LiftPosition::AtGround,
+            false,
+        );
+        assert_eq!(mode_refusal(DriveMode::Dock, &ready), None);
+        assert!(
+            mode_refusal(DriveMode::Undock, &ready)
+                .unwrap()
+                .contains("not docked")
+        );
+    }
+}

@@ -1,0 +1,258 @@
+//! Closed-loop dockings with vision in the loop (CONTRACT.md `atrs simulate`): the engine —
+//! rendered frames, tracker, hybrid supervisor — on a simulated site, from random handoff poses,
+//! at several light levels. The paper simulated its controller with Gaussian localisation noise
+//! only; this runs the real pipeline.
+
+use super::render::Renderer;
+use super::sequences::random_handoff_poses;
+use super::site::{SiteConfig, simulated_site};
+use crate::calib::Calibration;
+use crate::control::{AbortReason, DockingState};
+use crate::engine::{DriveMode, Engine, EngineCommand, EngineConfig};
+use crate::geometry::{Pose, wrap_angle};
+use crate::vision::Mode;
+use crate::vision::search::{MatchViews, ViewConfig};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// A vision pose this far from the truth is a false pose (the failure that must not happen).
+pub const FALSE_POSE_M: f64 = 0.03;
+pub const FALSE_POSE_RAD: f64 = 0.0524;
+/// A docking not finished in this much simulated time has timed out, seconds.
+const MAX_DOCKING_S: f64 = 90.0;
+
+/// How a simulated docking ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum DockingOutcome {
+    /// At the dock with the lock engaged.
+    Docked,
+    /// Failed, with the reason (a key of the `failures` table).
+    Failed(String),
+}
+
+/// One simulated docking.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DockingRun {
+    pub lux_klux: f64,
+    pub start: Pose,
+    pub outcome: DockingOutcome,
+    /// Frames whose vision pose was further from the truth than the false-pose bounds.
+    pub false_poses: usize,
+    pub frames: usize,
+    /// Vision + control time of every tracked step, milliseconds.
+    pub track_step_ms: Vec<f64>,
+    /// Vision + control time of every localising step (start and after losses), milliseconds.
+    pub locate_step_ms: Vec<f64>,
+    pub duration_s: f64,
+}
+
+/// Shared, read-only parts of every run: calibration, renderer and virtual views.
+pub struct SimulationKit {
+    pub calib: Calibration,
+    pub renderer: Arc<Renderer>,
+    pub views: Arc<MatchViews>,
+}
+
+impl SimulationKit {
+    pub fn new(calib: &Calibration) -> Self {
+        Self {
+            calib: calib.clone(),
+            renderer: Arc::new(Renderer::new(calib)),
+            views: Arc::new(MatchViews::new(calib, ViewConfig::default())),
+        }
+    }
+}
+
+/// Runs trial `index` of a study seeded `seed`, at `lux_klux`.
+pub fn run_docking(kit: &SimulationKit, seed: u64, index: usize, lux_klux: f64) -> DockingRun {
+    let trial_seed = seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(index as u64);
+    let start = random_handoff_poses(&kit.calib.site, 1, trial_seed)[0].0;
+    let site = SiteConfig {
+        seed: trial_seed,
+        lux_klux,
+        chair: start,
+        full_frames: false,
+        ..SiteConfig::at_handoff(&kit.calib)
+    };
+    let config = EngineConfig {
+        make_views: false,
+        ..EngineConfig::for_site(&kit.calib)
+    };
+    let mut engine = Engine::with_views(
+        &kit.calib,
+        config,
+        simulated_site(&kit.calib, kit.renderer.clone(), site),
+        kit.views.clone(),
+    );
+    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    let mut run = DockingRun {
+        lux_klux,
+        start,
+        outcome: DockingOutcome::Failed("timeout".into()),
+        false_poses: 0,
+        frames: 0,
+        track_step_ms: Vec::new(),
+        locate_step_ms: Vec::new(),
+        duration_s: 0.0,
+    };
+    let max_frames = (MAX_DOCKING_S / config.period_s) as usize;
+    for _ in 0..max_frames {
+        let telemetry = engine.step().telemetry;
+        run.frames += 1;
+        run.duration_s = telemetry.time_s;
+        let step_ms = telemetry.timings.vision_ms + telemetry.timings.control_ms;
+        match telemetry.vision_mode {
+            Some(Mode::Track) => run.track_step_ms.push(step_ms),
+            _ => run.locate_step_ms.push(step_ms),
+        }
+        if let (Some(estimate), Some(truth)) = (telemetry.estimate, telemetry.true_pose) {
+            let off = estimate.distance_m(&truth) > FALSE_POSE_M
+                || wrap_angle(estimate.theta_rad - truth.theta_rad).abs() > FALSE_POSE_RAD;
+            run.false_poses += usize::from(off);
+        }
+        if let Some(outcome) = finished(telemetry.docking, telemetry.lift.lock_engaged) {
+            run.outcome = outcome;
+            break;
+        }
+    }
+    run
+}
+
+fn finished(state: DockingState, lock_engaged: bool) -> Option<DockingOutcome> {
+    match state {
+        DockingState::Docked if lock_engaged => Some(DockingOutcome::Docked),
+        DockingState::Docked => Some(DockingOutcome::Failed(
+            "at the dock, lock not engaged".into(),
+        )),
+        DockingState::Aborted(AbortReason::LeftCorridor { .. }) => {
+            Some(DockingOutcome::Failed("aborted: left the corridor".into()))
+        }
+        DockingState::Aborted(AbortReason::NoProgress) => {
+            Some(DockingOutcome::Failed("aborted: no progress".into()))
+        }
+        DockingState::Aborted(AbortReason::RecoveryTimeout) => {
+            Some(DockingOutcome::Failed("aborted: recovery too long".into()))
+        }
+        _ => None,
+    }
+}
+
+/// Successes per light level.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LuxRow {
+    pub lux_klux: f64,
+    pub trials: usize,
+    pub successes: usize,
+}
+
+/// The study's summary (CONTRACT.md fields, plus step timing).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimulationSummary {
+    pub trials: usize,
+    pub seed: u64,
+    pub elapsed_s: f64,
+    pub successes: usize,
+    pub reliability: f64,
+    pub false_poses: usize,
+    pub failures: BTreeMap<String, usize>,
+    pub by_lux: Vec<LuxRow>,
+    /// Vision + control per tracked engine step, milliseconds.
+    pub step_ms_median: f64,
+    pub step_ms_p99: f64,
+    /// Localising steps (the first frame, and after a loss): how many, and their median.
+    pub locate_steps: usize,
+    pub locate_step_ms_median: f64,
+    /// Mean simulated docking time of the successes, seconds.
+    pub mean_docking_s: f64,
+}
+
+/// Runs `trials` dockings, light levels taken in turn from `lux_list`, on the current rayon pool.
+pub fn run_simulation(
+    kit: &SimulationKit,
+    trials: usize,
+    seed: u64,
+    lux_list: &[f64],
+    progress: &(dyn Fn() + Sync),
+) -> Vec<DockingRun> {
+    (0..trials)
+        .into_par_iter()
+        .map(|index| {
+            let run = run_docking(kit, seed, index, lux_list[index % lux_list.len()]);
+            progress();
+            run
+        })
+        .collect()
+}
+
+/// Tallies the runs.
+pub fn summarise(
+    runs: &[DockingRun],
+    seed: u64,
+    lux_list: &[f64],
+    elapsed_s: f64,
+) -> SimulationSummary {
+    let successes = runs
+        .iter()
+        .filter(|r| r.outcome == DockingOutcome::Docked)
+        .count();
+    let mut failures = BTreeMap::new();
+    for run in runs {
+        if let DockingOutcome::Failed(reason) = &run.outcome {
+            *failures.entry(reason.clone()).or_insert(0) += 1;
+        }
+    }
+    let by_lux = lux_list
+        .iter()
+        .map(|&lux| {
+            let at: Vec<&DockingRun> = runs.iter().filter(|r| r.lux_klux == lux).collect();
+            LuxRow {
+                lux_klux: lux,
+                trials: at.len(),
+                successes: at
+                    .iter()
+                    .filter(|r| r.outcome == DockingOutcome::Docked)
+                    .count(),
+            }
+        })
+        .collect();
+    let track_ms = sorted(runs.iter().flat_map(|r| r.track_step_ms.iter().copied()));
+    let locate_ms = sorted(runs.iter().flat_map(|r| r.locate_step_ms.iter().copied()));
+    let docked_time: f64 = runs
+        .iter()
+        .filter(|r| r.outcome == DockingOutcome::Docked)
+        .map(|r| r.duration_s)
+        .sum();
+    SimulationSummary {
+        trials: runs.len(),
+        seed,
+        elapsed_s,
+        successes,
+        reliability: successes as f64 / runs.len().max(1) as f64,
+        false_poses: runs.iter().map(|r| r.false_poses).sum(),
+        failures,
+        by_lux,
+        step_ms_median: quantile(&track_ms, 0.5),
+        step_ms_p99: quantile(&track_ms, 0.99),
+        locate_steps: locate_ms.len(),
+        locate_step_ms_median: quantile(&locate_ms, 0.5),
+        mean_docking_s: docked_time / successes.max(1) as f64,
+    }
+}
+
+fn sorted(values: impl Iterator<Item = f64>) -> Vec<f64> {
+    let mut values: Vec<f64> = values.collect();
+    values.sort_by(f64::total_cmp);
+    values
+}
+
+/// The `q` quantile of sorted values (nearest rank); NaN when empty.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    sorted
+        .get(((sorted.len() as f64 - 1.0) * q).round() as usize)
+        .copied()
+        .unwrap_or(f64::NAN)
+}

@@ -1,0 +1,192 @@
+//! The engine on the simulated site: a full docking through the engine thread and its messages,
+//! then the lift; STOP at once; interlocks and watchdogs, each of which would fail without the
+//! protection it checks.
+
+use atrs::calib::Calibration;
+use atrs::control::{Command, DockingState};
+use atrs::engine::links::{
+    ChairCommand, ChairLink, ChairStatus, LiftCommand, LiftPosition, LinkError, LinkHealth,
+};
+use atrs::engine::{DriveMode, Engine, EngineCommand, EngineConfig, Pacing, SimCommand, spawn};
+use atrs::geometry::Pose;
+use atrs::sim::render::Renderer;
+use atrs::sim::site::{SiteConfig, simulated_site};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// Wraps a chair link and records every command sent through it.
+struct Recording {
+    inner: Box<dyn ChairLink>,
+    sent: Arc<Mutex<Vec<ChairCommand>>>,
+}
+
+impl ChairLink for Recording {
+    fn send(&mut self, command: ChairCommand) -> Result<(), LinkError> {
+        self.sent.lock().unwrap().push(command);
+        self.inner.send(command)
+    }
+    fn receive(&mut self) -> Option<ChairStatus> {
+        self.inner.receive()
+    }
+    fn health(&self) -> LinkHealth {
+        self.inner.health()
+    }
+}
+
+fn engine_with(site: impl FnOnce(&mut SiteConfig)) -> (Engine, Arc<Mutex<Vec<ChairCommand>>>) {
+    let calib = Calibration::nominal().unwrap();
+    let mut config = SiteConfig {
+        full_frames: false,
+        ..SiteConfig::at_handoff(&calib)
+    };
+    site(&mut config);
+    let mut outside = simulated_site(&calib, Arc::new(Renderer::new(&calib)), config);
+    let sent = Arc::new(Mutex::new(Vec::new()));
+    outside.chair = Box::new(Recording {
+        inner: outside.chair,
+        sent: sent.clone(),
+    });
+    let engine_config = EngineConfig {
+        make_views: false,
+        ..EngineConfig::for_site(&calib)
+    };
+    (Engine::new(&calib, engine_config, outside), sent)
+}
+
+fn last_sent(sent: &Arc<Mutex<Vec<ChairCommand>>>) -> Command {
+    sent.lock().unwrap().last().unwrap().command
+}
+
+#[test]
+fn a_full_docking_through_the_engine_thread_then_the_lift_goes_up() {
+    let (engine, _) = engine_with(|_| {});
+    let handle = spawn(
+        engine,
+        Pacing::AsFastAsPossible,
+        1.0 / 15.0,
+        Arc::new(|| {}),
+    )
+    .unwrap();
+    assert!(handle.send(EngineCommand::SetMode(DriveMode::Dock)));
+    let timeout = Duration::from_secs(30);
+    let mut docked = false;
+    for _ in 0..(15 * 60) {
+        let telemetry = handle.next_telemetry(timeout).expect("telemetry");
+        if telemetry.docking == DockingState::Docked && telemetry.lift.lock_engaged {
+            assert_eq!(
+                telemetry.permissions.raise, None,
+                "raising is allowed once docked and locked"
+            );
+            docked = true;
+            break;
+        }
+    }
+    assert!(docked, "the chair docked and locked");
+    assert!(handle.send(EngineCommand::Lift(LiftCommand::Raise)));
+    let reached_floor = (0..(15 * 20)).any(|_| {
+        handle
+            .next_telemetry(timeout)
+            .is_some_and(|t| t.lift.position == LiftPosition::AtFloor)
+    });
+    assert!(reached_floor, "the lift reached the vehicle floor");
+}
+
+#[test]
+fn stop_mid_docking_sends_a_zero_command_at_once() {
+    let (mut engine, sent) = engine_with(|_| {});
+    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    for _ in 0..20 {
+        engine.step();
+    }
+    assert!(last_sent(&sent).speed_mps > 0.2, "docking at speed");
+    engine.handle(EngineCommand::Stop);
+    // Before any further step: the stop is already on the link.
+    assert_eq!(last_sent(&sent), Command::STOP);
+    assert_eq!(engine.mode(), DriveMode::Stopped);
+    assert_eq!(engine.step().telemetry.command, Command::STOP);
+}
+
+#[test]
+fn the_first_thing_sent_at_start_up_is_a_stop() {
+    let (_engine, sent) = engine_with(|_| {});
+    assert_eq!(
+        sent.lock().unwrap().first().map(|c| c.command),
+        Some(Command::STOP)
+    );
+}
+
+#[test]
+fn the_lift_is_refused_while_the_chair_is_not_docked_and_locked() {
+    let (mut engine, _) = engine_with(|_| {});
+    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    engine.step();
+    engine.handle(EngineCommand::Lift(LiftCommand::Raise));
+    let telemetry = engine.step().telemetry;
+    assert!(
+        telemetry
+            .refusal
+            .as_deref()
+            .is_some_and(|r| r.contains("Lift raise")),
+        "{:?}",
+        telemetry.refusal
+    );
+    assert_eq!(
+        telemetry.lift.position,
+        LiftPosition::AtGround,
+        "the lift did not move"
+    );
+    assert!(telemetry.permissions.raise.is_some());
+}
+
+#[test]
+fn a_silent_link_stops_the_chair_within_a_period_of_the_timeout() {
+    let (mut engine, sent) = engine_with(|_| {});
+    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    for _ in 0..5 {
+        engine.step();
+    }
+    engine.handle(EngineCommand::Sim(SimCommand::DropLink(true)));
+    // 0.5 s of silence is 7.5 periods; the stop must come by the 9th.
+    let stopped_at = (1..=12)
+        .find(|_| engine.step().telemetry.mode == DriveMode::Stopped)
+        .expect("stopped");
+    assert!(stopped_at <= 9, "stopped after {stopped_at} periods");
+    assert_eq!(last_sent(&sent), Command::STOP);
+    assert!(engine.step().telemetry.status.contains("Chair link silent"));
+}
+
+#[test]
+fn losing_the_fiducials_stops_the_chair() {
+    let (mut engine, sent) = engine_with(|_| {});
+    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    for _ in 0..5 {
+        engine.step();
+    }
+    // The chair vanishes from view (carried away).
+    engine.handle(EngineCommand::Sim(SimCommand::PlaceChair(Pose::new(
+        -6.0, 3.0, 0.0,
+    ))));
+    let telemetry = engine.step().telemetry;
+    assert_eq!(telemetry.command, Command::STOP);
+    assert_eq!(last_sent(&sent), Command::STOP);
+    assert_eq!(telemetry.status, "Fiducials lost: chair stopped");
+}
+
+#[test]
+fn the_joystick_stops_the_chair_when_its_commands_stop_coming() {
+    let (mut engine, _) = engine_with(|_| {});
+    engine.handle(EngineCommand::SetMode(DriveMode::Manual));
+    engine.handle(EngineCommand::Teleop(Command::new(0.2, 0.0)));
+    assert_eq!(engine.step().telemetry.command.speed_mps, 0.2);
+    // No further joystick input: dead man after 0.5 s (8 periods).
+    let commands: Vec<Command> = (0..10).map(|_| engine.step().telemetry.command).collect();
+    assert_eq!(commands.last(), Some(&Command::STOP));
+}
+
+#[test]
+fn joystick_commands_are_limited() {
+    let (mut engine, _) = engine_with(|_| {});
+    engine.handle(EngineCommand::SetMode(DriveMode::Manual));
+    engine.handle(EngineCommand::Teleop(Command::new(2.0, -3.0)));
+    assert_eq!(engine.step().telemetry.command, Command::new(0.3, -0.25));
+}
