@@ -9,4 +9,5 @@ pub mod control;
 pub mod engine;
 pub mod geometry;
 pub mod sim;
+pub mod ui;
 pub mod vision;

@@ -162,8 +162,19 @@ fn bad_flags_are_reported_not_panicked() {
 }
 
 #[test]
-fn no_subcommand_prints_the_help() {
-    let output = atrs(&[]);
+fn help_lists_the_commands() {
+    let output = atrs(&["--help"]);
     assert!(output.status.success());
-    assert!(String::from_utf8_lossy(&output.stdout).contains("locate"));
+    let help = String::from_utf8_lossy(&output.stdout);
+    for command in [
+        "app",
+        "locate",
+        "track",
+        "render",
+        "bench",
+        "montecarlo",
+        "simulate",
+    ] {
+        assert!(help.contains(command), "{command} missing from the help");
+    }
 }

@@ -26,6 +26,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The touchscreen app on the simulated site (the default with no subcommand).
+    App(AppArgs),
     /// Initial localisation on still images: one JSON line per image.
     Locate(vision_cmds::LocateArgs),
     /// Track a 15 Hz sequence of frames (PNG files of a folder, by name): one JSON line per frame.
@@ -38,6 +40,16 @@ enum Command {
     Montecarlo(montecarlo::MonteCarloArgs),
     /// Closed-loop dockings with vision in the loop on the simulated site.
     Simulate(simulate::SimulateArgs),
+}
+
+/// `atrs app`.
+#[derive(Debug, clap::Args)]
+pub struct AppArgs {
+    #[command(flatten)]
+    calib: CalibArg,
+    /// Start docking as soon as the app is up (demos, screenshots).
+    #[arg(long)]
+    dock: bool,
 }
 
 /// Arguments shared by the commands that read a calibration.
@@ -60,14 +72,13 @@ impl CalibArg {
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => {
-            use clap::CommandFactory;
-            // Until the app exists, no subcommand prints the help.
-            Cli::command()
-                .print_help()
-                .map(|_| ExitCode::SUCCESS)
-                .map_err(anyhow::Error::from)
-        }
+        None => run_app(&AppArgs {
+            calib: CalibArg {
+                calib: PathBuf::from("calib"),
+            },
+            dock: false,
+        }),
+        Some(Command::App(args)) => run_app(&args),
         Some(Command::Locate(args)) => vision_cmds::locate(&args),
         Some(Command::Track(args)) => vision_cmds::track(&args),
         Some(Command::Render(args)) => render::run(&args),
@@ -79,6 +90,13 @@ pub fn run() -> ExitCode {
         eprintln!("atrs: {error:#}");
         ExitCode::FAILURE
     })
+}
+
+fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
+    let calib = args.calib.load()?;
+    crate::ui::run(&calib, args.dock)
+        .map_err(|e| anyhow::anyhow!("the app could not start: {e}"))?;
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Parses "a,b" or "a,b,c" lists of numbers for flags such as `--pose X,Y,THETA`.

@@ -244,11 +244,10 @@ impl Supervisor {
         outside || (self.config.predictive_recovery && self.predicts_miss(pose))
     }
 
-    /// Forward-simulates the noise-free path follower from `pose`: the poses where it reaches
-    /// the platform edge and x = 0 (`None` if it does not within the horizon).
-    pub fn predicted_arrival(&self, pose: &Pose) -> Option<(Pose, Pose)> {
+    /// Forward-simulates the noise-free path follower from `pose` to x = 0, showing each pose to
+    /// `visit`; the arrival, or `None` if it does not arrive within the horizon.
+    fn forward_simulation(&self, pose: &Pose, mut visit: impl FnMut(&Pose)) -> Option<Pose> {
         let mut simulated = *pose;
-        let mut at_edge = (pose.x_m >= self.config.platform_edge_x_m).then_some(*pose);
         let mut elapsed_s = 0.0;
         while simulated.x_m < 0.0 {
             simulated = integrate_arc(
@@ -256,15 +255,33 @@ impl Supervisor {
                 self.config.follower.step(&simulated),
                 PREDICTION_STEP_S,
             );
-            if at_edge.is_none() && simulated.x_m >= self.config.platform_edge_x_m {
-                at_edge = Some(simulated);
-            }
+            visit(&simulated);
             elapsed_s += PREDICTION_STEP_S;
             if elapsed_s > PREDICTION_HORIZON_S {
                 return None;
             }
         }
-        at_edge.map(|edge| (edge, simulated))
+        Some(simulated)
+    }
+
+    /// The poses where the noise-free path follower from `pose` reaches the platform edge and
+    /// x = 0 (`None` if it does not arrive).
+    pub fn predicted_arrival(&self, pose: &Pose) -> Option<(Pose, Pose)> {
+        let edge_x = self.config.platform_edge_x_m;
+        let mut at_edge = (pose.x_m >= edge_x).then_some(*pose);
+        let arrival = self.forward_simulation(pose, |p| {
+            if at_edge.is_none() && p.x_m >= edge_x {
+                at_edge = Some(*p);
+            }
+        })?;
+        at_edge.map(|edge| (edge, arrival))
+    }
+
+    /// The path the follower would drive from `pose` to the dock, for display.
+    pub fn predicted_path(&self, pose: &Pose) -> Vec<Pose> {
+        let mut path = vec![*pose];
+        let _ = self.forward_simulation(pose, |p| path.push(*p));
+        path
     }
 
     /// A miss: predicted outside a fraction of the rail corridor at the platform edge, or of the

@@ -52,6 +52,9 @@ pub struct EngineConfig {
     pub make_views: bool,
 }
 
+/// Every this many predicted steps one point of the displayed path ahead.
+const PATH_AHEAD_EVERY: usize = 5;
+
 /// The docking controller the engine runs: the hybrid supervisor around PD kp = 2.0,
 /// kd = 2 sqrt(2) at the paper's 0.3 m/s (README: 100 % in the Monte Carlo study).
 pub const ENGINE_KP: f64 = 2.0;
@@ -351,6 +354,23 @@ impl Engine {
         command.limited(&self.config.supervisor.limits)
     }
 
+    /// The follower's predicted path while docking, thinned for display.
+    fn path_ahead(&self, estimate: Option<Pose>) -> Vec<[f64; 2]> {
+        match (self.mode, self.supervisor.state(), estimate) {
+            (DriveMode::Dock, DockingState::PathFollowing, Some(pose))
+                if self.config.make_views =>
+            {
+                self.supervisor
+                    .predicted_path(&pose)
+                    .iter()
+                    .step_by(PATH_AHEAD_EVERY)
+                    .map(|p| [p.x_m, p.y_m])
+                    .collect()
+            }
+            _ => Vec::new(),
+        }
+    }
+
     fn output(
         &mut self,
         image: Option<&Arc<image::GrayImage>>,
@@ -380,6 +400,7 @@ impl Engine {
                 .next_search_windows()
                 .map(|w| w.to_vec())
                 .unwrap_or_default(),
+            path_ahead: self.path_ahead(found.map(|f| f.pose)),
             command,
             link: self.outside.chair.health(),
             lift: inputs.lift,

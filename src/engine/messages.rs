@@ -79,6 +79,8 @@ pub struct Telemetry {
     pub predicted_xy_m: Option<[[f64; 2]; 2]>,
     /// The tracker's search windows on the fiducial plane.
     pub search_windows: Vec<WorldRect>,
+    /// Where the path follower would drive from here to the dock (world x, y), when docking.
+    pub path_ahead: Vec<[f64; 2]>,
     /// The command sent to the chair this step.
     pub command: Command,
     pub link: LinkHealth,

@@ -1,0 +1,272 @@
+//! The driver's dashboard: the live view with overlays, big mode and lift buttons (disabled with
+//! the interlock's reason), the joystick in manual mode, the simulation controls, and the status
+//! line with STOP always visible at the bottom.
+
+use super::DockApp;
+use super::joystick::joystick;
+use super::theme::{self, BIG_BUTTON, STOP_BUTTON};
+use super::view::ViewChoice;
+use crate::control::{ChairLimits, Command};
+use crate::engine::links::{LiftCommand, LiftPosition};
+use crate::engine::{DriveMode, EngineCommand, SimCommand, Telemetry};
+use egui::{Button, RichText, Ui};
+
+/// Step commands of the switch-access driving buttons: speed (m/s) and turn rate (rad/s).
+const STEP_SPEED_MPS: f64 = 0.15;
+const STEP_TURN_RADPS: f64 = 0.2;
+/// Range of the simulated light slider, kilolux.
+const LIGHT_RANGE_KLUX: std::ops::RangeInclusive<f64> = 0.5..=100.0;
+
+/// A big button, disabled with its reason shown as text beneath it (touchscreens have no hover).
+fn guarded_button(ui: &mut Ui, label: &str, refusal: Option<&str>) -> bool {
+    ui.set_max_width(BIG_BUTTON.x);
+    let response = ui.add_enabled(
+        refusal.is_none(),
+        Button::new(RichText::new(label).strong()).min_size(BIG_BUTTON),
+    );
+    match refusal {
+        Some(reason) => {
+            response.on_disabled_hover_text(reason);
+            ui.label(RichText::new(reason).small());
+            false
+        }
+        None => response.clicked(),
+    }
+}
+
+impl DockApp {
+    /// The bottom bar: the plain-language status and STOP.
+    pub(super) fn status_bar(&mut self, ui: &mut Ui) {
+        ui.horizontal(|ui| {
+            let stop = Button::new(
+                RichText::new("STOP")
+                    .size(40.0)
+                    .strong()
+                    .color(egui::Color32::WHITE),
+            )
+            .fill(theme::STOP_RED)
+            .min_size(STOP_BUTTON);
+            if ui.add(stop).clicked() {
+                self.send(EngineCommand::Stop);
+            }
+            ui.vertical(|ui| {
+                let status = self
+                    .telemetry
+                    .as_ref()
+                    .map_or("Starting the engine…", |t| t.status.as_str());
+                ui.label(RichText::new(status).size(28.0).strong());
+                if let Some(refusal) = self.telemetry.as_ref().and_then(|t| t.refusal.as_deref()) {
+                    ui.label(RichText::new(format!("Refused: {refusal}")).size(22.0));
+                }
+            });
+        });
+    }
+
+    /// The top bar: navigation, mode, link and lift health in words.
+    pub(super) fn top_bar(&mut self, ui: &mut Ui) {
+        ui.horizontal(|ui| {
+            ui.heading("ATRS Dock");
+            let _ = ui.selectable_label(true, "Dashboard");
+            ui.separator();
+            let Some(t) = &self.telemetry else { return };
+            ui.label(format!("Mode: {}", mode_name(t.mode)));
+            ui.separator();
+            ui.label(link_text(t));
+            ui.separator();
+            ui.label(format!(
+                "Lift: {}, lock {}",
+                lift_name(t.lift.position),
+                if t.lift.lock_engaged {
+                    "engaged"
+                } else {
+                    "open"
+                }
+            ));
+        });
+    }
+
+    /// The right-hand controls.
+    pub(super) fn controls(&mut self, ui: &mut Ui) {
+        let Some(t) = self.telemetry.clone() else {
+            ui.label("Waiting for the engine…");
+            return;
+        };
+        ui.heading("Drive");
+        ui.horizontal_top(|ui| {
+            for (label, mode, refusal) in [
+                ("Manual", DriveMode::Manual, &t.permissions.manual),
+                ("Dock", DriveMode::Dock, &t.permissions.dock),
+                ("Undock", DriveMode::Undock, &t.permissions.undock),
+            ] {
+                ui.vertical(|ui| {
+                    if guarded_button(ui, label, refusal.as_deref()) {
+                        self.send(EngineCommand::SetMode(mode));
+                    }
+                });
+            }
+        });
+        if t.mode == DriveMode::Manual {
+            self.manual_controls(ui);
+        }
+        ui.separator();
+        ui.heading("Lift");
+        let lift = &t.permissions;
+        let buttons = [
+            ("Deploy lift", LiftCommand::Deploy, &lift.deploy),
+            ("Raise lift", LiftCommand::Raise, &lift.raise),
+            ("Lower lift", LiftCommand::Lower, &lift.lower),
+            ("Stow lift", LiftCommand::Stow, &lift.stow),
+        ];
+        for row in buttons.chunks(2) {
+            ui.horizontal_top(|ui| {
+                for (label, command, refusal) in row {
+                    ui.vertical(|ui| {
+                        ui.set_max_width(2.0 * BIG_BUTTON.x);
+                        if guarded_button(ui, label, refusal.as_deref()) {
+                            self.send(EngineCommand::Lift(*command));
+                        }
+                    });
+                }
+            });
+        }
+        ui.separator();
+        ui.heading("Chair");
+        ui.label(pose_text("Seen", t.estimate.as_ref()));
+        if let Some(reason) = &t.not_found {
+            ui.label(RichText::new(format!("Not found: {reason}")).small());
+        }
+        ui.label(format!(
+            "Command: {:.2} m/s, {:.2} rad/s",
+            t.command.speed_mps, t.command.turn_rate_radps
+        ));
+        ui.label(
+            RichText::new(format!(
+                "Vision {:.2} ms, control {:.3} ms",
+                t.timings.vision_ms, t.timings.control_ms
+            ))
+            .small(),
+        );
+        if t.lux_klux.is_some() {
+            ui.separator();
+            self.simulation_controls(ui, &t);
+        }
+    }
+
+    fn manual_controls(&mut self, ui: &mut Ui) {
+        let limits = ChairLimits::default();
+        if let Some(command) = joystick(ui, &limits) {
+            self.send(EngineCommand::Teleop(command));
+        }
+        if ui.ctx().egui_is_using_pointer() {
+            ui.ctx().request_repaint();
+        }
+        ui.horizontal_wrapped(|ui| {
+            for (label, command) in [
+                ("Forward", Command::new(STEP_SPEED_MPS, 0.0)),
+                ("Back", Command::new(-STEP_SPEED_MPS, 0.0)),
+                ("Turn left", Command::new(0.0, STEP_TURN_RADPS)),
+                ("Turn right", Command::new(0.0, -STEP_TURN_RADPS)),
+            ] {
+                if ui
+                    .add(Button::new(label).min_size(egui::Vec2::splat(theme::TOUCH_TARGET_PX)))
+                    .clicked()
+                {
+                    // One press drives for the dead-man time (0.5 s), then the chair stops.
+                    self.send(EngineCommand::Teleop(command));
+                }
+            }
+        });
+    }
+
+    fn simulation_controls(&mut self, ui: &mut Ui, t: &Telemetry) {
+        ui.heading("Simulation");
+        ui.label(pose_text("True", t.true_pose.as_ref()));
+        let slider = egui::Slider::new(&mut self.light_klux, LIGHT_RANGE_KLUX)
+            .logarithmic(true)
+            .text("Light, kLux");
+        if ui.add(slider).changed() {
+            self.send(EngineCommand::Sim(SimCommand::SetLight {
+                lux_klux: self.light_klux,
+            }));
+        }
+        ui.horizontal_wrapped(|ui| {
+            if ui
+                .add(Button::new("Place chair at random").min_size(BIG_BUTTON))
+                .clicked()
+            {
+                self.travelled.clear();
+                self.send(EngineCommand::Sim(SimCommand::PlaceChairAtRandom));
+            }
+            if ui
+                .add(Button::new("Inject pose error").min_size(BIG_BUTTON))
+                .clicked()
+            {
+                self.send(EngineCommand::Sim(SimCommand::InjectPoseError));
+            }
+            if ui
+                .toggle_value(&mut self.link_dropped, "Drop link")
+                .changed()
+            {
+                self.send(EngineCommand::Sim(SimCommand::DropLink(self.link_dropped)));
+            }
+        });
+    }
+
+    /// The view choice and the live view.
+    pub(super) fn live_view(&mut self, ui: &mut Ui) {
+        ui.horizontal(|ui| {
+            ui.selectable_value(&mut self.view_choice, ViewChoice::Overhead, "Overhead view");
+            ui.selectable_value(&mut self.view_choice, ViewChoice::Camera, "Camera view");
+        });
+        let views = self.engine.views();
+        self.view.show(
+            ui,
+            views.as_deref(),
+            self.telemetry.as_ref(),
+            &self.travelled,
+            self.view_choice,
+        );
+    }
+}
+
+fn mode_name(mode: DriveMode) -> &'static str {
+    match mode {
+        DriveMode::Stopped => "stopped",
+        DriveMode::Manual => "manual",
+        DriveMode::Dock => "docking",
+        DriveMode::Undock => "undocking",
+    }
+}
+
+fn lift_name(position: LiftPosition) -> &'static str {
+    match position {
+        LiftPosition::Stowed => "stowed",
+        LiftPosition::Deploying => "deploying",
+        LiftPosition::AtGround => "at the ground",
+        LiftPosition::Raising => "raising",
+        LiftPosition::AtFloor => "at the vehicle floor",
+        LiftPosition::Lowering => "lowering",
+        LiftPosition::Stowing => "stowing",
+        LiftPosition::Halted => "halted",
+    }
+}
+
+fn link_text(t: &Telemetry) -> String {
+    match (t.link.connected, t.link.silent_s) {
+        (false, _) => "Chair link: DOWN".into(),
+        (true, silent) if silent > 0.3 => format!("Chair link: silent {silent:.1} s"),
+        (true, _) => format!("Chair link: OK, {:.0} % lost", 100.0 * t.link.loss_fraction),
+    }
+}
+
+fn pose_text(what: &str, pose: Option<&crate::geometry::Pose>) -> String {
+    match pose {
+        Some(p) => format!(
+            "{what}: x {:+.3} m, y {:+.3} m, heading {:+.1}°",
+            p.x_m,
+            p.y_m,
+            p.theta_rad.to_degrees()
+        ),
+        None => format!("{what}: not found"),
+    }
+}

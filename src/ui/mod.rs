@@ -1,0 +1,163 @@
+//! The touchscreen app (eframe / egui) — the only module that knows egui exists. Screens are
+//! modules (the dashboard today; the technician's calibration and the field diagnosis screens
+//! slot in beside it); the engine runs on its own thread and is reached only through its handle.
+
+mod dashboard;
+mod joystick;
+mod theme;
+mod view;
+
+use crate::calib::Calibration;
+use crate::engine::{
+    DriveMode, Engine, EngineCommand, EngineConfig, EngineHandle, Pacing, Telemetry, spawn,
+};
+use crate::sim::render::Renderer;
+use crate::sim::site::{SiteConfig, simulated_site};
+use std::sync::Arc;
+use view::{LiveView, ViewChoice};
+
+/// Points of the travelled path kept for the overlay.
+const TRAVELLED_POINTS: usize = 3000;
+/// A new travelled point is kept once the chair has moved this far, metres.
+const TRAVELLED_STEP_M: f64 = 0.01;
+
+/// The app: the engine's handle and what the screens show.
+pub struct DockApp {
+    engine: EngineHandle,
+    telemetry: Option<Telemetry>,
+    travelled: Vec<[f64; 2]>,
+    view: LiveView,
+    view_choice: ViewChoice,
+    light_klux: f64,
+    link_dropped: bool,
+    themed: bool,
+}
+
+impl DockApp {
+    pub fn new(engine: EngineHandle) -> Self {
+        Self {
+            engine,
+            telemetry: None,
+            travelled: Vec::new(),
+            view: LiveView::default(),
+            view_choice: ViewChoice::Overhead,
+            light_klux: 30.0,
+            link_dropped: false,
+            themed: false,
+        }
+    }
+
+    /// The newest telemetry shown.
+    pub fn telemetry(&self) -> Option<&Telemetry> {
+        self.telemetry.as_ref()
+    }
+
+    fn send(&mut self, command: EngineCommand) {
+        if let EngineCommand::SetMode(DriveMode::Dock | DriveMode::Undock) = command {
+            self.travelled.clear();
+        }
+        if !self.engine.send(command) {
+            log_dropped(command);
+        }
+    }
+
+    /// Takes in all telemetry since the last frame (the engine never waits for the UI).
+    fn receive(&mut self) {
+        for telemetry in self.engine.drain_telemetry() {
+            if let Some(pose) = telemetry.estimate {
+                let far = self.travelled.last().is_none_or(|last| {
+                    (last[0] - pose.x_m).hypot(last[1] - pose.y_m) > TRAVELLED_STEP_M
+                });
+                if far {
+                    if self.travelled.len() == TRAVELLED_POINTS {
+                        self.travelled.remove(0);
+                    }
+                    self.travelled.push([pose.x_m, pose.y_m]);
+                }
+            }
+            self.telemetry = Some(telemetry);
+        }
+    }
+
+    /// Draws the app into `ui` (eframe's `App::ui` and the UI tests both call this).
+    pub fn show(&mut self, ui: &mut egui::Ui) {
+        if !self.themed {
+            theme::apply(ui.ctx());
+            self.themed = true;
+        }
+        self.receive();
+        egui::Panel::top("navigation").show(ui, |ui| self.top_bar(ui));
+        egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
+        egui::Panel::right("controls")
+            .exact_size(theme::CONTROLS_WIDTH)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
+            });
+        // What is left of `ui` after the panels is the view's area.
+        let area = ui.available_rect_before_wrap();
+        ui.painter().rect_filled(area, 0.0, ui.visuals().panel_fill);
+        egui::Frame::new()
+            .inner_margin(8.0)
+            .show(ui, |ui| self.live_view(ui));
+    }
+}
+
+fn log_dropped(command: EngineCommand) {
+    eprintln!("atrs: the engine did not take {command:?} (queue full or engine stopped)");
+}
+
+impl eframe::App for DockApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.show(ui);
+    }
+}
+
+/// Starts the engine on the simulated site (whole frames, for the view).
+pub fn start_simulated_engine(
+    calib: &Calibration,
+    pacing: Pacing,
+    waker: crate::engine::Waker,
+) -> std::io::Result<EngineHandle> {
+    let outside = simulated_site(
+        calib,
+        Arc::new(Renderer::new(calib)),
+        SiteConfig::at_handoff(calib),
+    );
+    let config = EngineConfig::for_site(calib);
+    spawn(
+        Engine::new(calib, config, outside),
+        pacing,
+        config.period_s,
+        waker,
+    )
+}
+
+/// Runs the app on the simulated site until its window closes; `dock` starts docking at once.
+pub fn run(calib: &Calibration, dock: bool) -> eframe::Result {
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("ATRS Dock")
+            .with_inner_size([1280.0, 800.0])
+            .with_min_inner_size([1024.0, 700.0]),
+        renderer: eframe::Renderer::Glow,
+        ..Default::default()
+    };
+    let calib = calib.clone();
+    eframe::run_native(
+        "ATRS Dock",
+        options,
+        Box::new(move |cc| {
+            let ctx = cc.egui_ctx.clone();
+            let handle = start_simulated_engine(
+                &calib,
+                Pacing::RealTime,
+                Arc::new(move || ctx.request_repaint()),
+            )?;
+            let mut app = DockApp::new(handle);
+            if dock {
+                app.send(EngineCommand::SetMode(DriveMode::Dock));
+            }
+            Ok(Box::new(app))
+        }),
+    )
+}
