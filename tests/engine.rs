@@ -5,7 +5,8 @@
 use atrs::calib::Calibration;
 use atrs::control::{Command, DockingState};
 use atrs::engine::links::{
-    ChairCommand, ChairLink, ChairStatus, LiftCommand, LiftPosition, LinkError, LinkHealth,
+    ChairCommand, ChairLink, ChairStatus, Frame, FrameSource, LiftCommand, LiftPosition, LinkError,
+    LinkHealth,
 };
 use atrs::engine::{DriveMode, Engine, EngineCommand, EngineConfig, Pacing, SimCommand, spawn};
 use atrs::geometry::Pose;
@@ -33,7 +34,30 @@ impl ChairLink for Recording {
     }
 }
 
+/// Delivers the frames of another source late by a fixed lag, once `late` is set.
+struct Laggy {
+    inner: Box<dyn FrameSource>,
+    late: Arc<Mutex<bool>>,
+}
+
+impl FrameSource for Laggy {
+    fn next_frame(&mut self) -> Result<Frame, LinkError> {
+        let mut frame = self.inner.next_frame()?;
+        if *self.late.lock().unwrap() {
+            frame.timestamp_s -= 0.2;
+        }
+        Ok(frame)
+    }
+}
+
 fn engine_with(site: impl FnOnce(&mut SiteConfig)) -> (Engine, Arc<Mutex<Vec<ChairCommand>>>) {
+    let (engine, sent, _) = engine_with_lag(site);
+    (engine, sent)
+}
+
+fn engine_with_lag(
+    site: impl FnOnce(&mut SiteConfig),
+) -> (Engine, Arc<Mutex<Vec<ChairCommand>>>, Arc<Mutex<bool>>) {
     let calib = Calibration::nominal().unwrap();
     let mut config = SiteConfig {
         full_frames: false,
@@ -46,11 +70,16 @@ fn engine_with(site: impl FnOnce(&mut SiteConfig)) -> (Engine, Arc<Mutex<Vec<Cha
         inner: outside.chair,
         sent: sent.clone(),
     });
+    let late = Arc::new(Mutex::new(false));
+    outside.source = Box::new(Laggy {
+        inner: outside.source,
+        late: late.clone(),
+    });
     let engine_config = EngineConfig {
         make_views: false,
         ..EngineConfig::for_site(&calib)
     };
-    (Engine::new(&calib, engine_config, outside), sent)
+    (Engine::new(&calib, engine_config, outside), sent, late)
 }
 
 fn last_sent(sent: &Arc<Mutex<Vec<ChairCommand>>>) -> Command {
@@ -189,4 +218,24 @@ fn joystick_commands_are_limited() {
     engine.handle(EngineCommand::SetMode(DriveMode::Manual));
     engine.handle(EngineCommand::Teleop(Command::new(2.0, -3.0)));
     assert_eq!(engine.step().telemetry.command, Command::new(0.3, -0.25));
+}
+
+#[test]
+fn a_stale_frame_stops_the_chair_in_the_same_period() {
+    let (mut engine, sent, late) = engine_with_lag(|_| {});
+    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    for _ in 0..5 {
+        engine.step();
+    }
+    assert!(last_sent(&sent).speed_mps > 0.2);
+    // Frames now arrive 0.2 s old: three periods, more than the two allowed.
+    *late.lock().unwrap() = true;
+    let telemetry = engine.step().telemetry;
+    assert_eq!(last_sent(&sent), Command::STOP);
+    assert_eq!(telemetry.mode, DriveMode::Stopped);
+    assert!(
+        telemetry.status.contains("Camera frames are 200 ms late"),
+        "{}",
+        telemetry.status
+    );
 }

@@ -268,36 +268,18 @@ impl Engine {
         let capture_ms = started.elapsed().as_secs_f64() * 1e3;
         let age_s = self.outside.clock.now_s() - frame.timestamp_s;
         if age_s > self.config.stale_frame_periods * self.config.period_s {
-            self.stop_now(Some(format!(
+            let why = format!(
                 "Camera frames are {:.0} ms late: chair stopped",
                 age_s * 1e3
-            )));
-            return self.output(
-                Some(&frame.image),
-                None,
-                StageTimings {
-                    capture_ms,
-                    ..Default::default()
-                },
-                Command::STOP,
             );
+            return self.stopped_output(&frame.image, capture_ms, why);
         }
         let vision_started = Instant::now();
         let report = match self.tracker.step(&frame.image) {
             Ok(report) => report,
             Err(error) => {
-                self.stop_now(Some(format!(
-                    "Camera image unusable ({error}): chair stopped"
-                )));
-                return self.output(
-                    Some(&frame.image),
-                    None,
-                    StageTimings {
-                        capture_ms,
-                        ..Default::default()
-                    },
-                    Command::STOP,
-                );
+                let why = format!("Camera image unusable ({error}): chair stopped");
+                return self.stopped_output(&frame.image, capture_ms, why);
             }
         };
         if !self.config.make_views {
@@ -318,6 +300,21 @@ impl Engine {
             control_ms: control_started.elapsed().as_secs_f64() * 1e3,
         };
         self.output(Some(&frame.image), Some(report), timings, command)
+    }
+
+    /// Stops the chair for `why` and reports the frame that caused it.
+    fn stopped_output(
+        &mut self,
+        image: &Arc<image::GrayImage>,
+        capture_ms: f64,
+        why: String,
+    ) -> StepOutput {
+        self.stop_now(Some(why));
+        let timings = StageTimings {
+            capture_ms,
+            ..Default::default()
+        };
+        self.output(Some(image), None, timings, Command::STOP)
     }
 
     /// The command of this period, with the watchdogs applied.

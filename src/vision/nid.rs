@@ -284,25 +284,11 @@ fn correlate_row_portable(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::calib::Ring;
     use rand::{Rng, SeedableRng, rngs::SmallRng};
 
     fn template() -> Template {
-        let rings = [
-            Ring {
-                radius_m: 0.030,
-                gray: 0.0,
-            },
-            Ring {
-                radius_m: 0.021,
-                gray: 0.6,
-            },
-            Ring {
-                radius_m: 0.010,
-                gray: 0.0,
-            },
-        ];
-        Template::from_rings(&rings, 0.005)
+        let site = crate::calib::Calibration::nominal().unwrap().site;
+        Template::from_rings(&site.fiducial_rings, 0.005)
     }
 
     /// A noisy image with the template pasted at `(col, row)` under gain and offset.
