@@ -34,6 +34,11 @@ impl ChairLink for Recording {
     }
 }
 
+/// Every command the engine sent to the chair, in order.
+type SentLog = Arc<Mutex<Vec<ChairCommand>>>;
+/// Set to make the frame source deliver late frames.
+type LateSwitch = Arc<Mutex<bool>>;
+
 /// Delivers the frames of another source late by a fixed lag, once `late` is set.
 struct Laggy {
     inner: Box<dyn FrameSource>,
@@ -50,14 +55,12 @@ impl FrameSource for Laggy {
     }
 }
 
-fn engine_with(site: impl FnOnce(&mut SiteConfig)) -> (Engine, Arc<Mutex<Vec<ChairCommand>>>) {
+fn engine_with(site: impl FnOnce(&mut SiteConfig)) -> (Engine, SentLog) {
     let (engine, sent, _) = engine_with_lag(site);
     (engine, sent)
 }
 
-fn engine_with_lag(
-    site: impl FnOnce(&mut SiteConfig),
-) -> (Engine, Arc<Mutex<Vec<ChairCommand>>>, Arc<Mutex<bool>>) {
+fn engine_with_lag(site: impl FnOnce(&mut SiteConfig)) -> (Engine, SentLog, LateSwitch) {
     let calib = Calibration::nominal().unwrap();
     let mut config = SiteConfig {
         full_frames: false,
@@ -82,7 +85,7 @@ fn engine_with_lag(
     (Engine::new(&calib, engine_config, outside), sent, late)
 }
 
-fn last_sent(sent: &Arc<Mutex<Vec<ChairCommand>>>) -> Command {
+fn last_sent(sent: &SentLog) -> Command {
     sent.lock().unwrap().last().unwrap().command
 }
 
