@@ -1,0 +1,4 @@
+//! Links to real hardware: the chair's RF serial link and its protocol.
+
+pub mod protocol;
+pub mod serial_chair;
