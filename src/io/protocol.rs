@@ -113,9 +113,9 @@ impl Message {
             Message::Stop => (TYPE_STOP, Vec::new()),
             Message::Heartbeat => (TYPE_HEARTBEAT, Vec::new()),
             Message::Report(r) => {
-                let flags = u8::from(r.bumper_pressed) * FLAG_BUMPER
-                    | u8::from(r.estop_pressed) * FLAG_ESTOP
-                    | u8::from(r.dock_lock_engaged) * FLAG_LOCK;
+                let flags = (u8::from(r.bumper_pressed) * FLAG_BUMPER)
+                    | (u8::from(r.estop_pressed) * FLAG_ESTOP)
+                    | (u8::from(r.dock_lock_engaged) * FLAG_LOCK);
                 let payload = [
                     &r.acknowledged.to_le_bytes()[..],
                     &to_milli(r.speed_mps),
