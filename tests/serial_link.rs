@@ -146,3 +146,30 @@ fn the_emulated_chair_refuses_to_move_with_its_emergency_stop_pressed() {
     link.receive();
     assert!(link.last_report().is_some_and(|r| r.estop_pressed));
 }
+
+#[test]
+fn atrs_emulate_chair_answers_on_a_pseudo_terminal() {
+    let (vehicle, chair) = TTYPort::pair().expect("a pseudo-terminal pair");
+    let path = chair.name().expect("the pty's device path");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_atrs"))
+        .args(["emulate-chair", "--port", &path, "--seconds", "3"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let mut link = SerialChairLink::new(Box::new(vehicle));
+    let mut heard = None;
+    for sequence in 1..40 {
+        link.send(command(sequence, 0.2)).unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+        if let Some(status) = link.receive() {
+            heard = Some(status);
+            break;
+        }
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    drop(chair);
+    let status = heard.expect("the emulator acknowledged a command");
+    assert_eq!(status.executing, Command::new(0.2, 0.1));
+}

@@ -3,6 +3,7 @@
 //! non-zero exit status here, with anyhow context naming the file.
 
 mod bench;
+mod emulate;
 mod montecarlo;
 mod output;
 mod render;
@@ -40,6 +41,8 @@ enum Command {
     Montecarlo(montecarlo::MonteCarloArgs),
     /// Closed-loop dockings with vision in the loop on the simulated site.
     Simulate(simulate::SimulateArgs),
+    /// Emulate the chair's firmware on a serial port (protocol in docs/protocol.md).
+    EmulateChair(emulate::EmulateChairArgs),
 }
 
 /// `atrs app`.
@@ -85,6 +88,7 @@ pub fn run() -> ExitCode {
         Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::Montecarlo(args)) => montecarlo::run(&args),
         Some(Command::Simulate(args)) => simulate::run(&args),
+        Some(Command::EmulateChair(args)) => emulate::run(&args),
     };
     result.unwrap_or_else(|error| {
         eprintln!("atrs: {error:#}");
