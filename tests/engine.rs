@@ -5,8 +5,8 @@
 use atrs::calib::Calibration;
 use atrs::control::{Command, DockingState};
 use atrs::engine::links::{
-    ChairCommand, ChairLink, ChairStatus, Frame, FrameSource, LiftCommand, LiftPosition, LinkError,
-    LinkHealth,
+    ChairCommand, ChairLink, ChairStatus, Frame, FrameSource, LiftCommand, LiftLink, LiftPosition,
+    LiftStatus, LinkError, LinkHealth,
 };
 use atrs::engine::{DriveMode, Engine, EngineCommand, EngineConfig, Pacing, SimCommand, spawn};
 use atrs::geometry::Pose;
@@ -238,6 +238,93 @@ fn a_stale_frame_stops_the_chair_in_the_same_period() {
     assert_eq!(telemetry.mode, DriveMode::Stopped);
     assert!(
         telemetry.status.contains("Camera frames are 200 ms late"),
+        "{}",
+        telemetry.status
+    );
+}
+
+/// A lift whose sensors can be made to contradict each other.
+struct FaultyLift {
+    inner: Box<dyn LiftLink>,
+    fault: Arc<Mutex<Option<LiftStatus>>>,
+    stops: Arc<Mutex<usize>>,
+}
+
+impl LiftLink for FaultyLift {
+    fn send(&mut self, command: LiftCommand) -> Result<(), LinkError> {
+        if command == LiftCommand::Stop {
+            *self.stops.lock().unwrap() += 1;
+        }
+        self.inner.send(command)
+    }
+    fn status(&self) -> LiftStatus {
+        self.fault
+            .lock()
+            .unwrap()
+            .unwrap_or_else(|| self.inner.status())
+    }
+}
+
+#[test]
+fn lift_sensors_that_disagree_stop_the_chair_and_the_lift() {
+    let calib = Calibration::nominal().unwrap();
+    let site = SiteConfig {
+        full_frames: false,
+        ..SiteConfig::at_handoff(&calib)
+    };
+    let mut outside = simulated_site(&calib, Arc::new(Renderer::new(&calib)), site);
+    let (fault, stops) = (Arc::new(Mutex::new(None)), Arc::new(Mutex::new(0)));
+    outside.lift = Box::new(FaultyLift {
+        inner: outside.lift,
+        fault: fault.clone(),
+        stops: stops.clone(),
+    });
+    let config = EngineConfig {
+        make_views: false,
+        ..EngineConfig::for_site(&calib)
+    };
+    let mut engine = Engine::new(&calib, config, outside);
+    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    for _ in 0..5 {
+        assert_ne!(engine.step().telemetry.command, Command::STOP);
+    }
+    // The at-ground switch is on but the encoder says half way up.
+    *fault.lock().unwrap() = Some(LiftStatus {
+        position: LiftPosition::AtGround,
+        height_fraction: 0.5,
+        lock_engaged: false,
+    });
+    let telemetry = engine.step().telemetry;
+    assert_eq!(telemetry.command, Command::STOP);
+    assert_eq!(telemetry.mode, DriveMode::Stopped);
+    assert!(
+        telemetry.status.contains("Lift sensors disagree"),
+        "{}",
+        telemetry.status
+    );
+    assert!(*stops.lock().unwrap() >= 1, "the lift was told to stop too");
+}
+
+#[test]
+fn an_engine_overrun_stops_the_chair() {
+    let calib = Calibration::nominal().unwrap();
+    let site = SiteConfig {
+        full_frames: false,
+        ..SiteConfig::at_handoff(&calib)
+    };
+    let outside = simulated_site(&calib, Arc::new(Renderer::new(&calib)), site);
+    // A budget no step can meet stands in for a slow machine.
+    let config = EngineConfig {
+        make_views: false,
+        max_step_s: 1e-9,
+        ..EngineConfig::for_site(&calib)
+    };
+    let mut engine = Engine::new(&calib, config, outside);
+    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    let telemetry = engine.step().telemetry;
+    assert_eq!(telemetry.command, Command::STOP);
+    assert!(
+        telemetry.status.contains("Engine overran its period"),
         "{}",
         telemetry.status
     );

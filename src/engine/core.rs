@@ -3,7 +3,10 @@
 //! links and clock, so that the app's thread, the headless simulation and the tests run it alike.
 //! Every failure ends in a defined safe stop: a zero command to the chair and a plain status.
 
-use super::interlocks::{InterlockInputs, Permissions, lift_refusal, mode_refusal};
+use super::interlocks::{
+    InterlockInputs, Permissions, lift_refusal, lift_sensor_fault, mode_refusal,
+};
+use super::links::LiftCommand;
 use super::links::{ChairCommand, ChairLink, Clock, FrameSource, LiftLink};
 use super::messages::{DriveMode, EngineCommand, SimCommand, StageTimings, Telemetry, Views};
 use super::status::status_line;
@@ -46,6 +49,9 @@ pub struct EngineConfig {
     pub stale_frame_periods: f64,
     /// Chair not heard for this long: the chair stops, seconds.
     pub link_silent_s: f64,
+    /// Vision and control together may take this long; an overrun stops the chair (its command
+    /// would act on an old image), seconds.
+    pub max_step_s: f64,
     /// Scale of the overhead view sent to the UI, metres per pixel.
     pub overview_metres_per_px: f64,
     /// Build the UI's images each step (off for headless runs).
@@ -72,6 +78,7 @@ impl EngineConfig {
             teleop_timeout_s: 0.5,
             stale_frame_periods: 2.0,
             link_silent_s: 0.5,
+            max_step_s: 1.0 / 15.0,
             overview_metres_per_px: 0.01,
             make_views: true,
         }
@@ -291,7 +298,16 @@ impl Engine {
         let vision_ms = vision_started.elapsed().as_secs_f64() * 1e3;
         let control_started = Instant::now();
         let estimate = report.outcome.as_ref().ok().map(|found| found.pose);
-        let command = self.control(estimate);
+        let processing_s = vision_started.elapsed().as_secs_f64();
+        let command = if processing_s > self.config.max_step_s {
+            self.stop_now(Some(format!(
+                "Engine overran its period ({:.0} ms): chair stopped",
+                processing_s * 1e3
+            )));
+            Command::STOP
+        } else {
+            self.control(estimate)
+        };
         self.send(command);
         let _ = self.outside.chair.receive();
         let timings = StageTimings {
@@ -319,6 +335,11 @@ impl Engine {
 
     /// The command of this period, with the watchdogs applied.
     fn control(&mut self, estimate: Option<Pose>) -> Command {
+        if let Some(fault) = lift_sensor_fault(&self.outside.lift.status(), estimate) {
+            let _ = self.outside.lift.send(LiftCommand::Stop);
+            self.stop_now(Some(format!("{fault}: everything stopped")));
+            return Command::STOP;
+        }
         let silent_s = self.outside.chair.health().silent_s;
         if self.mode != DriveMode::Stopped && silent_s > self.config.link_silent_s {
             self.stop_now(Some(format!(

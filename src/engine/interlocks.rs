@@ -5,6 +5,12 @@
 use crate::control::DockingState;
 use crate::engine::links::{LiftCommand, LiftPosition, LiftStatus};
 use crate::engine::messages::DriveMode;
+use crate::geometry::Pose;
+
+/// An end-position switch and the height encoder disagree beyond this height fraction.
+const POSITION_SENSOR_TOLERANCE: f64 = 0.05;
+/// The dock lock can only hold a chair this close to the dock (as the vision sees it), metres.
+const LOCK_NEAR_DOCK_M: f64 = 0.10;
 use serde::Serialize;
 
 /// What the interlocks look at.
@@ -66,6 +72,31 @@ pub fn mode_refusal(mode: DriveMode, inputs: &InterlockInputs) -> Option<String>
         _ => return None,
     };
     Some(format!("{mode:?}: {refusal}"))
+}
+
+/// Lift sensors that contradict each other (or the vision), which stop everything: an
+/// end-position switch against the height encoder, or the lock against where the chair is seen.
+pub fn lift_sensor_fault(lift: &LiftStatus, estimate: Option<Pose>) -> Option<String> {
+    let height_percent = 100.0 * lift.height_fraction;
+    match lift.position {
+        LiftPosition::AtGround if lift.height_fraction > POSITION_SENSOR_TOLERANCE => {
+            Some(format!(
+                "Lift sensors disagree: at-ground switch on, platform {height_percent:.0} % raised"
+            ))
+        }
+        LiftPosition::AtFloor if lift.height_fraction < 1.0 - POSITION_SENSOR_TOLERANCE => {
+            Some(format!(
+                "Lift sensors disagree: at-floor switch on, platform only {height_percent:.0} % raised"
+            ))
+        }
+        _ => match estimate {
+            Some(pose) if lift.lock_engaged && pose.x_m < -LOCK_NEAR_DOCK_M => Some(format!(
+                "Lift sensors disagree: dock lock engaged, chair seen {:.2} m from the dock",
+                -pose.x_m
+            )),
+            _ => None,
+        },
+    }
 }
 
 fn lift_verb(command: LiftCommand) -> &'static str {
@@ -184,6 +215,42 @@ mod tests {
             lift_refusal(LiftCommand::Stow, &ground)
                 .unwrap()
                 .contains("raise the lift")
+        );
+    }
+
+    #[test]
+    fn contradicting_lift_sensors_are_a_fault() {
+        let status = |position, height_fraction, lock_engaged| LiftStatus {
+            position,
+            height_fraction,
+            lock_engaged,
+        };
+        assert!(
+            lift_sensor_fault(&status(LiftPosition::AtGround, 0.5, false), None)
+                .unwrap()
+                .contains("at-ground switch")
+        );
+        assert!(
+            lift_sensor_fault(&status(LiftPosition::AtFloor, 0.4, true), None)
+                .unwrap()
+                .contains("at-floor switch")
+        );
+        let far = Some(Pose::new(-1.2, 0.0, 0.0));
+        assert!(
+            lift_sensor_fault(&status(LiftPosition::AtGround, 0.0, true), far)
+                .unwrap()
+                .contains("dock lock engaged")
+        );
+        assert_eq!(
+            lift_sensor_fault(
+                &status(LiftPosition::AtGround, 0.0, true),
+                Some(Pose::new(-0.01, 0.0, 0.0))
+            ),
+            None
+        );
+        assert_eq!(
+            lift_sensor_fault(&status(LiftPosition::Raising, 0.5, true), None),
+            None
         );
     }
 
