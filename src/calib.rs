@@ -144,7 +144,7 @@ struct RawSite {
     dock_tolerance: DockTolerance,
 }
 
-fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, CalibError> {
+pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, CalibError> {
     let text = std::fs::read_to_string(path).map_err(|source| CalibError::Read {
         path: path.to_path_buf(),
         source,
@@ -156,12 +156,12 @@ fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, CalibError>
 }
 
 /// Builds `CalibError::Invalid` for `field` of the file at `path`.
-struct Checker<'a> {
-    path: &'a Path,
+pub(crate) struct Checker<'a> {
+    pub(crate) path: &'a Path,
 }
 
 impl Checker<'_> {
-    fn fail(&self, field: &'static str, problem: impl Into<String>) -> CalibError {
+    pub(crate) fn fail(&self, field: &'static str, problem: impl Into<String>) -> CalibError {
         CalibError::Invalid {
             path: self.path.to_path_buf(),
             field,
@@ -169,14 +169,14 @@ impl Checker<'_> {
         }
     }
 
-    fn finite(&self, field: &'static str, values: &[f64]) -> Result<(), CalibError> {
+    pub(crate) fn finite(&self, field: &'static str, values: &[f64]) -> Result<(), CalibError> {
         match values.iter().all(|v| v.is_finite()) {
             true => Ok(()),
             false => Err(self.fail(field, "must hold finite numbers")),
         }
     }
 
-    fn positive(&self, field: &'static str, value: f64) -> Result<(), CalibError> {
+    pub(crate) fn positive(&self, field: &'static str, value: f64) -> Result<(), CalibError> {
         self.finite(field, &[value])?;
         match value > 0.0 {
             true => Ok(()),

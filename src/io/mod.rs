@@ -1,4 +1,6 @@
 //! Links to real hardware: the chair's RF serial link and its protocol.
 
+pub mod capture;
+pub mod hardware;
 pub mod protocol;
 pub mod serial_chair;

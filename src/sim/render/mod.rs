@@ -7,6 +7,7 @@
 //! over the exposure for motion blur); light, shade, optics and sensor then apply to the frame.
 
 mod chair;
+mod ground;
 mod scene;
 mod sensor;
 
@@ -14,6 +15,7 @@ use crate::calib::{Calibration, Ring};
 use crate::camera::CameraModel;
 use crate::geometry::Pose;
 use chair::{ChairModel, ring_albedo};
+use ground::{light_factor, site_albedo};
 
 /// Whether [`Renderer::shade`] computes the ground's albedo or only recognises it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -46,11 +48,6 @@ const FOOTPRINT_MARGIN_PX: f64 = 8.0;
 const RING_ZONE_PER_RADIUS: f64 = 1.3;
 /// Albedo of the sky, seen above the horizon.
 const SKY_ALBEDO: f32 = 1.0;
-/// Far edge (towards the vehicle) and near edge of the lift platform, world x, metres.
-const PLATFORM_X_RANGE_M: [f64; 2] = [-0.55, 0.55];
-/// Half-width of the platform deck and the rails' inner edge, metres.
-const PLATFORM_HALF_WIDTH_M: f64 = 0.45;
-const RAIL_INNER_M: f64 = 0.38;
 
 /// Errors of the renderer.
 #[derive(Debug, thiserror::Error)]
@@ -529,144 +526,6 @@ fn ground_hit(centre: Vector3<f64>, ray: &Vector3<f64>) -> Option<[f64; 2]> {
     })
 }
 
-/// Fraction of the light reaching a world point under an optional shadow edge.
-fn light_factor(shadow: Option<ShadowEdge>, xy: [f64; 2]) -> f32 {
-    let Some(edge) = shadow else {
-        return 1.0;
-    };
-    let (s, c) = edge.normal_rad.sin_cos();
-    let depth = c * xy[0] + s * xy[1] - edge.offset_m;
-    let blend = (depth / edge.penumbra_m.max(1e-6) + 0.5).clamp(0.0, 1.0);
-    (1.0 - (1.0 - edge.shade_fraction) * blend) as f32
-}
-
-/// Albedo of the static site: the vehicle's bumper, the lift platform with its rails, asphalt.
-fn site_albedo(x: f64, y: f64) -> f32 {
-    if x > PLATFORM_X_RANGE_M[1] {
-        return 0.06;
-    }
-    if x >= PLATFORM_X_RANGE_M[0] && y.abs() <= PLATFORM_HALF_WIDTH_M {
-        if y.abs() >= RAIL_INNER_M {
-            return 0.55;
-        }
-        let tread = ((x * 60.0).sin() * (y * 60.0).sin()) as f32;
-        return 0.30 + 0.03 * tread;
-    }
-    0.16 + 0.05 * value_noise(x * 12.0, y * 12.0) + 0.03 * value_noise(x * 70.0, y * 70.0)
-}
-
-/// Smooth lattice noise in [-1, 1], a fixed texture (not seeded per frame).
-fn value_noise(x: f64, y: f64) -> f32 {
-    let (ix, iy) = (x.floor(), y.floor());
-    let (fx, fy) = (x - ix, y - iy);
-    let smooth = |t: f64| t * t * (3.0 - 2.0 * t);
-    let lattice = |i: f64, j: f64| {
-        let mut h = (i as i64 as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            ^ (j as i64 as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
-        h ^= h >> 29;
-        h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        h ^= h >> 32;
-        (h as f64 / u64::MAX as f64) * 2.0 - 1.0
-    };
-    let (sx, sy) = (smooth(fx), smooth(fy));
-    let top = lattice(ix, iy) * (1.0 - sx) + lattice(ix + 1.0, iy) * sx;
-    let bottom = lattice(ix, iy + 1.0) * (1.0 - sx) + lattice(ix + 1.0, iy + 1.0) * sx;
-    (top * (1.0 - sy) + bottom * sy) as f32
-}
-
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn renderer() -> Renderer {
-        Renderer::new(&Calibration::nominal().unwrap())
-    }
-
-    #[test]
-    fn same_scene_and_seed_render_the_same_frame() {
-        let r = renderer();
-        let scene = Scene::chair_at(Pose::new(-1.8, 0.1, 0.2), 30.0, 11);
-        assert_eq!(r.render(&scene).unwrap(), r.render(&scene).unwrap());
-        let other = Scene {
-            seed: 12,
-            ..scene.clone()
-        };
-        assert_ne!(r.render(&scene).unwrap(), r.render(&other).unwrap());
-    }
-
-    #[test]
-    fn fiducial_centres_render_dark_inside_a_gray_ring() {
-        let r = renderer();
-        let pose = Pose::new(-1.0, 0.0, 0.0);
-        let frame = r.render(&Scene::chair_at(pose, 30.0, 1)).unwrap();
-        let [x, y] = pose.world_from_chair([0.1, 0.3]);
-        let sample = |dx: f64| {
-            let [u, v] = r.camera().project(Vector3::new(x, y + dx, 0.75)).unwrap();
-            f64::from(frame.get_pixel(u.round() as u32, v.round() as u32)[0])
-        };
-        assert!(sample(0.0) < 20.0, "centre {}", sample(0.0));
-        assert!(sample(0.016) > 60.0, "gray ring {}", sample(0.016));
-    }
-
-    #[test]
-    fn brighter_light_gives_brighter_frames_and_saturates_whites() {
-        let r = renderer();
-        let mean = |lux: f64| {
-            let frame = r.render(&Scene::empty(lux, 3)).unwrap();
-            frame.as_raw().iter().map(|v| f64::from(*v)).sum::<f64>() / frame.as_raw().len() as f64
-        };
-        assert!(mean(90.0) > 2.0 * mean(20.0));
-        let bright = r.render(&Scene::empty(95.0, 3)).unwrap();
-        assert!(bright.as_raw().contains(&255));
-    }
-
-    #[test]
-    fn rendering_within_a_region_reproduces_that_region_of_the_full_frame_up_to_noise() {
-        let r = renderer();
-        let scene = Scene::chair_at(Pose::new(-1.7, 0.05, 0.1), 40.0, 8);
-        let rect = r.footprint_of([-1.75, 0.25], [-1.45, 0.55], 0.75).unwrap();
-        let full = r.render(&scene).unwrap();
-        let partial = r.render_within(&scene, &[rect]).unwrap();
-        let mut worst = 0i32;
-        for v in rect.v0..rect.v1 {
-            for u in rect.u0..rect.u1 {
-                let (a, b) = (
-                    full.get_pixel(u as u32, v as u32)[0],
-                    partial.get_pixel(u as u32, v as u32)[0],
-                );
-                worst = worst.max((i32::from(a) - i32::from(b)).abs());
-            }
-        }
-        // Different noise draws only: well within a few sigma of the sensor noise.
-        assert!(worst <= 25, "worst difference {worst}");
-        assert_eq!(
-            partial.get_pixel(5, 5)[0],
-            0,
-            "outside the region stays black"
-        );
-    }
-
-    #[test]
-    fn shadow_edge_darkens_the_shaded_side_only() {
-        let r = renderer();
-        let edge = ShadowEdge {
-            normal_rad: 0.0,
-            offset_m: -1.0,
-            shade_fraction: 0.2,
-            penumbra_m: 0.02,
-        };
-        let frame = Scene {
-            shadow: Some(edge),
-            ..Scene::empty(40.0, 5)
-        };
-        let lit = r.render(&Scene::empty(40.0, 5)).unwrap();
-        let shaded = r.render(&frame).unwrap();
-        let pixel_at = |x: f64| r.camera().project(Vector3::new(x, 0.7, 0.0)).unwrap();
-        let [u, v] = pixel_at(-0.6);
-        assert!(shaded.get_pixel(u as u32, v as u32)[0] < lit.get_pixel(u as u32, v as u32)[0] / 2);
-        let [u, v] = pixel_at(-2.0);
-        let diff = i32::from(shaded.get_pixel(u as u32, v as u32)[0])
-            - i32::from(lit.get_pixel(u as u32, v as u32)[0]);
-        assert!(diff.abs() < 12);
-    }
-}
+#[path = "render_tests.rs"]
+mod tests;

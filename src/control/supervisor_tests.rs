@@ -1,0 +1,171 @@
+//! Tests of the hybrid supervisor: recovery, arrival, aborts, undocking.
+use super::*;
+use crate::calib::Calibration;
+use crate::control::SpeedProfile;
+
+const DT_S: f64 = 1.0 / 15.0;
+
+fn supervisor() -> Supervisor {
+    let site = Calibration::nominal().unwrap().site;
+    Supervisor::new(SupervisorConfig::for_site(
+        &site,
+        PathFollower::new(1.0, 2.0, SpeedProfile::constant(0.3)),
+    ))
+}
+
+/// Runs the closed loop on perfect estimates; returns the final pose, the states visited and
+/// the last command sent while moving.
+fn run(
+    supervisor: &mut Supervisor,
+    start: Pose,
+    max_steps: usize,
+) -> (Pose, Vec<DockingState>, Command) {
+    let mut pose = start;
+    let mut states = vec![supervisor.state()];
+    let mut last_moving = Command::STOP;
+    for _ in 0..max_steps {
+        let command = supervisor.step(Some(pose), DT_S);
+        if command != Command::STOP {
+            last_moving = command;
+        }
+        if states.last() != Some(&supervisor.state()) {
+            states.push(supervisor.state());
+        }
+        if matches!(
+            supervisor.state(),
+            DockingState::Docked | DockingState::Undocked | DockingState::Aborted(_)
+        ) {
+            break;
+        }
+        pose = integrate_arc(pose, command, DT_S);
+    }
+    (pose, states, last_moving)
+}
+
+#[test]
+fn recovery_docks_a_gross_error_start() {
+    let mut s = supervisor();
+    s.start_docking();
+    let (pose, states, _) = run(&mut s, Pose::new(-1.8, 0.9, 80f64.to_radians()), 3000);
+    assert_eq!(s.state(), DockingState::Docked, "{states:?}");
+    assert!(states.contains(&DockingState::Recovery(RecoveryPhase::CrossToAxis)));
+    assert!(
+        pose.y_m.abs() <= 0.04 && pose.theta_rad.abs() <= 0.2618,
+        "{pose:?}"
+    );
+}
+
+#[test]
+fn a_start_inside_the_box_that_would_miss_is_recovered_first() {
+    let mut s = supervisor();
+    s.start_docking();
+    // Inside the handoff box, but heading away: PD alone cannot make the corridor.
+    let start = Pose::new(-1.4, 0.45, 0.45);
+    assert!(s.predicts_miss(&start));
+    let (_, states, _) = run(&mut s, start, 3000);
+    assert!(matches!(states[2], DockingState::Recovery(_)), "{states:?}");
+    assert_eq!(s.state(), DockingState::Docked);
+}
+
+#[test]
+fn the_chair_arrives_at_the_dock_with_clearly_positive_speed() {
+    let mut s = supervisor();
+    s.start_docking();
+    let (_, _, last) = run(&mut s, Pose::new(-1.8, 0.1, 0.0), 2000);
+    assert_eq!(s.state(), DockingState::Docked);
+    assert!(last.speed_mps >= 0.25, "arrival speed {}", last.speed_mps);
+}
+
+#[test]
+fn leaving_the_corridor_at_the_platform_edge_aborts_and_stops() {
+    let mut s = supervisor();
+    s.start_docking();
+    s.step(Some(Pose::new(-1.8, 0.0, 0.0)), DT_S);
+    assert_eq!(s.state(), DockingState::PathFollowing);
+    // One noisy fix outside the corridor is tolerated...
+    assert_ne!(
+        s.step(Some(Pose::new(-0.5, 0.08, 0.0)), DT_S),
+        Command::STOP
+    );
+    assert_ne!(
+        s.step(Some(Pose::new(-0.49, 0.0, 0.0)), DT_S),
+        Command::STOP
+    );
+    // ...three in a row are not.
+    for _ in 0..3 {
+        s.step(Some(Pose::new(-0.48, 0.08, 0.0)), DT_S);
+    }
+    assert!(
+        matches!(
+            s.state(),
+            DockingState::Aborted(AbortReason::LeftCorridor { .. })
+        ),
+        "{:?}",
+        s.state()
+    );
+    assert_eq!(
+        s.step(Some(Pose::new(-0.47, 0.0, 0.0)), DT_S),
+        Command::STOP,
+        "aborted stays stopped"
+    );
+}
+
+#[test]
+fn no_progress_towards_the_dock_aborts() {
+    let mut s = supervisor();
+    s.start_docking();
+    let stuck = Pose::new(-0.9, 0.0, 0.0);
+    for _ in 0..(15 * 11) {
+        s.step(Some(stuck), DT_S);
+    }
+    assert_eq!(s.state(), DockingState::Aborted(AbortReason::NoProgress));
+}
+
+#[test]
+fn a_missing_estimate_stops_the_chair_for_that_step() {
+    let mut s = supervisor();
+    s.start_docking();
+    assert_ne!(s.step(Some(Pose::new(-1.8, 0.0, 0.0)), DT_S), Command::STOP);
+    assert_eq!(s.step(None, DT_S), Command::STOP);
+    assert_eq!(s.state(), DockingState::PathFollowing);
+}
+
+#[test]
+fn undocking_reverses_out_to_the_handoff_pose() {
+    let mut s = supervisor();
+    s.start_undocking();
+    let (pose, _, last) = run(&mut s, Pose::new(0.0, 0.01, 0.02), 1000);
+    assert_eq!(s.state(), DockingState::Undocked);
+    assert!(last.speed_mps < 0.0);
+    assert!(
+        (pose.x_m + 1.8).abs() < 0.03 && pose.y_m.abs() < 0.01,
+        "{pose:?}"
+    );
+}
+
+#[test]
+fn the_lock_sensor_confirms_docking_when_vision_reads_short_of_the_dock() {
+    let mut s = supervisor();
+    s.start_docking();
+    s.step(Some(Pose::new(-0.0001, 0.0, 0.0)), DT_S);
+    assert_eq!(s.state(), DockingState::PathFollowing);
+    s.lock_confirmed();
+    assert_eq!(s.state(), DockingState::Docked);
+    assert_eq!(
+        s.step(Some(Pose::new(-0.0001, 0.0, 0.0)), DT_S),
+        Command::STOP
+    );
+}
+
+#[test]
+fn every_state_reads_as_plain_language() {
+    assert_eq!(DockingState::PathFollowing.to_string(), "docking");
+    let aborted = DockingState::Aborted(AbortReason::LeftCorridor {
+        y_m: 0.06,
+        theta_rad: 0.0,
+    });
+    assert_eq!(
+        aborted.to_string(),
+        "stopped: 6 cm off the line at the platform edge"
+    );
+}

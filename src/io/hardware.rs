@@ -1,0 +1,130 @@
+//! `calib/hardware.json`: where the vehicle's hardware is and how to talk to it (camera device,
+//! the chair's and the lift's serial ports, baud rates, timeouts). Validated on load; errors
+//! name the file and the field (the same checker as the calibration files).
+
+use crate::calib::{CalibError, Checker, read_json};
+use serde::Deserialize;
+use std::path::Path;
+
+/// Baud rates the RF modem and the lift controller support.
+const STANDARD_BAUDS: [u32; 7] = [9_600, 19_200, 38_400, 57_600, 115_200, 230_400, 460_800];
+/// The field names of each serial link, for errors.
+const CHAIR_FIELDS: [&str; 3] = ["chair.port", "chair.baud", "chair.timeout_s"];
+const LIFT_FIELDS: [&str; 3] = ["lift.port", "lift.baud", "lift.timeout_s"];
+/// Timeouts above this would let the chair run blind too long, seconds.
+const MAX_TIMEOUT_S: f64 = 2.0;
+
+/// The camera's device and the mode the vision wants.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraDevice {
+    pub device: String,
+    pub fps: f64,
+}
+
+/// A serial link.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SerialDevice {
+    pub port: String,
+    pub baud: u32,
+    /// Silence after which the link counts as lost, seconds.
+    pub timeout_s: f64,
+}
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HardwareConfig {
+    pub camera: CameraDevice,
+    pub chair: SerialDevice,
+    pub lift: SerialDevice,
+}
+
+impl HardwareConfig {
+    /// Loads and validates a `hardware.json`.
+    pub fn load(path: &Path) -> Result<Self, CalibError> {
+        let config: Self = read_json(path)?;
+        let check = Checker { path };
+        if config.camera.device.trim().is_empty() {
+            return Err(check.fail("camera.device", "is empty"));
+        }
+        check.positive("camera.fps", config.camera.fps)?;
+        for ([port, baud, timeout], link) in
+            [(CHAIR_FIELDS, &config.chair), (LIFT_FIELDS, &config.lift)]
+        {
+            if link.port.trim().is_empty() {
+                return Err(check.fail(port, "is empty"));
+            }
+            if !STANDARD_BAUDS.contains(&link.baud) {
+                return Err(check.fail(
+                    baud,
+                    format!("must be one of {STANDARD_BAUDS:?}, got {}", link.baud),
+                ));
+            }
+            check.positive(timeout, link.timeout_s)?;
+            if link.timeout_s > MAX_TIMEOUT_S {
+                return Err(check.fail(
+                    timeout,
+                    format!("must be at most {MAX_TIMEOUT_S} s, got {}", link.timeout_s),
+                ));
+            }
+        }
+        Ok(config)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load_text(name: &str, text: &str) -> Result<HardwareConfig, CalibError> {
+        let dir = std::env::temp_dir().join(format!("atrs-hardware-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("hardware.json");
+        std::fs::write(&path, text).unwrap();
+        HardwareConfig::load(&path)
+    }
+
+    fn committed() -> String {
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/hardware.json"))
+            .unwrap()
+    }
+
+    #[test]
+    fn the_committed_hardware_file_is_valid() {
+        let config = HardwareConfig::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/hardware.json"),
+        )
+        .unwrap();
+        assert_eq!(config.camera.fps, 15.0);
+        assert_eq!(config.chair.timeout_s, 0.5);
+    }
+
+    #[test]
+    fn a_bad_baud_rate_names_its_field() {
+        let error = load_text("baud", &committed().replacen("19200", "12345", 1)).unwrap_err();
+        assert!(
+            error.to_string().contains("`lift.baud` must be one of"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn a_long_timeout_is_refused() {
+        let error = load_text("timeout", &committed().replacen("0.5", "9.0", 1)).unwrap_err();
+        assert!(
+            error
+                .to_string()
+                .contains("`chair.timeout_s` must be at most"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn unknown_fields_and_missing_ones_are_errors() {
+        let error =
+            load_text("unknown", &committed().replacen("\"fps\"", "\"frames\"", 1)).unwrap_err();
+        assert!(error.to_string().contains("hardware.json"), "{error}");
+    }
+}

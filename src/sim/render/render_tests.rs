@@ -1,0 +1,94 @@
+//! Tests of the renderer: determinism, the fiducials, light, regions, shadows.
+use super::*;
+
+fn renderer() -> Renderer {
+    Renderer::new(&Calibration::nominal().unwrap())
+}
+
+#[test]
+fn same_scene_and_seed_render_the_same_frame() {
+    let r = renderer();
+    let scene = Scene::chair_at(Pose::new(-1.8, 0.1, 0.2), 30.0, 11);
+    assert_eq!(r.render(&scene).unwrap(), r.render(&scene).unwrap());
+    let other = Scene {
+        seed: 12,
+        ..scene.clone()
+    };
+    assert_ne!(r.render(&scene).unwrap(), r.render(&other).unwrap());
+}
+
+#[test]
+fn fiducial_centres_render_dark_inside_a_gray_ring() {
+    let r = renderer();
+    let pose = Pose::new(-1.0, 0.0, 0.0);
+    let frame = r.render(&Scene::chair_at(pose, 30.0, 1)).unwrap();
+    let [x, y] = pose.world_from_chair([0.1, 0.3]);
+    let sample = |dx: f64| {
+        let [u, v] = r.camera().project(Vector3::new(x, y + dx, 0.75)).unwrap();
+        f64::from(frame.get_pixel(u.round() as u32, v.round() as u32)[0])
+    };
+    assert!(sample(0.0) < 20.0, "centre {}", sample(0.0));
+    assert!(sample(0.016) > 60.0, "gray ring {}", sample(0.016));
+}
+
+#[test]
+fn brighter_light_gives_brighter_frames_and_saturates_whites() {
+    let r = renderer();
+    let mean = |lux: f64| {
+        let frame = r.render(&Scene::empty(lux, 3)).unwrap();
+        frame.as_raw().iter().map(|v| f64::from(*v)).sum::<f64>() / frame.as_raw().len() as f64
+    };
+    assert!(mean(90.0) > 2.0 * mean(20.0));
+    let bright = r.render(&Scene::empty(95.0, 3)).unwrap();
+    assert!(bright.as_raw().contains(&255));
+}
+
+#[test]
+fn rendering_within_a_region_reproduces_that_region_of_the_full_frame_up_to_noise() {
+    let r = renderer();
+    let scene = Scene::chair_at(Pose::new(-1.7, 0.05, 0.1), 40.0, 8);
+    let rect = r.footprint_of([-1.75, 0.25], [-1.45, 0.55], 0.75).unwrap();
+    let full = r.render(&scene).unwrap();
+    let partial = r.render_within(&scene, &[rect]).unwrap();
+    let mut worst = 0i32;
+    for v in rect.v0..rect.v1 {
+        for u in rect.u0..rect.u1 {
+            let (a, b) = (
+                full.get_pixel(u as u32, v as u32)[0],
+                partial.get_pixel(u as u32, v as u32)[0],
+            );
+            worst = worst.max((i32::from(a) - i32::from(b)).abs());
+        }
+    }
+    // Different noise draws only: well within a few sigma of the sensor noise.
+    assert!(worst <= 25, "worst difference {worst}");
+    assert_eq!(
+        partial.get_pixel(5, 5)[0],
+        0,
+        "outside the region stays black"
+    );
+}
+
+#[test]
+fn shadow_edge_darkens_the_shaded_side_only() {
+    let r = renderer();
+    let edge = ShadowEdge {
+        normal_rad: 0.0,
+        offset_m: -1.0,
+        shade_fraction: 0.2,
+        penumbra_m: 0.02,
+    };
+    let frame = Scene {
+        shadow: Some(edge),
+        ..Scene::empty(40.0, 5)
+    };
+    let lit = r.render(&Scene::empty(40.0, 5)).unwrap();
+    let shaded = r.render(&frame).unwrap();
+    let pixel_at = |x: f64| r.camera().project(Vector3::new(x, 0.7, 0.0)).unwrap();
+    let [u, v] = pixel_at(-0.6);
+    assert!(shaded.get_pixel(u as u32, v as u32)[0] < lit.get_pixel(u as u32, v as u32)[0] / 2);
+    let [u, v] = pixel_at(-2.0);
+    let diff = i32::from(shaded.get_pixel(u as u32, v as u32)[0])
+        - i32::from(lit.get_pixel(u as u32, v as u32)[0]);
+    assert!(diff.abs() < 12);
+}
