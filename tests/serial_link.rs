@@ -21,9 +21,20 @@ fn pair() -> (Box<dyn SerialPort>, Box<dyn SerialPort>) {
     (Box::new(vehicle), Box::new(chair))
 }
 
-/// Lets bytes cross the pseudo-terminal.
+/// Lets bytes cross the pseudo-terminal (generously: tests run side by side).
 fn settle() {
-    std::thread::sleep(Duration::from_millis(5));
+    std::thread::sleep(Duration::from_millis(20));
+}
+
+/// The chair's next report, waiting up to a second for it to cross.
+fn next_report(link: &mut SerialChairLink) -> Option<atrs::engine::links::ChairStatus> {
+    (0..200).find_map(|_| {
+        let status = link.receive();
+        if status.is_none() {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        status
+    })
 }
 
 fn command(sequence: u32, speed_mps: f64) -> ChairCommand {
@@ -42,8 +53,7 @@ fn a_command_reaches_the_chair_and_is_acknowledged() {
     settle();
     emulator.step(0.0, PERIOD_S).unwrap();
     assert_eq!(emulator.executing(), Command::new(0.2, 0.1));
-    settle();
-    let status = link.receive().expect("the chair's report");
+    let status = next_report(&mut link).expect("the chair's report");
     assert_eq!(status.acknowledged, 41);
     assert_eq!(status.executing, Command::new(0.2, 0.1));
     assert!(link.health().connected && link.health().silent_s < 0.5);
@@ -142,8 +152,7 @@ fn the_emulated_chair_refuses_to_move_with_its_emergency_stop_pressed() {
     settle();
     emulator.step(0.0, PERIOD_S).unwrap();
     assert_eq!(emulator.executing(), Command::STOP);
-    settle();
-    link.receive();
+    assert!(next_report(&mut link).is_some());
     assert!(link.last_report().is_some_and(|r| r.estop_pressed));
 }
 

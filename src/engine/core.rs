@@ -193,7 +193,7 @@ impl Engine {
                 Some(reason) => self.refusal = Some(reason),
                 None => {
                     if let Err(error) = self.outside.lift.send(command) {
-                        self.refusal = Some(format!("Lift did not answer ({error})"));
+                        self.refusal = Some(error.to_string());
                     }
                 }
             },

@@ -4,3 +4,4 @@ pub mod capture;
 pub mod hardware;
 pub mod protocol;
 pub mod serial_chair;
+pub mod serial_lift;

@@ -4,6 +4,7 @@
 //! panics on any input, and after garbage or a bad CRC resynchronises on the next valid frame.
 
 use crate::control::Command;
+use crate::engine::links::{LiftCommand, LiftPosition, LiftStatus};
 
 /// Start of every frame.
 pub const SYNC: [u8; 2] = [0xA5, 0x5A];
@@ -55,6 +56,27 @@ pub enum Message {
     Heartbeat,
     /// Chair -> vehicle: acknowledgement and sensors.
     Report(ChairReport),
+    /// Vehicle -> lift controller: a platform command.
+    Lift(LiftCommand),
+    /// Lift controller -> vehicle: acknowledgement, position, sensors, and a refusal if any.
+    LiftReport(LiftReport),
+}
+
+/// Why the lift controller refused a command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LiftRefusal {
+    /// Raise or stow without the chair docked and the lock confirmed.
+    NotLocked = 1,
+    /// The command makes no sense from where the platform is.
+    WrongPosition = 2,
+}
+
+/// The lift controller's sensors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LiftReport {
+    pub acknowledged: u16,
+    pub status: LiftStatus,
+    pub refusal: Option<LiftRefusal>,
 }
 
 const TYPE_VELOCITY: u8 = 0x01;
@@ -62,6 +84,26 @@ const TYPE_MODE: u8 = 0x02;
 const TYPE_STOP: u8 = 0x03;
 const TYPE_HEARTBEAT: u8 = 0x04;
 const TYPE_REPORT: u8 = 0x81;
+const TYPE_LIFT: u8 = 0x10;
+const TYPE_LIFT_REPORT: u8 = 0x90;
+/// Lift commands and positions on the wire, in this order.
+const LIFT_COMMANDS: [LiftCommand; 5] = [
+    LiftCommand::Deploy,
+    LiftCommand::Stow,
+    LiftCommand::Raise,
+    LiftCommand::Lower,
+    LiftCommand::Stop,
+];
+const LIFT_POSITIONS: [LiftPosition; 8] = [
+    LiftPosition::Stowed,
+    LiftPosition::Deploying,
+    LiftPosition::AtGround,
+    LiftPosition::Raising,
+    LiftPosition::AtFloor,
+    LiftPosition::Lowering,
+    LiftPosition::Stowing,
+    LiftPosition::Halted,
+];
 const FLAG_BUMPER: u8 = 1;
 const FLAG_ESTOP: u8 = 2;
 const FLAG_LOCK: u8 = 4;
@@ -125,6 +167,20 @@ impl Message {
                 .concat();
                 (TYPE_REPORT, payload)
             }
+            Message::Lift(command) => (TYPE_LIFT, vec![index_of(&LIFT_COMMANDS, &command)]),
+            Message::LiftReport(r) => {
+                let height = ((r.status.height_fraction.clamp(0.0, 1.0) * 1000.0).round() as u16)
+                    .to_le_bytes();
+                let refusal = r.refusal.map_or(0, |reason| reason as u8);
+                let payload = [
+                    &r.acknowledged.to_le_bytes()[..],
+                    &[index_of(&LIFT_POSITIONS, &r.status.position)],
+                    &height,
+                    &[u8::from(r.status.lock_engaged), refusal],
+                ]
+                .concat();
+                (TYPE_LIFT_REPORT, payload)
+            }
         }
     }
 
@@ -150,9 +206,34 @@ impl Message {
                 estop_pressed: payload[7] & FLAG_ESTOP != 0,
                 dock_lock_engaged: payload[7] & FLAG_LOCK != 0,
             }),
+            (TYPE_LIFT, 1) => Message::Lift(
+                *LIFT_COMMANDS
+                    .get(usize::from(payload[0]))
+                    .ok_or(DecodeError::Type(kind))?,
+            ),
+            (TYPE_LIFT_REPORT, 7) => Message::LiftReport(LiftReport {
+                acknowledged: u16::from_le_bytes(pair(0)),
+                status: LiftStatus {
+                    position: *LIFT_POSITIONS
+                        .get(usize::from(payload[2]))
+                        .ok_or(DecodeError::Type(kind))?,
+                    height_fraction: f64::from(u16::from_le_bytes(pair(3))) / 1000.0,
+                    lock_engaged: payload[5] != 0,
+                },
+                refusal: match payload[6] {
+                    1 => Some(LiftRefusal::NotLocked),
+                    2 => Some(LiftRefusal::WrongPosition),
+                    _ => None,
+                },
+            }),
             _ => return Err(DecodeError::Type(kind)),
         })
     }
+}
+
+/// The wire index of an item of a fixed table (tables are short: it fits a byte).
+fn index_of<T: PartialEq>(table: &[T], item: &T) -> u8 {
+    table.iter().position(|t| t == item).unwrap_or(0) as u8
 }
 
 /// Encodes one frame.

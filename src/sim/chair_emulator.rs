@@ -69,7 +69,7 @@ impl ChairEmulator {
                 }
                 Message::Velocity(_) | Message::Stop => Some(Command::STOP),
                 Message::Heartbeat | Message::Mode(_) => None,
-                Message::Report(_) => continue,
+                Message::Report(_) | Message::Lift(_) | Message::LiftReport(_) => continue,
             };
             if let Some(command) = accepted {
                 self.executing = command;

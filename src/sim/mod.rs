@@ -3,6 +3,7 @@
 
 pub mod chair_emulator;
 pub mod lift;
+pub mod lift_emulator;
 pub mod montecarlo;
 pub mod render;
 pub mod sequences;
