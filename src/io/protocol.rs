@@ -259,6 +259,17 @@ pub struct Decoder {
 }
 
 impl Decoder {
+    /// Reads whatever a serial port holds right now (without waiting) into the decoder.
+    pub fn read_from(&mut self, port: &mut dyn serialport::SerialPort) -> std::io::Result<()> {
+        let waiting = port.bytes_to_read().map_err(std::io::Error::other)? as usize;
+        if waiting > 0 {
+            let mut bytes = vec![0u8; waiting];
+            let read = std::io::Read::read(port, &mut bytes)?;
+            self.push(&bytes[..read]);
+        }
+        Ok(())
+    }
+
     /// Appends received bytes.
     pub fn push(&mut self, bytes: &[u8]) {
         self.buffer.extend_from_slice(bytes);

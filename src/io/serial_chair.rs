@@ -6,7 +6,7 @@ use crate::control::Command;
 use crate::engine::links::{ChairCommand, ChairLink, ChairStatus, LinkError, LinkHealth};
 use serialport::SerialPort;
 use std::collections::VecDeque;
-use std::io::{Read, Write};
+use std::io::Write;
 use std::time::Instant;
 
 /// Commands remembered for the loss figure.
@@ -43,20 +43,9 @@ impl SerialChairLink {
     }
 
     fn read_available(&mut self) -> Result<(), LinkError> {
-        let waiting = self
-            .port
-            .bytes_to_read()
-            .map_err(|e| LinkError::Chair(e.to_string()))? as usize;
-        if waiting == 0 {
-            return Ok(());
-        }
-        let mut bytes = vec![0u8; waiting];
-        let read = self
-            .port
-            .read(&mut bytes)
-            .map_err(|e| LinkError::Chair(e.to_string()))?;
-        self.decoder.push(&bytes[..read]);
-        Ok(())
+        self.decoder
+            .read_from(self.port.as_mut())
+            .map_err(|e| LinkError::Chair(e.to_string()))
     }
 }
 

@@ -6,7 +6,7 @@ use super::protocol::{Decoder, LiftRefusal, Message, encode};
 use crate::engine::links::{LiftCommand, LiftLink, LiftPosition, LiftStatus, LinkError};
 use serialport::SerialPort;
 use std::cell::RefCell;
-use std::io::{Read, Write};
+use std::io::Write;
 use std::time::{Duration, Instant};
 
 /// How long a command waits for the controller's acknowledgement.
@@ -37,14 +37,11 @@ impl SerialLiftLink {
 
     /// Reads what has arrived; returns the refusal of the report acknowledging `sequence`, if seen.
     fn drain(&self, sequence: Option<u16>) -> Option<Option<LiftRefusal>> {
-        let mut port = self.port.borrow_mut();
-        let waiting = port.bytes_to_read().unwrap_or(0) as usize;
-        if waiting > 0 {
-            let mut bytes = vec![0u8; waiting];
-            if let Ok(read) = port.read(&mut bytes) {
-                self.decoder.borrow_mut().push(&bytes[..read]);
-            }
-        }
+        // A failed read leaves what was decoded before; the caller's timeout reports silence.
+        let _ = self
+            .decoder
+            .borrow_mut()
+            .read_from(self.port.borrow_mut().as_mut());
         let mut answer = None;
         while let Some(frame) = self.decoder.borrow_mut().next_frame() {
             if let Message::LiftReport(report) = frame.message {

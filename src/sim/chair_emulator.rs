@@ -9,7 +9,7 @@ use crate::control::{ChairLimits, Command, integrate_arc};
 use crate::geometry::Pose;
 use crate::io::protocol::{ChairReport, Decoder, Message, encode};
 use serialport::SerialPort;
-use std::io::{Read, Write};
+use std::io::Write;
 
 /// The emulated chair.
 pub struct ChairEmulator {
@@ -56,12 +56,7 @@ impl ChairEmulator {
 
     /// Reads what has arrived, applies it, runs the watchdog and moves for `dt_s`.
     pub fn step(&mut self, now_s: f64, dt_s: f64) -> std::io::Result<()> {
-        let waiting = self.port.bytes_to_read().map_err(std::io::Error::other)? as usize;
-        if waiting > 0 {
-            let mut bytes = vec![0u8; waiting];
-            let read = self.port.read(&mut bytes)?;
-            self.decoder.push(&bytes[..read]);
-        }
+        self.decoder.read_from(self.port.as_mut())?;
         while let Some(frame) = self.decoder.next_frame() {
             let accepted = match frame.message {
                 Message::Velocity(command) if !self.estop_pressed && !self.bumper_pressed => {

@@ -7,7 +7,7 @@ use super::lift::SimLift;
 use crate::engine::links::LiftCommand;
 use crate::io::protocol::{Decoder, LiftRefusal, LiftReport, Message, encode};
 use serialport::SerialPort;
-use std::io::{Read, Write};
+use std::io::Write;
 
 /// The controller reports its status at least this often, seconds.
 const STATUS_PERIOD_S: f64 = 0.1;
@@ -36,12 +36,7 @@ impl LiftEmulator {
 
     /// Reads and answers commands, then moves the platform for `dt_s`.
     pub fn step(&mut self, dt_s: f64) -> std::io::Result<()> {
-        let waiting = self.port.bytes_to_read().map_err(std::io::Error::other)? as usize;
-        if waiting > 0 {
-            let mut bytes = vec![0u8; waiting];
-            let read = self.port.read(&mut bytes)?;
-            self.decoder.push(&bytes[..read]);
-        }
+        self.decoder.read_from(self.port.as_mut())?;
         while let Some(frame) = self.decoder.next_frame() {
             let Message::Lift(command) = frame.message else {
                 continue;
