@@ -8,7 +8,9 @@ use atrs::engine::links::{
     ChairCommand, ChairLink, ChairStatus, Frame, FrameSource, LiftCommand, LiftLink, LiftPosition,
     LiftStatus, LinkError, LinkHealth,
 };
-use atrs::engine::{DriveMode, Engine, EngineCommand, EngineConfig, Pacing, SimCommand, spawn};
+use atrs::engine::{
+    DriveMode, Engine, EngineCommand, EngineConfig, Pacing, SimCommand, Telemetry, spawn,
+};
 use atrs::geometry::Pose;
 use atrs::sim::render::Renderer;
 use atrs::sim::site::{SiteConfig, simulated_site};
@@ -55,6 +57,21 @@ impl FrameSource for Laggy {
     }
 }
 
+/// A tested step this slow would only mean the tests share two cores.
+const CONTENDED_STEP_BUDGET_S: f64 = 5.0;
+
+/// The engine as configured for the site, headless. Its overrun watchdog gets a budget that CPU
+/// contention cannot exhaust: tests of other protections run side by side, and a step that
+/// waits for a core must not trip the wrong watchdog (`an_engine_overrun_stops_the_chair` tests
+/// that one with a budget no step can meet).
+fn headless_config(calib: &Calibration) -> EngineConfig {
+    EngineConfig {
+        make_views: false,
+        max_step_s: CONTENDED_STEP_BUDGET_S,
+        ..EngineConfig::for_site(calib)
+    }
+}
+
 fn engine_with(site: impl FnOnce(&mut SiteConfig)) -> (Engine, SentLog) {
     let (engine, sent, _) = engine_with_lag(site);
     (engine, sent)
@@ -78,10 +95,7 @@ fn engine_with_lag(site: impl FnOnce(&mut SiteConfig)) -> (Engine, SentLog, Late
         inner: outside.source,
         late: late.clone(),
     });
-    let engine_config = EngineConfig {
-        make_views: false,
-        ..EngineConfig::for_site(&calib)
-    };
+    let engine_config = headless_config(&calib);
     (Engine::new(&calib, engine_config, outside), sent, late)
 }
 
@@ -265,36 +279,41 @@ impl LiftLink for FaultyLift {
     }
 }
 
-#[test]
-fn lift_sensors_that_disagree_stop_the_chair_and_the_lift() {
+/// Docks for a few steps, then makes the lift read `fault`; returns the next step's telemetry
+/// and how many stops the lift was sent.
+fn docking_until_the_lift_reads(fault: LiftStatus) -> (Telemetry, usize) {
     let calib = Calibration::nominal().unwrap();
     let site = SiteConfig {
         full_frames: false,
         ..SiteConfig::at_handoff(&calib)
     };
     let mut outside = simulated_site(&calib, Arc::new(Renderer::new(&calib)), site);
-    let (fault, stops) = (Arc::new(Mutex::new(None)), Arc::new(Mutex::new(0)));
+    let (faulty, stops) = (Arc::new(Mutex::new(None)), Arc::new(Mutex::new(0)));
     outside.lift = Box::new(FaultyLift {
         inner: outside.lift,
-        fault: fault.clone(),
+        fault: faulty.clone(),
         stops: stops.clone(),
     });
-    let config = EngineConfig {
-        make_views: false,
-        ..EngineConfig::for_site(&calib)
-    };
+    let config = headless_config(&calib);
     let mut engine = Engine::new(&calib, config, outside);
     engine.handle(EngineCommand::SetMode(DriveMode::Dock));
     for _ in 0..5 {
         assert_ne!(engine.step().telemetry.command, Command::STOP);
     }
+    *faulty.lock().unwrap() = Some(fault);
+    let telemetry = engine.step().telemetry;
+    let stops = *stops.lock().unwrap();
+    (telemetry, stops)
+}
+
+#[test]
+fn lift_sensors_that_disagree_stop_the_chair_and_the_lift() {
     // The at-ground switch is on but the encoder says half way up.
-    *fault.lock().unwrap() = Some(LiftStatus {
+    let (telemetry, stops) = docking_until_the_lift_reads(LiftStatus {
         position: LiftPosition::AtGround,
         height_fraction: 0.5,
         lock_engaged: false,
     });
-    let telemetry = engine.step().telemetry;
     assert_eq!(telemetry.command, Command::STOP);
     assert_eq!(telemetry.mode, DriveMode::Stopped);
     assert!(
@@ -302,7 +321,19 @@ fn lift_sensors_that_disagree_stop_the_chair_and_the_lift() {
         "{}",
         telemetry.status
     );
-    assert!(*stops.lock().unwrap() >= 1, "the lift was told to stop too");
+    assert!(stops >= 1, "the lift was told to stop too");
+}
+
+#[test]
+fn a_lift_controller_that_stops_reporting_stops_the_chair() {
+    let (telemetry, _) = docking_until_the_lift_reads(LiftStatus::UNKNOWN);
+    assert_eq!(telemetry.command, Command::STOP);
+    assert_eq!(telemetry.mode, DriveMode::Stopped);
+    assert!(
+        telemetry.status.contains("Lift controller not reporting"),
+        "{}",
+        telemetry.status
+    );
 }
 
 #[test]

@@ -25,7 +25,8 @@ fn emulated(lock_engaged: bool) -> (SerialLiftLink, Arc<AtomicBool>, std::thread
             std::thread::sleep(Duration::from_millis(1));
         }
     });
-    (SerialLiftLink::new(Box::new(vehicle)), running, thread)
+    let link = SerialLiftLink::new(Box::new(vehicle), Duration::from_secs(1));
+    (link, running, thread)
 }
 
 #[test]
@@ -64,7 +65,22 @@ fn the_controller_refuses_to_raise_without_the_lock_and_says_why() {
 #[test]
 fn a_silent_controller_is_an_error_not_a_hang() {
     let (vehicle, _controller) = TTYPort::pair().expect("a pseudo-terminal pair");
-    let mut link = SerialLiftLink::new(Box::new(vehicle));
+    let mut link = SerialLiftLink::new(Box::new(vehicle), Duration::from_secs(1));
     let error = link.send(LiftCommand::Stop).unwrap_err();
     assert!(error.to_string().contains("no answer"), "{error}");
+}
+
+#[test]
+fn a_controller_that_stops_reporting_reads_as_unknown() {
+    let (link, running, thread) = emulated(false);
+    let heard = (0..200).any(|_| {
+        std::thread::sleep(Duration::from_millis(5));
+        link.status().position == LiftPosition::AtGround
+    });
+    assert!(heard, "the controller reported");
+    running.store(false, Ordering::Relaxed);
+    thread.join().unwrap();
+    std::thread::sleep(Duration::from_millis(1100));
+    assert_eq!(link.status().position, LiftPosition::Unknown);
+    assert!(!link.status().lock_engaged);
 }

@@ -2,14 +2,11 @@
 //! pseudo-terminal pair), in real time, so the vehicle side can be run against it.
 
 use crate::geometry::Pose;
-use crate::sim::chair_emulator::ChairEmulator;
+use crate::sim::chair_emulator::{ChairEmulator, EMULATOR_RATE_HZ};
 use anyhow::Context;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
-
-/// The emulator's loop rate, Hz (faster than the 15 Hz commands, so the watchdog is sharp).
-const EMULATOR_RATE_HZ: f64 = 100.0;
 
 #[derive(Debug, clap::Args)]
 pub struct EmulateChairArgs {

@@ -2,7 +2,9 @@
 //! `--json`; a table by light level otherwise; progress on stderr).
 
 use super::CalibArg;
-use crate::sim::simulate::{SimulationKit, SimulationSummary, run_simulation, summarise};
+use crate::sim::simulate::{
+    SimulationKit, SimulationSummary, SiteLinks, run_simulation, summarise,
+};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::process::ExitCode;
@@ -23,6 +25,11 @@ pub struct SimulateArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// How the engine reaches the chair and the lift: the simulated site's in-process links, or
+    /// the real serial links over pseudo-terminals to the chair and lift emulators (real time:
+    /// each docking takes as long as on the vehicle).
+    #[arg(long, value_enum, default_value_t = SiteLinks::Simulated)]
+    links: SiteLinks,
     /// Print the CONTRACT.md JSON document on stdout (the table goes to stderr).
     #[arg(long)]
     json: bool,
@@ -81,10 +88,14 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} dockings {elapsed_precise}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let runs =
-        pool.install(|| run_simulation(&kit, args.trials, args.seed, &args.lux, &|| bar.inc(1)));
+    let runs = pool.install(|| {
+        run_simulation(&kit, args.links, args.trials, args.seed, &args.lux, &|| {
+            bar.inc(1)
+        })
+    });
     bar.finish_and_clear();
-    let summary = summarise(&runs, args.seed, &args.lux, start.elapsed().as_secs_f64());
+    let elapsed_s = start.elapsed().as_secs_f64();
+    let summary = summarise(&runs, args.links, args.seed, &args.lux, elapsed_s);
     if args.json {
         eprint!("{}", table(&summary));
         println!("{}", serde_json::to_string(&summary)?);

@@ -6,8 +6,8 @@
 use super::interlocks::{
     InterlockInputs, Permissions, lift_refusal, lift_sensor_fault, mode_refusal,
 };
-use super::links::LiftCommand;
 use super::links::{ChairCommand, ChairLink, Clock, FrameSource, LiftLink};
+use super::links::{LiftCommand, LiftPosition};
 use super::messages::{DriveMode, EngineCommand, SimCommand, StageTimings, Telemetry, Views};
 use super::status::status_line;
 use crate::calib::Calibration;
@@ -338,6 +338,12 @@ impl Engine {
         if let Some(fault) = lift_sensor_fault(&self.outside.lift.status(), estimate) {
             let _ = self.outside.lift.send(LiftCommand::Stop);
             self.stop_now(Some(format!("{fault}: everything stopped")));
+            return Command::STOP;
+        }
+        if self.mode != DriveMode::Stopped
+            && self.outside.lift.status().position == LiftPosition::Unknown
+        {
+            self.stop_now(Some("Lift controller not reporting: chair stopped".into()));
             return Command::STOP;
         }
         let silent_s = self.outside.chair.health().silent_s;

@@ -38,6 +38,7 @@ pub fn lift_refusal(command: LiftCommand, inputs: &InterlockInputs) -> Option<St
     let position = inputs.lift.position;
     let refusal = match command {
         LiftCommand::Stop => return None,
+        _ if position == Unknown => "the lift controller is not reporting",
         _ if inputs.chair_may_be_moving() => "the chair is moving: stop it first",
         LiftCommand::Deploy if position != Stowed => "the lift is already deployed",
         LiftCommand::Raise | LiftCommand::Stow if !inputs.docked_and_locked() => {
@@ -58,6 +59,9 @@ pub fn mode_refusal(mode: DriveMode, inputs: &InterlockInputs) -> Option<String>
     let at_ground = inputs.lift.position == LiftPosition::AtGround;
     let refusal = match mode {
         DriveMode::Stopped => return None,
+        _ if inputs.lift.position == LiftPosition::Unknown => {
+            "the lift controller is not reporting"
+        }
         DriveMode::Dock if inputs.docking == DockingState::Docked => "the chair is already docked",
         DriveMode::Dock if !at_ground => "deploy the lift to the ground first",
         DriveMode::Undock
@@ -290,5 +294,22 @@ mod tests {
                 .unwrap()
                 .contains("not docked")
         );
+    }
+
+    #[test]
+    fn nothing_moves_while_the_lift_is_not_reporting() {
+        let silent = InterlockInputs {
+            mode: DriveMode::Stopped,
+            docking: DockingState::Docked,
+            lift: LiftStatus::UNKNOWN,
+        };
+        for mode in [DriveMode::Dock, DriveMode::Undock, DriveMode::Manual] {
+            let refusal = mode_refusal(mode, &silent).expect("refused");
+            assert!(refusal.contains("not reporting"), "{refusal}");
+        }
+        for command in [LiftCommand::Raise, LiftCommand::Lower, LiftCommand::Deploy] {
+            assert!(lift_refusal(command, &silent).is_some(), "{command:?}");
+        }
+        assert_eq!(lift_refusal(LiftCommand::Stop, &silent), None);
     }
 }

@@ -101,6 +101,8 @@ pub enum LiftPosition {
     Stowing,
     /// Halted between positions.
     Halted,
+    /// The controller has not reported (yet, or for longer than its link's timeout).
+    Unknown,
 }
 
 /// The lift's sensors.
@@ -111,6 +113,15 @@ pub struct LiftStatus {
     pub height_fraction: f64,
     /// The dock lock holds the chair's plough.
     pub lock_engaged: bool,
+}
+
+impl LiftStatus {
+    /// What the vehicle knows of a lift it has not heard from: nothing, and no lock.
+    pub const UNKNOWN: Self = Self {
+        position: LiftPosition::Unknown,
+        height_fraction: 0.0,
+        lock_engaged: false,
+    };
 }
 
 /// The link to the lift controller.
@@ -127,8 +138,9 @@ pub trait Clock: Send {
     fn wait_until(&mut self, time_s: f64);
 }
 
-/// Wall-clock time.
-#[derive(Debug)]
+/// Wall-clock time. Copies share their origin, so a frame source can stamp frames in the
+/// engine's time.
+#[derive(Debug, Clone, Copy)]
 pub struct RealClock {
     origin: std::time::Instant,
 }

@@ -94,7 +94,7 @@ const LIFT_COMMANDS: [LiftCommand; 5] = [
     LiftCommand::Lower,
     LiftCommand::Stop,
 ];
-const LIFT_POSITIONS: [LiftPosition; 8] = [
+const LIFT_POSITIONS: [LiftPosition; 9] = [
     LiftPosition::Stowed,
     LiftPosition::Deploying,
     LiftPosition::AtGround,
@@ -103,6 +103,7 @@ const LIFT_POSITIONS: [LiftPosition; 8] = [
     LiftPosition::Lowering,
     LiftPosition::Stowing,
     LiftPosition::Halted,
+    LiftPosition::Unknown,
 ];
 const FLAG_BUMPER: u8 = 1;
 const FLAG_ESTOP: u8 = 2;

@@ -1,11 +1,12 @@
 //! The vehicle's side of the lift controller's serial link: commands out, reports in. A command
 //! waits (briefly) for its acknowledgement, so that a refusal comes back as the command's error,
-//! with the controller's reason.
+//! with the controller's reason. A controller silent for longer than the link's timeout reads
+//! as [`LiftStatus::UNKNOWN`], which the interlocks refuse to move anything on.
 
 use super::protocol::{Decoder, LiftRefusal, Message, encode};
-use crate::engine::links::{LiftCommand, LiftLink, LiftPosition, LiftStatus, LinkError};
+use crate::engine::links::{LiftCommand, LiftLink, LiftStatus, LinkError};
 use serialport::SerialPort;
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::io::Write;
 use std::time::{Duration, Instant};
 
@@ -17,20 +18,21 @@ pub struct SerialLiftLink {
     port: RefCell<Box<dyn SerialPort>>,
     decoder: RefCell<Decoder>,
     last: RefCell<LiftStatus>,
+    last_heard: Cell<Option<Instant>>,
+    /// Silence after which the status is unknown.
+    timeout: Duration,
     sequence: u16,
 }
 
 impl SerialLiftLink {
-    pub fn new(port: Box<dyn SerialPort>) -> Self {
-        let unknown = LiftStatus {
-            position: LiftPosition::Halted,
-            height_fraction: 0.0,
-            lock_engaged: false,
-        };
+    /// A link whose controller counts as silent after `timeout` without a report.
+    pub fn new(port: Box<dyn SerialPort>, timeout: Duration) -> Self {
         Self {
             port: RefCell::new(port),
             decoder: RefCell::new(Decoder::default()),
-            last: RefCell::new(unknown),
+            last: RefCell::new(LiftStatus::UNKNOWN),
+            last_heard: Cell::new(None),
+            timeout,
             sequence: 0,
         }
     }
@@ -46,6 +48,7 @@ impl SerialLiftLink {
         while let Some(frame) = self.decoder.borrow_mut().next_frame() {
             if let Message::LiftReport(report) = frame.message {
                 *self.last.borrow_mut() = report.status;
+                self.last_heard.set(Some(Instant::now()));
                 // The command's own answer is the first report acknowledging it; periodic status
                 // reports that follow repeat the acknowledgement without the refusal.
                 if answer.is_none() && Some(report.acknowledged) == sequence {
@@ -90,6 +93,9 @@ impl LiftLink for SerialLiftLink {
 
     fn status(&self) -> LiftStatus {
         let _ = self.drain(None);
-        *self.last.borrow()
+        match self.last_heard.get() {
+            Some(heard) if heard.elapsed() <= self.timeout => *self.last.borrow(),
+            _ => LiftStatus::UNKNOWN,
+        }
     }
 }

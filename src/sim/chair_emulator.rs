@@ -11,6 +11,10 @@ use crate::io::protocol::{ChairReport, Decoder, Message, encode};
 use serialport::SerialPort;
 use std::io::Write;
 
+/// The rate emulators run their loop at, Hz (faster than the 15 Hz commands, so the watchdog
+/// is sharp).
+pub const EMULATOR_RATE_HZ: f64 = 100.0;
+
 /// The emulated chair.
 pub struct ChairEmulator {
     port: Box<dyn SerialPort>,
@@ -25,6 +29,8 @@ pub struct ChairEmulator {
     pub bumper_pressed: bool,
     pub estop_pressed: bool,
     pub dock_lock_engaged: bool,
+    /// The radio is out (RF drop-out): bytes arriving are lost and nothing is sent back.
+    pub radio_out: bool,
 }
 
 impl ChairEmulator {
@@ -41,6 +47,7 @@ impl ChairEmulator {
             bumper_pressed: false,
             estop_pressed: false,
             dock_lock_engaged: false,
+            radio_out: false,
         }
     }
 
@@ -57,6 +64,9 @@ impl ChairEmulator {
     /// Reads what has arrived, applies it, runs the watchdog and moves for `dt_s`.
     pub fn step(&mut self, now_s: f64, dt_s: f64) -> std::io::Result<()> {
         self.decoder.read_from(self.port.as_mut())?;
+        if self.radio_out {
+            while self.decoder.next_frame().is_some() {}
+        }
         while let Some(frame) = self.decoder.next_frame() {
             let accepted = match frame.message {
                 Message::Velocity(command) if !self.estop_pressed && !self.bumper_pressed => {

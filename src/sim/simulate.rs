@@ -3,6 +3,7 @@
 //! at several light levels. The paper simulated its controller with Gaussian localisation noise
 //! only; this runs the real pipeline.
 
+use super::emulated::{EmulatedConfig, emulated_site};
 use super::render::Renderer;
 use super::sequences::random_handoff_poses;
 use super::site::{SiteConfig, simulated_site};
@@ -20,6 +21,11 @@ use std::sync::Arc;
 /// A vision pose this far from the truth is a false pose (the failure that must not happen).
 pub const FALSE_POSE_M: f64 = 0.03;
 pub const FALSE_POSE_RAD: f64 = 0.0524;
+/// Steps to wait, at the dock, for the lift's report of the lock (over a serial link it comes
+/// with the controller's next status report, 0.1 s apart).
+const LOCK_REPORT_STEPS: usize = 8;
+/// Steps the engine may take before the site is ready to dock (the lift has reported).
+const MAX_READY_STEPS: usize = 30;
 /// A docking not finished in this much simulated time has timed out, seconds.
 const MAX_DOCKING_S: f64 = 90.0;
 
@@ -65,41 +71,104 @@ impl SimulationKit {
     }
 }
 
-/// Runs trial `index` of a study seeded `seed`, at `lux_klux`.
-pub fn run_docking(kit: &SimulationKit, seed: u64, index: usize, lux_klux: f64) -> DockingRun {
+/// How the engine reaches the chair and the lift in a simulated docking.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum SiteLinks {
+    /// The simulated site: links modelled in process, simulated time (fast, parallel).
+    Simulated,
+    /// The vehicle's serial links over pseudo-terminals to the chair and lift emulators, in
+    /// real time (one docking takes as long as on the vehicle).
+    Serial,
+}
+
+/// The start pose and seed of trial `index` of a study seeded `seed`.
+fn trial_start(kit: &SimulationKit, seed: u64, index: usize) -> (u64, Pose) {
     let trial_seed = seed
         .wrapping_mul(0x9E37_79B9_7F4A_7C15)
         .wrapping_add(index as u64);
     let start = random_handoff_poses(&kit.calib.site, 1, trial_seed)[0].0;
-    let site = SiteConfig {
-        seed: trial_seed,
-        lux_klux,
-        chair: start,
-        full_frames: false,
-        ..SiteConfig::at_handoff(&kit.calib)
+    (trial_seed, start)
+}
+
+/// Runs trial `index` of a study seeded `seed`, at `lux_klux`, over `links`.
+pub fn run_docking(
+    kit: &SimulationKit,
+    links: SiteLinks,
+    seed: u64,
+    index: usize,
+    lux_klux: f64,
+) -> DockingRun {
+    let (trial_seed, start) = trial_start(kit, seed, index);
+    let outside = match links {
+        SiteLinks::Simulated => {
+            let site = SiteConfig {
+                seed: trial_seed,
+                lux_klux,
+                chair: start,
+                full_frames: false,
+                ..SiteConfig::at_handoff(&kit.calib)
+            };
+            simulated_site(&kit.calib, kit.renderer.clone(), site)
+        }
+        SiteLinks::Serial => {
+            let site = EmulatedConfig {
+                seed: trial_seed,
+                lux_klux,
+                chair: start,
+                full_frames: false,
+            };
+            match emulated_site(&kit.calib, kit.renderer.clone(), site) {
+                Ok(outside) => outside,
+                Err(error) => {
+                    let why = format!("emulated site did not start: {error}");
+                    return DockingRun::not_started(lux_klux, start, why);
+                }
+            }
+        }
     };
     let config = EngineConfig {
         make_views: false,
         ..EngineConfig::for_site(&kit.calib)
     };
-    let mut engine = Engine::with_views(
-        &kit.calib,
-        config,
-        simulated_site(&kit.calib, kit.renderer.clone(), site),
-        kit.views.clone(),
-    );
-    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
-    let mut run = DockingRun {
-        lux_klux,
-        start,
-        outcome: DockingOutcome::Failed("timeout".into()),
-        false_poses: 0,
-        frames: 0,
-        track_step_ms: Vec::new(),
-        locate_step_ms: Vec::new(),
-        duration_s: 0.0,
-    };
-    let max_frames = (MAX_DOCKING_S / config.period_s) as usize;
+    let engine = Engine::with_views(&kit.calib, config, outside, kit.views.clone());
+    drive_docking(engine, config.period_s, lux_klux, start)
+}
+
+impl DockingRun {
+    fn not_started(lux_klux: f64, start: Pose, why: String) -> Self {
+        Self {
+            lux_klux,
+            start,
+            outcome: DockingOutcome::Failed(why),
+            false_poses: 0,
+            frames: 0,
+            track_step_ms: Vec::new(),
+            locate_step_ms: Vec::new(),
+            duration_s: 0.0,
+        }
+    }
+}
+
+/// Docks from wherever the engine's site has the chair, step by step, until docked, aborted or
+/// out of time, counting false poses against the site's truth.
+fn drive_docking(mut engine: Engine, period_s: f64, lux_klux: f64, start: Pose) -> DockingRun {
+    let mut run = DockingRun::not_started(lux_klux, start, "timeout".into());
+    // Over real links the lift reports only after the first exchange: docking is refused
+    // (lift not reporting) until then.
+    for _ in 0..MAX_READY_STEPS {
+        engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+        if engine.mode() == DriveMode::Dock {
+            break;
+        }
+        engine.step();
+    }
+    if engine.mode() != DriveMode::Dock {
+        run.outcome = DockingOutcome::Failed("docking refused by the interlocks".into());
+        return run;
+    }
+    let max_frames = (MAX_DOCKING_S / period_s) as usize;
+    let mut waited_for_lock = 0;
     for _ in 0..max_frames {
         let telemetry = engine.step().telemetry;
         run.frames += 1;
@@ -113,6 +182,12 @@ pub fn run_docking(kit: &SimulationKit, seed: u64, index: usize, lux_klux: f64) 
             let off = estimate.distance_m(&truth) > FALSE_POSE_M
                 || wrap_angle(estimate.theta_rad - truth.theta_rad).abs() > FALSE_POSE_RAD;
             run.false_poses += usize::from(off);
+        }
+        let unlocked_at_dock =
+            telemetry.docking == DockingState::Docked && !telemetry.lift.lock_engaged;
+        if unlocked_at_dock && waited_for_lock < LOCK_REPORT_STEPS {
+            waited_for_lock += 1;
+            continue;
         }
         if let Some(outcome) = finished(telemetry.docking, telemetry.lift.lock_engaged) {
             run.outcome = outcome;
@@ -152,6 +227,8 @@ pub struct LuxRow {
 /// The study's summary (CONTRACT.md fields, plus step timing).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SimulationSummary {
+    /// How the engine reached the chair and the lift.
+    pub links: SiteLinks,
     pub trials: usize,
     pub seed: u64,
     pub elapsed_s: f64,
@@ -173,6 +250,7 @@ pub struct SimulationSummary {
 /// Runs `trials` dockings, light levels taken in turn from `lux_list`, on the current rayon pool.
 pub fn run_simulation(
     kit: &SimulationKit,
+    links: SiteLinks,
     trials: usize,
     seed: u64,
     lux_list: &[f64],
@@ -181,7 +259,7 @@ pub fn run_simulation(
     (0..trials)
         .into_par_iter()
         .map(|index| {
-            let run = run_docking(kit, seed, index, lux_list[index % lux_list.len()]);
+            let run = run_docking(kit, links, seed, index, lux_list[index % lux_list.len()]);
             progress();
             run
         })
@@ -191,6 +269,7 @@ pub fn run_simulation(
 /// Tallies the runs.
 pub fn summarise(
     runs: &[DockingRun],
+    links: SiteLinks,
     seed: u64,
     lux_list: &[f64],
     elapsed_s: f64,
@@ -227,6 +306,7 @@ pub fn summarise(
         .map(|r| r.duration_s)
         .sum();
     SimulationSummary {
+        links,
         trials: runs.len(),
         seed,
         elapsed_s,

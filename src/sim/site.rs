@@ -2,15 +2,17 @@
 //! actuation noise and its own command watchdog), the RF link (latency, loss, drop-out) and the
 //! lift, all in one world that advances one camera period per captured frame.
 
+use super::camera::SimulatedCamera;
+use super::dock;
 use super::lift::SimLift;
-use super::render::{PixelRect, Renderer, Scene};
-use crate::calib::Calibration;
+use super::render::Renderer;
+use crate::calib::{Calibration, SiteCalib};
 use crate::control::{Command, integrate_arc};
 use crate::engine::Outside;
 use crate::engine::SiteControl;
 use crate::engine::links::{
     ChairCommand, ChairLink, ChairStatus, Clock, Frame, FrameSource, LiftCommand, LiftLink,
-    LiftPosition, LiftStatus, LinkError, LinkHealth,
+    LiftStatus, LinkError, LinkHealth,
 };
 use crate::engine::messages::SimCommand;
 use crate::geometry::Pose;
@@ -22,11 +24,12 @@ use std::sync::{Arc, Mutex, MutexGuard};
 
 /// The chair's firmware stops it when no valid command has arrived for this long, seconds.
 pub const CHAIR_WATCHDOG_S: f64 = 0.3;
-/// The dock lock engages only if the chair arrives at least this fast (the plough needs
-/// momentum), m/s.
-pub const LOCK_MIN_SPEED_MPS: f64 = 0.1;
 /// Commands remembered for the link's loss figure.
 const LOSS_WINDOW: usize = 45;
+/// Brightest light the site can be set to, kilolux (full sun is about 100).
+const MAX_LUX_KLUX: f64 = 150.0;
+/// A chair placed further than this from the end stop is out of the lock's reach, metres.
+const LOCK_REACH_M: f64 = 0.01;
 /// Size of the gross error `InjectPoseError` applies: sideways (m) and turned (rad).
 const INJECTED_ERROR: (f64, f64) = (0.4, 1.05);
 
@@ -58,7 +61,7 @@ impl SiteConfig {
 }
 
 struct World {
-    renderer: Arc<Renderer>,
+    camera: SimulatedCamera,
     calib: Calibration,
     period_s: f64,
     time_s: f64,
@@ -110,13 +113,9 @@ impl World {
     }
 
     fn move_chair(&mut self) {
-        let reversing = self.executing.speed_mps < 0.0;
-        if self.lift.lock_engaged
-            && !(reversing && self.lift.status().position == LiftPosition::AtGround)
-        {
+        if dock::held_by_lock(&mut self.lift, self.executing.speed_mps) {
             return;
         }
-        self.lift.lock_engaged = false;
         let mut noisy = |value: f64| {
             let n: f64 = StandardNormal.sample(&mut self.rng);
             value * (1.0 + self.config.actuation_sigma * n)
@@ -127,56 +126,30 @@ impl World {
         );
         let next = integrate_arc(self.chair, executed, self.period_s);
         self.chair = if next.x_m >= 0.0 {
-            self.dock_contact(next)
+            let speed_mps = std::mem::replace(&mut self.executing, Command::STOP).speed_mps;
+            dock::contact(
+                next,
+                speed_mps,
+                &mut self.lift,
+                &self.calib.site.dock_tolerance,
+            )
         } else {
             next
         };
-    }
-
-    /// The dock's end stop at x = 0; the lock engages on a square, fast enough arrival.
-    fn dock_contact(&mut self, arriving: Pose) -> Pose {
-        let tolerance = self.calib.site.dock_tolerance;
-        let square =
-            arriving.y_m.abs() <= tolerance.y_m && arriving.theta_rad.abs() <= tolerance.theta_rad;
-        let at_ground = self.lift.status().position == LiftPosition::AtGround;
-        if square && at_ground && self.executing.speed_mps >= LOCK_MIN_SPEED_MPS {
-            self.lift.lock_engaged = true;
-        }
-        self.executing = Command::STOP;
-        Pose {
-            x_m: 0.0,
-            ..arriving
-        }
-    }
-
-    fn scene(&self) -> Scene {
-        Scene::chair_at(
-            self.chair,
-            self.lux_klux,
-            self.config
-                .seed
-                .wrapping_mul(1_000_003)
-                .wrapping_add(self.frame),
-        )
-    }
-
-    fn pixel_regions(&self) -> Option<Vec<PixelRect>> {
-        let regions = self.regions.as_ref().filter(|_| !self.config.full_frames)?;
-        let plane = self.calib.site.fiducial_height_m;
-        Some(
-            regions
-                .iter()
-                .filter_map(|r| self.renderer.footprint_of(r.min_xy_m, r.max_xy_m, plane))
-                .collect(),
-        )
     }
 }
 
 /// Builds the simulated site: the engine's outside world and the shared renderer.
 pub fn simulated_site(calib: &Calibration, renderer: Arc<Renderer>, config: SiteConfig) -> Outside {
     let period_s = 1.0 / 15.0;
-    let world = Arc::new(Mutex::new(World {
+    let camera = SimulatedCamera::new(
         renderer,
+        calib.site.fiducial_height_m,
+        config.seed,
+        config.full_frames,
+    );
+    let world = Arc::new(Mutex::new(World {
+        camera,
         calib: calib.clone(),
         period_s,
         time_s: 0.0,
@@ -209,12 +182,12 @@ impl FrameSource for SimCamera {
     fn next_frame(&mut self) -> Result<Frame, LinkError> {
         let mut world = lock(&self.0);
         world.advance();
-        let scene = world.scene();
-        let rendered = match world.pixel_regions() {
-            Some(rects) if !rects.is_empty() => world.renderer.render_within(&scene, &rects),
-            _ => world.renderer.render(&scene),
-        };
-        let image = rendered.map_err(|e| LinkError::Camera(e.to_string()))?;
+        let image = world.camera.capture(
+            world.chair,
+            world.lux_klux,
+            world.frame,
+            world.regions.as_deref(),
+        )?;
         Ok(Frame {
             image: Arc::new(image),
             timestamp_s: world.time_s,
@@ -289,24 +262,14 @@ struct SimSite(Shared);
 
 impl SiteControl for SimSite {
     fn apply(&mut self, command: SimCommand) {
-        let mut world = lock(&self.0);
-        match command {
-            SimCommand::SetLight { lux_klux } => world.lux_klux = lux_klux.clamp(0.0, 150.0),
-            SimCommand::PlaceChair(pose) => world.chair = pose,
-            SimCommand::PlaceChairAtRandom => {
-                let seed = world.rng.random();
-                world.chair =
-                    super::sequences::random_handoff_poses(&world.calib.site, 1, seed)[0].0;
-            }
-            SimCommand::InjectPoseError => {
-                let (sideways_m, turn_rad) = INJECTED_ERROR;
-                let side = if world.chair.y_m >= 0.0 { 1.0 } else { -1.0 };
-                world.chair.y_m += side * sideways_m;
-                world.chair.theta_rad += side * turn_rad;
-            }
-            SimCommand::DropLink(dropped) => world.link_dropped = dropped,
-        }
-        world.lift.lock_engaged &= world.chair.x_m >= -0.01;
+        let world = &mut *lock(&self.0);
+        let site = SiteRefs {
+            chair: &mut world.chair,
+            lux_klux: &mut world.lux_klux,
+            link_dropped: &mut world.link_dropped,
+            lift: &mut world.lift,
+        };
+        apply_to_site(command, site, &world.calib.site, &mut world.rng);
     }
 
     fn true_pose(&self) -> Option<Pose> {
@@ -316,4 +279,37 @@ impl SiteControl for SimSite {
     fn lux_klux(&self) -> f64 {
         lock(&self.0).lux_klux
     }
+}
+
+/// What simulation commands change, in the simulated or the emulated site.
+pub(crate) struct SiteRefs<'a> {
+    pub chair: &'a mut Pose,
+    pub lux_klux: &'a mut f64,
+    pub link_dropped: &'a mut bool,
+    pub lift: &'a mut SimLift,
+}
+
+/// Applies a simulation command (the lock lets go of a chair moved off the dock).
+pub(crate) fn apply_to_site(
+    command: SimCommand,
+    site: SiteRefs,
+    calib: &SiteCalib,
+    rng: &mut impl Rng,
+) {
+    let chair = site.chair;
+    match command {
+        SimCommand::SetLight { lux_klux } => *site.lux_klux = lux_klux.clamp(0.0, MAX_LUX_KLUX),
+        SimCommand::PlaceChair(pose) => *chair = pose,
+        SimCommand::PlaceChairAtRandom => {
+            *chair = super::sequences::random_handoff_poses(calib, 1, rng.random())[0].0;
+        }
+        SimCommand::InjectPoseError => {
+            let (sideways_m, turn_rad) = INJECTED_ERROR;
+            let side = if chair.y_m >= 0.0 { 1.0 } else { -1.0 };
+            chair.y_m += side * sideways_m;
+            chair.theta_rad += side * turn_rad;
+        }
+        SimCommand::DropLink(dropped) => *site.link_dropped = dropped,
+    }
+    site.lift.lock_engaged &= chair.x_m >= -LOCK_REACH_M;
 }

@@ -248,6 +248,7 @@ fn lift_name(position: LiftPosition) -> &'static str {
         LiftPosition::Lowering => "lowering",
         LiftPosition::Stowing => "stowing",
         LiftPosition::Halted => "halted",
+        LiftPosition::Unknown => "not reporting",
     }
 }
 

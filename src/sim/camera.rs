@@ -1,0 +1,64 @@
+//! The simulated camera: renders the chair where the site says it is, at the site's light,
+//! with per-frame sensor noise, either whole frames (the app shows them) or only the regions of
+//! the fiducial plane the tracker will read next (headless runs, several times faster).
+
+use super::render::{PixelRect, Renderer, Scene};
+use crate::engine::links::LinkError;
+use crate::geometry::Pose;
+use crate::vision::search::WorldRect;
+use image::GrayImage;
+use std::sync::Arc;
+
+/// Multiplier that spreads frame numbers of different seeds apart in the noise seed.
+const SEED_STRIDE: u64 = 1_000_003;
+
+/// A rendered camera.
+pub struct SimulatedCamera {
+    renderer: Arc<Renderer>,
+    /// Height of the fiducial plane the regions of interest lie in, metres.
+    plane_z_m: f64,
+    seed: u64,
+    full_frames: bool,
+}
+
+impl SimulatedCamera {
+    pub fn new(renderer: Arc<Renderer>, plane_z_m: f64, seed: u64, full_frames: bool) -> Self {
+        Self {
+            renderer,
+            plane_z_m,
+            seed,
+            full_frames,
+        }
+    }
+
+    /// Frame number `frame` with the chair at `chair_in_world`, reading only `regions` (world
+    /// rectangles on the fiducial plane) when whole frames are not wanted.
+    pub fn capture(
+        &self,
+        chair_in_world: Pose,
+        lux_klux: f64,
+        frame: u64,
+        regions: Option<&[WorldRect]>,
+    ) -> Result<GrayImage, LinkError> {
+        let noise_seed = self.seed.wrapping_mul(SEED_STRIDE).wrapping_add(frame);
+        let scene = Scene::chair_at(chair_in_world, lux_klux, noise_seed);
+        let rendered = match self.pixel_regions(regions) {
+            Some(rects) if !rects.is_empty() => self.renderer.render_within(&scene, &rects),
+            _ => self.renderer.render(&scene),
+        };
+        rendered.map_err(|e| LinkError::Camera(e.to_string()))
+    }
+
+    fn pixel_regions(&self, regions: Option<&[WorldRect]>) -> Option<Vec<PixelRect>> {
+        let regions = regions.filter(|_| !self.full_frames)?;
+        Some(
+            regions
+                .iter()
+                .filter_map(|r| {
+                    self.renderer
+                        .footprint_of(r.min_xy_m, r.max_xy_m, self.plane_z_m)
+                })
+                .collect(),
+        )
+    }
+}

@@ -1,0 +1,225 @@
+//! The simulated site with the vehicle's real serial links in the loop: the engine talks to the
+//! chair emulator and the lift emulator over pseudo-terminal pairs, exactly as it would talk to
+//! the RF modem and the lift controller, and the rendered camera shows the chair where the chair
+//! emulator has driven it. Everything runs in real time: the emulators on the thread
+//! `atrs-emulators` at [`EMULATOR_RATE_HZ`], the camera at 15 frames per second.
+//!
+//! The simulated site ([`super::site`]) models the RF link inside the engine's process; this one
+//! exercises the protocol, the serial ports, the vehicle links' health and both emulators'
+//! watchdogs and interlocks, at the price of running in real time.
+
+use super::camera::SimulatedCamera;
+use super::chair_emulator::{ChairEmulator, EMULATOR_RATE_HZ};
+use super::dock;
+use super::lift::SimLift;
+use super::lift_emulator::LiftEmulator;
+use super::render::Renderer;
+use super::site::{SiteRefs, apply_to_site};
+use crate::calib::Calibration;
+use crate::engine::links::{Clock, Frame, FrameSource, LinkError, RealClock};
+use crate::engine::messages::SimCommand;
+use crate::engine::{Outside, SiteControl};
+use crate::geometry::Pose;
+use crate::io::serial_chair::SerialChairLink;
+use crate::io::serial_lift::SerialLiftLink;
+use crate::vision::search::WorldRect;
+use rand::{SeedableRng, rngs::SmallRng};
+use serialport::TTYPort;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// The camera's frame period, seconds (15 Hz, as the vehicle's camera).
+const FRAME_PERIOD_S: f64 = 1.0 / 15.0;
+/// The lift controller counts as silent after this long without a report (as in the committed
+/// `calib/hardware.json`).
+const LIFT_TIMEOUT: Duration = Duration::from_secs(1);
+
+/// How the emulated site starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmulatedConfig {
+    pub seed: u64,
+    pub lux_klux: f64,
+    pub chair: Pose,
+    /// Render whole frames (the app shows them) or only the regions the tracker reads.
+    pub full_frames: bool,
+}
+
+/// The physical site behind the two emulators: chair, lift, dock and light.
+struct Physical {
+    chair: ChairEmulator,
+    lift: LiftEmulator,
+    calib: Calibration,
+    lux_klux: f64,
+    rng: SmallRng,
+}
+
+type Shared = Arc<Mutex<Physical>>;
+
+fn lock(physical: &Shared) -> MutexGuard<'_, Physical> {
+    physical
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+impl Physical {
+    /// One emulator tick: both controllers read and answer their ports and move; then the dock
+    /// holds, stops or locks the chair, and the chair's lock sensor reads the lock.
+    fn step(&mut self, now_s: f64, dt_s: f64) -> std::io::Result<()> {
+        let before = self.chair.pose;
+        self.chair.step(now_s, dt_s)?;
+        self.lift.step(dt_s)?;
+        let speed_mps = self.chair.executing().speed_mps;
+        let lift = &mut self.lift.lift;
+        if dock::held_by_lock(lift, speed_mps) {
+            self.chair.pose = before;
+        } else if self.chair.pose.x_m >= 0.0 {
+            let tolerance = &self.calib.site.dock_tolerance;
+            self.chair.pose = dock::contact(self.chair.pose, speed_mps, lift, tolerance);
+        }
+        self.chair.dock_lock_engaged = lift.lock_engaged;
+        Ok(())
+    }
+}
+
+/// Builds the emulated site: two pseudo-terminal pairs, the emulators on their far ends (thread
+/// `atrs-emulators`, which ends with the returned [`Outside`]), and the vehicle's serial links
+/// on their near ends.
+pub fn emulated_site(
+    calib: &Calibration,
+    renderer: Arc<Renderer>,
+    config: EmulatedConfig,
+) -> std::io::Result<Outside> {
+    let (vehicle_chair, chair_end) = TTYPort::pair()?;
+    let (vehicle_lift, lift_end) = TTYPort::pair()?;
+    let physical = Arc::new(Mutex::new(Physical {
+        chair: ChairEmulator::new(Box::new(chair_end), config.chair),
+        lift: LiftEmulator::new(Box::new(lift_end), SimLift::at_ground()),
+        calib: calib.clone(),
+        lux_klux: config.lux_klux,
+        rng: SmallRng::seed_from_u64(config.seed),
+    }));
+    let running = Arc::new(AtomicBool::new(true));
+    let thread = spawn_emulators(physical.clone(), running.clone())?;
+    let clock = RealClock::default();
+    let camera = EmulatedCamera {
+        camera: SimulatedCamera::new(
+            renderer,
+            calib.site.fiducial_height_m,
+            config.seed,
+            config.full_frames,
+        ),
+        physical: physical.clone(),
+        clock,
+        next_due_s: 0.0,
+        frame: 0,
+        regions: None,
+    };
+    Ok(Outside {
+        source: Box::new(camera),
+        chair: Box::new(SerialChairLink::new(Box::new(vehicle_chair))),
+        lift: Box::new(SerialLiftLink::new(Box::new(vehicle_lift), LIFT_TIMEOUT)),
+        clock: Box::new(clock),
+        site: Some(Box::new(EmulatedSite {
+            physical,
+            running,
+            thread: Some(thread),
+        })),
+    })
+}
+
+/// Runs both emulators in real time until `running` is cleared or a port fails (then the vehicle
+/// hears nothing more and its silent-link watchdog stops the chair).
+fn spawn_emulators(physical: Shared, running: Arc<AtomicBool>) -> std::io::Result<JoinHandle<()>> {
+    std::thread::Builder::new()
+        .name("atrs-emulators".into())
+        .spawn(move || {
+            let period = Duration::from_secs_f64(1.0 / EMULATOR_RATE_HZ);
+            let start = Instant::now();
+            let mut last_s = 0.0;
+            while running.load(Ordering::Relaxed) {
+                let now_s = start.elapsed().as_secs_f64();
+                let stepped = lock(&physical).step(now_s, now_s - last_s);
+                if let Err(error) = stepped {
+                    eprintln!("atrs-emulators: a serial port failed ({error}); emulators stopped");
+                    return;
+                }
+                last_s = now_s;
+                std::thread::sleep(period);
+            }
+        })
+}
+
+/// The rendered camera, showing the chair where the chair emulator has it, at 15 frames per
+/// second of wall-clock time.
+struct EmulatedCamera {
+    camera: SimulatedCamera,
+    physical: Shared,
+    clock: RealClock,
+    next_due_s: f64,
+    frame: u64,
+    regions: Option<Vec<WorldRect>>,
+}
+
+impl FrameSource for EmulatedCamera {
+    fn next_frame(&mut self) -> Result<Frame, LinkError> {
+        self.clock.wait_until(self.next_due_s);
+        let exposed_s = self.clock.now_s();
+        // A consumer that fell behind gets the next frame a period from now, not a burst.
+        self.next_due_s = (self.next_due_s + FRAME_PERIOD_S).max(exposed_s);
+        self.frame += 1;
+        let (chair, lux_klux) = {
+            let site = lock(&self.physical);
+            (site.chair.pose, site.lux_klux)
+        };
+        let image = self
+            .camera
+            .capture(chair, lux_klux, self.frame, self.regions.as_deref())?;
+        Ok(Frame {
+            image: Arc::new(image),
+            timestamp_s: exposed_s,
+        })
+    }
+
+    fn regions_of_interest(&mut self, regions: Option<&[WorldRect]>) {
+        self.regions = regions.map(<[WorldRect]>::to_vec);
+    }
+}
+
+/// The site's own controls; owns the emulator thread, which it stops when dropped.
+struct EmulatedSite {
+    physical: Shared,
+    running: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl SiteControl for EmulatedSite {
+    fn apply(&mut self, command: SimCommand) {
+        let physical = &mut *lock(&self.physical);
+        let site = SiteRefs {
+            chair: &mut physical.chair.pose,
+            lux_klux: &mut physical.lux_klux,
+            link_dropped: &mut physical.chair.radio_out,
+            lift: &mut physical.lift.lift,
+        };
+        apply_to_site(command, site, &physical.calib.site, &mut physical.rng);
+    }
+
+    fn true_pose(&self) -> Option<Pose> {
+        Some(lock(&self.physical).chair.pose)
+    }
+
+    fn lux_klux(&self) -> f64 {
+        lock(&self.physical).lux_klux
+    }
+}
+
+impl Drop for EmulatedSite {
+    fn drop(&mut self) {
+        self.running.store(false, Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}

@@ -1,0 +1,103 @@
+//! Full simulated dockings with the vehicle's real serial links in the loop: the engine talks to
+//! the chair emulator and the lift emulator over pseudo-terminal pairs (the protocol, the serial
+//! links' health, both emulators' watchdogs and interlocks), the camera renders the chair where
+//! the chair emulator drove it. Real time: each docking takes as long as on the vehicle.
+
+use atrs::calib::Calibration;
+use atrs::control::{Command, DockingState};
+use atrs::engine::links::LiftPosition;
+use atrs::engine::{DriveMode, Engine, EngineCommand, EngineConfig, SimCommand, Telemetry};
+use atrs::sim::emulated::{EmulatedConfig, emulated_site};
+use atrs::sim::simulate::{DockingOutcome, SimulationKit, SiteLinks, run_docking};
+
+/// Steps (15 Hz) a docking may take: a minute of real time.
+const MAX_DOCKING_STEPS: usize = 900;
+/// Steps for the lift to report after start-up.
+const MAX_READY_STEPS: usize = 30;
+
+fn engine_on_emulators(kit: &SimulationKit) -> Engine {
+    let site = EmulatedConfig {
+        seed: 7,
+        lux_klux: 40.0,
+        chair: kit.calib.site.handoff_pose,
+        full_frames: false,
+    };
+    let outside = emulated_site(&kit.calib, kit.renderer.clone(), site).expect("pseudo-terminals");
+    let config = EngineConfig {
+        make_views: false,
+        ..EngineConfig::for_site(&kit.calib)
+    };
+    Engine::with_views(&kit.calib, config, outside, kit.views.clone())
+}
+
+/// Steps until the engine accepts docking (the lift has reported over its serial link).
+fn start_docking(engine: &mut Engine) {
+    for _ in 0..MAX_READY_STEPS {
+        engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+        if engine.mode() == DriveMode::Dock {
+            return;
+        }
+        engine.step();
+    }
+    panic!("docking was never accepted");
+}
+
+fn kit() -> SimulationKit {
+    SimulationKit::new(&Calibration::nominal().unwrap())
+}
+
+#[test]
+fn a_docking_over_the_serial_links_ends_docked_and_locked_with_no_false_pose() {
+    let kit = kit();
+    let run = run_docking(&kit, SiteLinks::Serial, 3, 0, 20.0);
+    assert_eq!(run.outcome, DockingOutcome::Docked, "{run:?}");
+    assert_eq!(run.false_poses, 0);
+    assert!(run.frames > 30, "a real docking took {} frames", run.frames);
+}
+
+#[test]
+fn after_docking_over_serial_the_lift_controller_accepts_raise_and_reports_it() {
+    let kit = kit();
+    let mut engine = engine_on_emulators(&kit);
+    start_docking(&mut engine);
+    let docked = (0..MAX_DOCKING_STEPS)
+        .map(|_| engine.step().telemetry)
+        .find(|t| t.docking == DockingState::Docked);
+    let docked = docked.expect("docked within a minute");
+    assert!(
+        docked.lift.lock_engaged,
+        "the lock sensor reports over serial"
+    );
+    engine.handle(EngineCommand::Lift(atrs::engine::links::LiftCommand::Raise));
+    let raising = (0..15)
+        .map(|_| engine.step().telemetry)
+        .find(|t| t.lift.position == LiftPosition::Raising);
+    let raising = raising.expect("the controller reported raising");
+    assert_eq!(raising.refusal, None);
+    assert_eq!(raising.command, Command::STOP, "the chair stays still");
+}
+
+#[test]
+fn an_rf_dropout_stops_the_emulated_chair_and_the_engine_says_why() {
+    let kit = kit();
+    let mut engine = engine_on_emulators(&kit);
+    start_docking(&mut engine);
+    for _ in 0..20 {
+        let moving = engine.step().telemetry;
+        assert_eq!(moving.mode, DriveMode::Dock, "{}", moving.status);
+    }
+    engine.handle(EngineCommand::Sim(SimCommand::DropLink(true)));
+    // The engine's watchdog: 0.5 s of silence is 7.5 periods; the stop must come by the 9th.
+    let steps: Vec<Telemetry> = (0..12).map(|_| engine.step().telemetry).collect();
+    let stopped_at = steps
+        .iter()
+        .position(|t| t.mode == DriveMode::Stopped)
+        .expect("the engine stopped");
+    assert!(stopped_at < 9, "stopped after {} periods", stopped_at + 1);
+    assert!(steps[stopped_at].status.contains("Chair link silent"));
+    // The chair's own watchdog stopped it already (0.3 s without a command): it stays put.
+    let pose = |t: &Telemetry| t.true_pose.expect("the emulated site knows the truth");
+    let still = pose(&steps[10]);
+    let later = pose(&engine.step().telemetry);
+    assert!(still.distance_m(&later) < 1e-9, "{still:?} -> {later:?}");
+}
