@@ -6,7 +6,7 @@ use atrs::engine::links::{LiftCommand, LiftLink, LiftPosition};
 use atrs::io::serial_lift::SerialLiftLink;
 use atrs::sim::lift::SimLift;
 use atrs::sim::lift_emulator::LiftEmulator;
-use serialport::TTYPort;
+use serialport::{SerialPort, TTYPort};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -83,4 +83,27 @@ fn a_controller_that_stops_reporting_reads_as_unknown() {
     std::thread::sleep(Duration::from_millis(1100));
     assert_eq!(link.status().position, LiftPosition::Unknown);
     assert!(!link.status().lock_engaged);
+}
+
+#[test]
+fn atrs_emulate_lift_answers_on_a_pseudo_terminal() {
+    let (vehicle, controller) = TTYPort::pair().expect("a pseudo-terminal pair");
+    let path = controller.name().expect("the pty's device path");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_atrs"))
+        .args(["emulate-lift", "--port", &path, "--locked", "--seconds", "5"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut link = SerialLiftLink::new(Box::new(vehicle), Duration::from_secs(1));
+    // The first commands may go out before the emulator has opened its end.
+    let accepted = (0..20).any(|_| link.send(LiftCommand::Raise).is_ok());
+    let raising = (0..100).any(|_| {
+        std::thread::sleep(Duration::from_millis(10));
+        link.status().position == LiftPosition::Raising
+    });
+    let _ = child.kill();
+    let _ = child.wait();
+    drop(controller);
+    assert!(accepted, "the emulator accepted Raise with the lock engaged");
+    assert!(raising, "and reported the platform raising");
 }

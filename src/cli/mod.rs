@@ -42,7 +42,9 @@ enum Command {
     /// Closed-loop dockings with vision in the loop on the simulated site.
     Simulate(simulate::SimulateArgs),
     /// Emulate the chair's firmware on a serial port (protocol in docs/protocol.md).
-    EmulateChair(emulate::EmulateChairArgs),
+    EmulateChair(emulate::EmulatorArgs),
+    /// Emulate the lift controller on a serial port (protocol in docs/protocol.md).
+    EmulateLift(emulate::EmulateLiftArgs),
 }
 
 /// `atrs app`.
@@ -88,7 +90,8 @@ pub fn run() -> ExitCode {
         Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::Montecarlo(args)) => montecarlo::run(&args),
         Some(Command::Simulate(args)) => simulate::run(&args),
-        Some(Command::EmulateChair(args)) => emulate::run(&args),
+        Some(Command::EmulateChair(args)) => emulate::chair(&args),
+        Some(Command::EmulateLift(args)) => emulate::lift(&args),
     };
     result.unwrap_or_else(|error| {
         eprintln!("atrs: {error:#}");
