@@ -1,7 +1,9 @@
 //! Full simulated dockings with the vehicle's real serial links in the loop: the engine talks to
 //! the chair emulator and the lift emulator over pseudo-terminal pairs (the protocol, the serial
 //! links' health, both emulators' watchdogs and interlocks), the camera renders the chair where
-//! the chair emulator drove it. Real time: each docking takes as long as on the vehicle.
+//! the chair emulator drove it. Real time: each docking takes as long as on the vehicle, and
+//! the tests take turns (on a shared two-core machine, two real-time engines at once would be
+//! testing the scheduler, and a late frame rightly stops the chair).
 
 use atrs::calib::Calibration;
 use atrs::control::{Command, DockingState};
@@ -9,11 +11,19 @@ use atrs::engine::links::LiftPosition;
 use atrs::engine::{DriveMode, Engine, EngineCommand, EngineConfig, SimCommand, Telemetry};
 use atrs::sim::emulated::{EmulatedConfig, emulated_site};
 use atrs::sim::simulate::{DockingOutcome, SimulationKit, SiteLinks, run_docking};
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 /// Steps (15 Hz) a docking may take: a minute of real time.
 const MAX_DOCKING_STEPS: usize = 900;
 /// Steps for the lift to report after start-up.
 const MAX_READY_STEPS: usize = 30;
+
+/// Held by the running real-time test.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn take_turn() -> MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(PoisonError::into_inner)
+}
 
 fn engine_on_emulators(kit: &SimulationKit) -> Engine {
     let site = EmulatedConfig {
@@ -49,6 +59,7 @@ fn kit() -> SimulationKit {
 #[test]
 fn a_docking_over_the_serial_links_ends_docked_and_locked_with_no_false_pose() {
     let kit = kit();
+    let _turn = take_turn();
     let run = run_docking(&kit, SiteLinks::Serial, 3, 0, 20.0);
     assert_eq!(run.outcome, DockingOutcome::Docked, "{run:?}");
     assert_eq!(run.false_poses, 0);
@@ -58,6 +69,7 @@ fn a_docking_over_the_serial_links_ends_docked_and_locked_with_no_false_pose() {
 #[test]
 fn after_docking_over_serial_the_lift_controller_accepts_raise_and_reports_it() {
     let kit = kit();
+    let _turn = take_turn();
     let mut engine = engine_on_emulators(&kit);
     start_docking(&mut engine);
     let docked = (0..MAX_DOCKING_STEPS)
@@ -80,6 +92,7 @@ fn after_docking_over_serial_the_lift_controller_accepts_raise_and_reports_it() 
 #[test]
 fn an_rf_dropout_stops_the_emulated_chair_and_the_engine_says_why() {
     let kit = kit();
+    let _turn = take_turn();
     let mut engine = engine_on_emulators(&kit);
     start_docking(&mut engine);
     for _ in 0..20 {

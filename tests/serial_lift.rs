@@ -90,7 +90,14 @@ fn atrs_emulate_lift_answers_on_a_pseudo_terminal() {
     let (vehicle, controller) = TTYPort::pair().expect("a pseudo-terminal pair");
     let path = controller.name().expect("the pty's device path");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_atrs"))
-        .args(["emulate-lift", "--port", &path, "--locked", "--seconds", "5"])
+        .args([
+            "emulate-lift",
+            "--port",
+            &path,
+            "--locked",
+            "--seconds",
+            "5",
+        ])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -104,6 +111,9 @@ fn atrs_emulate_lift_answers_on_a_pseudo_terminal() {
     let _ = child.kill();
     let _ = child.wait();
     drop(controller);
-    assert!(accepted, "the emulator accepted Raise with the lock engaged");
+    assert!(
+        accepted,
+        "the emulator accepted Raise with the lock engaged"
+    );
     assert!(raising, "and reported the platform raising");
 }

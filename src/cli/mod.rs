@@ -3,6 +3,7 @@
 //! non-zero exit status here, with anyhow context naming the file.
 
 mod bench;
+mod cameras;
 mod emulate;
 mod montecarlo;
 mod output;
@@ -10,8 +11,16 @@ mod render;
 mod simulate;
 mod vision_cmds;
 
+use crate::calib::Calibration;
+use crate::engine::{EngineConfig, EngineSetup, Pacing};
+use crate::io::hardware::HardwareConfig;
+use crate::io::vehicle::vehicle_outside;
+use crate::sim::emulated::{EmulatedConfig, emulated_site};
+use crate::sim::render::Renderer;
+use crate::sim::simulate::SiteLinks;
+use anyhow::Context;
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Debug, Parser)]
@@ -27,7 +36,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// The touchscreen app on the simulated site (the default with no subcommand).
+    /// The touchscreen app, on the simulated site unless given `--hardware` (the default with no
+    /// subcommand).
     App(AppArgs),
     /// Initial localisation on still images: one JSON line per image.
     Locate(vision_cmds::LocateArgs),
@@ -45,6 +55,8 @@ enum Command {
     EmulateChair(emulate::EmulatorArgs),
     /// Emulate the lift controller on a serial port (protocol in docs/protocol.md).
     EmulateLift(emulate::EmulateLiftArgs),
+    /// List the V4L2 cameras, their modes and controls (needs `--features v4l`).
+    Cameras(cameras::CamerasArgs),
 }
 
 /// `atrs app`.
@@ -55,6 +67,14 @@ pub struct AppArgs {
     /// Start docking as soon as the app is up (demos, screenshots).
     #[arg(long)]
     dock: bool,
+    /// On the simulated site: how the engine reaches the chair and the lift (`serial`: the real
+    /// serial links over pseudo-terminals to the chair and lift emulators).
+    #[arg(long, value_enum, default_value_t = SiteLinks::Simulated, conflicts_with = "hardware")]
+    links: SiteLinks,
+    /// Run on the vehicle's hardware described by this file (e.g. calib/hardware.json) instead
+    /// of the simulated site. The camera needs a build with `--features v4l`.
+    #[arg(long)]
+    hardware: Option<PathBuf>,
 }
 
 /// Arguments shared by the commands that read a calibration.
@@ -66,9 +86,8 @@ pub struct CalibArg {
 }
 
 impl CalibArg {
-    fn load(&self) -> anyhow::Result<crate::calib::Calibration> {
-        use anyhow::Context;
-        crate::calib::Calibration::load(&self.calib)
+    fn load(&self) -> anyhow::Result<Calibration> {
+        Calibration::load(&self.calib)
             .with_context(|| format!("bad calibration in {}", self.calib.display()))
     }
 }
@@ -82,6 +101,8 @@ pub fn run() -> ExitCode {
                 calib: PathBuf::from("calib"),
             },
             dock: false,
+            links: SiteLinks::Simulated,
+            hardware: None,
         }),
         Some(Command::App(args)) => run_app(&args),
         Some(Command::Locate(args)) => vision_cmds::locate(&args),
@@ -92,6 +113,7 @@ pub fn run() -> ExitCode {
         Some(Command::Simulate(args)) => simulate::run(&args),
         Some(Command::EmulateChair(args)) => emulate::chair(&args),
         Some(Command::EmulateLift(args)) => emulate::lift(&args),
+        Some(Command::Cameras(args)) => cameras::run(&args),
     };
     result.unwrap_or_else(|error| {
         eprintln!("atrs: {error:#}");
@@ -101,9 +123,48 @@ pub fn run() -> ExitCode {
 
 fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
     let calib = args.calib.load()?;
-    crate::ui::run(&calib, args.dock)
+    let setup = match (&args.hardware, args.links) {
+        (Some(path), _) => vehicle_engine(&calib, path)?,
+        (None, SiteLinks::Simulated) => crate::ui::simulated_engine(&calib),
+        (None, SiteLinks::Serial) => emulated_engine(&calib)?,
+    };
+    crate::ui::run(&calib, setup, args.dock)
         .map_err(|e| anyhow::anyhow!("the app could not start: {e}"))?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The vehicle: its links from the hardware file, the chair's silence timeout from there too,
+/// and the camera pacing the engine.
+fn vehicle_engine(calib: &Calibration, path: &Path) -> anyhow::Result<EngineSetup> {
+    let hardware = HardwareConfig::load(path)
+        .with_context(|| format!("bad hardware file {}", path.display()))?;
+    let outside = vehicle_outside(calib, &hardware)
+        .with_context(|| format!("cannot open the hardware of {}", path.display()))?;
+    Ok(EngineSetup {
+        outside,
+        config: EngineConfig {
+            link_silent_s: hardware.chair.timeout_s,
+            ..EngineConfig::for_site(calib)
+        },
+        pacing: Pacing::AsFastAsPossible,
+    })
+}
+
+/// The simulated site behind the real serial links; its camera paces the engine.
+fn emulated_engine(calib: &Calibration) -> anyhow::Result<EngineSetup> {
+    let site = EmulatedConfig {
+        seed: 1,
+        lux_klux: 30.0,
+        chair: calib.site.handoff_pose,
+        full_frames: true,
+    };
+    let renderer = std::sync::Arc::new(Renderer::new(calib));
+    let outside = emulated_site(calib, renderer, site).context("cannot start the emulated site")?;
+    Ok(EngineSetup {
+        outside,
+        config: EngineConfig::for_site(calib),
+        pacing: Pacing::AsFastAsPossible,
+    })
 }
 
 /// Parses "a,b" or "a,b,c" lists of numbers for flags such as `--pose X,Y,THETA`.

@@ -14,4 +14,4 @@ pub use core::{ENGINE_KP, Engine, EngineConfig, Outside, SiteControl, StepOutput
 pub use messages::{
     DriveMode, EngineCommand, LatestSlot, SimCommand, StageTimings, Telemetry, Views,
 };
-pub use thread::{EngineHandle, Pacing, Waker, spawn};
+pub use thread::{EngineHandle, EngineSetup, Pacing, Waker, spawn};

@@ -3,8 +3,9 @@
 //! through a bounded channel with `try_send` (a slow UI loses old telemetry, never stalls the
 //! engine); images through a latest-value slot; after each step the waker asks the UI to repaint.
 
-use super::core::Engine;
+use super::core::{Engine, EngineConfig, Outside};
 use super::messages::{EngineCommand, LatestSlot, Telemetry, Views};
+use crate::calib::Calibration;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError, bounded};
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -23,8 +24,26 @@ pub type Waker = Arc<dyn Fn() + Send + Sync>;
 pub enum Pacing {
     /// One step per period of wall-clock time (the app).
     RealTime,
-    /// Steps back to back (headless simulation, tests).
+    /// Steps back to back: headless simulation and tests, or a frame source that blocks until
+    /// its next frame (a camera, the emulated site), which then paces the engine.
     AsFastAsPossible,
+}
+
+/// What an engine thread runs on besides the calibration: its outside world, its parameters and
+/// how its steps are paced.
+pub struct EngineSetup {
+    pub outside: Outside,
+    pub config: EngineConfig,
+    pub pacing: Pacing,
+}
+
+impl EngineSetup {
+    /// Builds the engine and starts it on its thread.
+    pub fn start(self, calib: &Calibration, waker: Waker) -> std::io::Result<EngineHandle> {
+        let period_s = self.config.period_s;
+        let engine = Engine::new(calib, self.config, self.outside);
+        spawn(engine, self.pacing, period_s, waker)
+    }
 }
 
 /// The UI's side of the engine thread.

@@ -20,6 +20,12 @@ const MAX_TIMEOUT_S: f64 = 2.0;
 pub struct CameraDevice {
     pub device: String,
     pub fps: f64,
+    /// Manual exposure time, microseconds (absent: the camera's automatic exposure).
+    #[serde(default)]
+    pub exposure_us: Option<f64>,
+    /// Sensor gain in the camera's own units (absent: its default).
+    #[serde(default)]
+    pub gain: Option<i64>,
 }
 
 /// A serial link.
@@ -50,6 +56,12 @@ impl HardwareConfig {
             return Err(check.fail("camera.device", "is empty"));
         }
         check.positive("camera.fps", config.camera.fps)?;
+        if let Some(exposure_us) = config.camera.exposure_us {
+            check.positive("camera.exposure_us", exposure_us)?;
+        }
+        if config.camera.gain.is_some_and(|gain| gain < 0) {
+            return Err(check.fail("camera.gain", "must not be negative"));
+        }
         for ([port, baud, timeout], link) in
             [(CHAIR_FIELDS, &config.chair), (LIFT_FIELDS, &config.lift)]
         {
@@ -119,6 +131,21 @@ mod tests {
                 .contains("`chair.timeout_s` must be at most"),
             "{error}"
         );
+    }
+
+    #[test]
+    fn exposure_and_gain_are_optional_and_checked() {
+        let manual = committed().replacen(
+            "\"fps\": 15.0",
+            "\"fps\": 15.0, \"exposure_us\": 800, \"gain\": 4",
+            1,
+        );
+        let config = load_text("manual", &manual).unwrap();
+        assert_eq!(config.camera.exposure_us, Some(800.0));
+        assert_eq!(config.camera.gain, Some(4));
+        let bad = committed().replacen("\"fps\": 15.0", "\"fps\": 15.0, \"exposure_us\": -1", 1);
+        let error = load_text("exposure", &bad).unwrap_err();
+        assert!(error.to_string().contains("camera.exposure_us"), "{error}");
     }
 
     #[test]

@@ -1,7 +1,11 @@
-//! Links to real hardware: the chair's RF serial link and its protocol.
+//! Links to real hardware: the camera (V4L2, behind the `v4l` feature), the chair's RF serial
+//! link and the lift controller's serial link with their protocol, and `calib/hardware.json`.
 
 pub mod capture;
 pub mod hardware;
 pub mod protocol;
 pub mod serial_chair;
 pub mod serial_lift;
+#[cfg(feature = "v4l")]
+pub mod v4l_camera;
+pub mod vehicle;

@@ -53,6 +53,8 @@ struct Physical {
     calib: Calibration,
     lux_klux: f64,
     rng: SmallRng,
+    /// Where the chair was when the last frame was exposed (the truth that frame shows).
+    exposed_pose: Pose,
 }
 
 type Shared = Arc<Mutex<Physical>>;
@@ -99,6 +101,7 @@ pub fn emulated_site(
         calib: calib.clone(),
         lux_klux: config.lux_klux,
         rng: SmallRng::seed_from_u64(config.seed),
+        exposed_pose: config.chair,
     }));
     let running = Arc::new(AtomicBool::new(true));
     let thread = spawn_emulators(physical.clone(), running.clone())?;
@@ -170,7 +173,8 @@ impl FrameSource for EmulatedCamera {
         self.next_due_s = (self.next_due_s + FRAME_PERIOD_S).max(exposed_s);
         self.frame += 1;
         let (chair, lux_klux) = {
-            let site = lock(&self.physical);
+            let mut site = lock(&self.physical);
+            site.exposed_pose = site.chair.pose;
             (site.chair.pose, site.lux_klux)
         };
         let image = self
@@ -206,8 +210,9 @@ impl SiteControl for EmulatedSite {
         apply_to_site(command, site, &physical.calib.site, &mut physical.rng);
     }
 
+    /// The pose the newest frame shows (the chair has moved on a little since).
     fn true_pose(&self) -> Option<Pose> {
-        Some(lock(&self.physical).chair.pose)
+        Some(lock(&self.physical).exposed_pose)
     }
 
     fn lux_klux(&self) -> f64 {

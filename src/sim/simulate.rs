@@ -24,6 +24,8 @@ pub const FALSE_POSE_RAD: f64 = 0.0524;
 /// Steps to wait, at the dock, for the lift's report of the lock (over a serial link it comes
 /// with the controller's next status report, 0.1 s apart).
 const LOCK_REPORT_STEPS: usize = 8;
+/// The failure of a docking that an engine watchdog stopped (`DockingRun::safe_stop` says why).
+pub const SAFE_STOP: &str = "stopped by a watchdog";
 /// Steps the engine may take before the site is ready to dock (the lift has reported).
 const MAX_READY_STEPS: usize = 30;
 /// A docking not finished in this much simulated time has timed out, seconds.
@@ -52,6 +54,8 @@ pub struct DockingRun {
     /// Vision + control time of every localising step (start and after losses), milliseconds.
     pub locate_step_ms: Vec<f64>,
     pub duration_s: f64,
+    /// The engine's status when a watchdog stopped the docking.
+    pub safe_stop: Option<String>,
 }
 
 /// Shared, read-only parts of every run: calibration, renderer and virtual views.
@@ -146,6 +150,7 @@ impl DockingRun {
             track_step_ms: Vec::new(),
             locate_step_ms: Vec::new(),
             duration_s: 0.0,
+            safe_stop: None,
         }
     }
 }
@@ -191,6 +196,12 @@ fn drive_docking(mut engine: Engine, period_s: f64, lux_klux: f64, start: Pose) 
         }
         if let Some(outcome) = finished(telemetry.docking, telemetry.lift.lock_engaged) {
             run.outcome = outcome;
+            break;
+        }
+        if telemetry.mode == DriveMode::Stopped && telemetry.docking != DockingState::Docked {
+            // A watchdog stopped the chair (a late frame, a silent link, an overrun).
+            run.outcome = DockingOutcome::Failed(SAFE_STOP.into());
+            run.safe_stop = Some(telemetry.status);
             break;
         }
     }

@@ -9,7 +9,7 @@ mod view;
 
 use crate::calib::Calibration;
 use crate::engine::{
-    DriveMode, Engine, EngineCommand, EngineConfig, EngineHandle, Pacing, Telemetry, spawn,
+    DriveMode, EngineCommand, EngineConfig, EngineHandle, EngineSetup, Pacing, Telemetry,
 };
 use crate::sim::render::Renderer;
 use crate::sim::site::{SiteConfig, simulated_site};
@@ -112,28 +112,35 @@ impl eframe::App for DockApp {
     }
 }
 
+/// The simulated site, whole frames (the app shows them), paced by the engine thread.
+pub fn simulated_engine(calib: &Calibration) -> EngineSetup {
+    let outside = simulated_site(
+        calib,
+        Arc::new(Renderer::new(calib)),
+        SiteConfig::at_handoff(calib),
+    );
+    EngineSetup {
+        outside,
+        config: EngineConfig::for_site(calib),
+        pacing: Pacing::RealTime,
+    }
+}
+
 /// Starts the engine on the simulated site (whole frames, for the view).
 pub fn start_simulated_engine(
     calib: &Calibration,
     pacing: Pacing,
     waker: crate::engine::Waker,
 ) -> std::io::Result<EngineHandle> {
-    let outside = simulated_site(
-        calib,
-        Arc::new(Renderer::new(calib)),
-        SiteConfig::at_handoff(calib),
-    );
-    let config = EngineConfig::for_site(calib);
-    spawn(
-        Engine::new(calib, config, outside),
+    let setup = EngineSetup {
         pacing,
-        config.period_s,
-        waker,
-    )
+        ..simulated_engine(calib)
+    };
+    setup.start(calib, waker)
 }
 
-/// Runs the app on the simulated site until its window closes; `dock` starts docking at once.
-pub fn run(calib: &Calibration, dock: bool) -> eframe::Result {
+/// Runs the app until its window closes; `dock` starts docking at once.
+pub fn run(calib: &Calibration, setup: EngineSetup, dock: bool) -> eframe::Result {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("ATRS Dock")
@@ -148,11 +155,7 @@ pub fn run(calib: &Calibration, dock: bool) -> eframe::Result {
         options,
         Box::new(move |cc| {
             let ctx = cc.egui_ctx.clone();
-            let handle = start_simulated_engine(
-                &calib,
-                Pacing::RealTime,
-                Arc::new(move || ctx.request_repaint()),
-            )?;
+            let handle = setup.start(&calib, Arc::new(move || ctx.request_repaint()))?;
             let mut app = DockApp::new(handle);
             if dock {
                 app.send(EngineCommand::SetMode(DriveMode::Dock));
