@@ -65,6 +65,9 @@ fn table(summary: &SimulationSummary) -> String {
     for (reason, count) in &summary.failures {
         text += &format!("  failed, {reason}: {count}\n");
     }
+    for status in &summary.safe_stops {
+        text += &format!("  stopped: {status}\n");
+    }
     text
 }
 

@@ -181,7 +181,9 @@ fn drive_docking(mut engine: Engine, period_s: f64, lux_klux: f64, start: Pose) 
         let step_ms = telemetry.timings.vision_ms + telemetry.timings.control_ms;
         match telemetry.vision_mode {
             Some(Mode::Track) => run.track_step_ms.push(step_ms),
-            _ => run.locate_step_ms.push(step_ms),
+            Some(_) => run.locate_step_ms.push(step_ms),
+            // A step stopped before vision ran (a late or failed frame).
+            None => {}
         }
         if let (Some(estimate), Some(truth)) = (telemetry.estimate, telemetry.true_pose) {
             let off = estimate.distance_m(&truth) > FALSE_POSE_M
@@ -256,6 +258,8 @@ pub struct SimulationSummary {
     pub locate_step_ms_median: f64,
     /// Mean simulated docking time of the successes, seconds.
     pub mean_docking_s: f64,
+    /// The engine's status of each docking a watchdog stopped.
+    pub safe_stops: Vec<String>,
 }
 
 /// Runs `trials` dockings, light levels taken in turn from `lux_list`, on the current rayon pool.
@@ -331,6 +335,7 @@ pub fn summarise(
         locate_steps: locate_ms.len(),
         locate_step_ms_median: quantile(&locate_ms, 0.5),
         mean_docking_s: docked_time / successes.max(1) as f64,
+        safe_stops: runs.iter().filter_map(|r| r.safe_stop.clone()).collect(),
     }
 }
 
