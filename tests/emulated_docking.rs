@@ -2,8 +2,9 @@
 //! the chair emulator and the lift emulator over pseudo-terminal pairs (the protocol, the serial
 //! links' health, both emulators' watchdogs and interlocks), the camera renders the chair where
 //! the chair emulator drove it. Real time: each docking takes as long as on the vehicle, and
-//! the tests take turns (on a shared two-core machine, two real-time engines at once would be
-//! testing the scheduler, and a late frame rightly stops the chair).
+//! the tests take turns, building their renderer and views inside their turn too (on a shared
+//! two-core machine, other work during a real-time docking tests the scheduler, and a late
+//! frame rightly stops the chair).
 
 use atrs::calib::Calibration;
 use atrs::control::{Command, DockingState};
@@ -15,6 +16,8 @@ use std::sync::{Mutex, MutexGuard, PoisonError};
 
 /// Steps (15 Hz) a docking may take: a minute of real time.
 const MAX_DOCKING_STEPS: usize = 900;
+/// Steps for the lift's report of the lock to arrive after docking.
+const LOCK_REPORT_STEPS: usize = 8;
 /// Steps for the lift to report after start-up.
 const MAX_READY_STEPS: usize = 30;
 
@@ -58,8 +61,8 @@ fn kit() -> SimulationKit {
 
 #[test]
 fn a_docking_over_the_serial_links_ends_docked_and_locked_with_no_false_pose() {
-    let kit = kit();
     let _turn = take_turn();
+    let kit = kit();
     let run = run_docking(&kit, SiteLinks::Serial, 3, 0, 20.0);
     assert_eq!(run.outcome, DockingOutcome::Docked, "{run:?}");
     assert_eq!(run.false_poses, 0);
@@ -68,18 +71,17 @@ fn a_docking_over_the_serial_links_ends_docked_and_locked_with_no_false_pose() {
 
 #[test]
 fn after_docking_over_serial_the_lift_controller_accepts_raise_and_reports_it() {
-    let kit = kit();
     let _turn = take_turn();
+    let kit = kit();
     let mut engine = engine_on_emulators(&kit);
     start_docking(&mut engine);
     let docked = (0..MAX_DOCKING_STEPS)
         .map(|_| engine.step().telemetry)
         .find(|t| t.docking == DockingState::Docked);
-    let docked = docked.expect("docked within a minute");
-    assert!(
-        docked.lift.lock_engaged,
-        "the lock sensor reports over serial"
-    );
+    assert!(docked.is_some(), "docked within a minute");
+    // The lock's report comes with the controller's next status, at most 0.1 s apart.
+    let locked = (0..LOCK_REPORT_STEPS).any(|_| engine.step().telemetry.lift.lock_engaged);
+    assert!(locked, "the lock sensor reports over serial");
     engine.handle(EngineCommand::Lift(atrs::engine::links::LiftCommand::Raise));
     let raising = (0..15)
         .map(|_| engine.step().telemetry)
@@ -91,8 +93,8 @@ fn after_docking_over_serial_the_lift_controller_accepts_raise_and_reports_it() 
 
 #[test]
 fn an_rf_dropout_stops_the_emulated_chair_and_the_engine_says_why() {
-    let kit = kit();
     let _turn = take_turn();
+    let kit = kit();
     let mut engine = engine_on_emulators(&kit);
     start_docking(&mut engine);
     for _ in 0..20 {
