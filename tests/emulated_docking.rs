@@ -11,15 +11,13 @@ use atrs::control::{Command, DockingState};
 use atrs::engine::links::LiftPosition;
 use atrs::engine::{DriveMode, Engine, EngineCommand, EngineConfig, SimCommand, Telemetry};
 use atrs::sim::emulated::{EmulatedConfig, emulated_site};
-use atrs::sim::simulate::{DockingOutcome, SimulationKit, SiteLinks, run_docking};
+use atrs::sim::simulate::{DockingOutcome, SimulationKit, SiteLinks, run_docking, start_docking};
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
 /// Steps (15 Hz) a docking may take: a minute of real time.
 const MAX_DOCKING_STEPS: usize = 900;
 /// Steps for the lift's report of the lock to arrive after docking.
 const LOCK_REPORT_STEPS: usize = 8;
-/// Steps for the lift to report after start-up.
-const MAX_READY_STEPS: usize = 30;
 
 /// Held by the running real-time test.
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -43,18 +41,6 @@ fn engine_on_emulators(kit: &SimulationKit) -> Engine {
     Engine::with_views(&kit.calib, config, outside, kit.views.clone())
 }
 
-/// Steps until the engine accepts docking (the lift has reported over its serial link).
-fn start_docking(engine: &mut Engine) {
-    for _ in 0..MAX_READY_STEPS {
-        engine.handle(EngineCommand::SetMode(DriveMode::Dock));
-        if engine.mode() == DriveMode::Dock {
-            return;
-        }
-        engine.step();
-    }
-    panic!("docking was never accepted");
-}
-
 fn kit() -> SimulationKit {
     SimulationKit::new(&Calibration::nominal().unwrap())
 }
@@ -74,7 +60,7 @@ fn after_docking_over_serial_the_lift_controller_accepts_raise_and_reports_it() 
     let _turn = take_turn();
     let kit = kit();
     let mut engine = engine_on_emulators(&kit);
-    start_docking(&mut engine);
+    assert!(start_docking(&mut engine), "docking was accepted");
     let docked = (0..MAX_DOCKING_STEPS)
         .map(|_| engine.step().telemetry)
         .find(|t| t.docking == DockingState::Docked);
@@ -96,7 +82,7 @@ fn an_rf_dropout_stops_the_emulated_chair_and_the_engine_says_why() {
     let _turn = take_turn();
     let kit = kit();
     let mut engine = engine_on_emulators(&kit);
-    start_docking(&mut engine);
+    assert!(start_docking(&mut engine), "docking was accepted");
     for _ in 0..20 {
         let moving = engine.step().telemetry;
         assert_eq!(moving.mode, DriveMode::Dock, "{}", moving.status);

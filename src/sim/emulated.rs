@@ -13,6 +13,7 @@ use super::chair_emulator::{ChairEmulator, EMULATOR_RATE_HZ};
 use super::dock;
 use super::lift::SimLift;
 use super::lift_emulator::LiftEmulator;
+use super::lock_state;
 use super::render::Renderer;
 use super::site::{SiteRefs, apply_to_site};
 use crate::calib::Calibration;
@@ -26,7 +27,7 @@ use crate::vision::search::WorldRect;
 use rand::{SeedableRng, rngs::SmallRng};
 use serialport::TTYPort;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -58,12 +59,6 @@ struct Physical {
 }
 
 type Shared = Arc<Mutex<Physical>>;
-
-fn lock(physical: &Shared) -> MutexGuard<'_, Physical> {
-    physical
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
 
 impl Physical {
     /// One emulator tick: both controllers read and answer their ports and move; then the dock
@@ -143,7 +138,7 @@ fn spawn_emulators(physical: Shared, running: Arc<AtomicBool>) -> std::io::Resul
             let mut last_s = 0.0;
             while running.load(Ordering::Relaxed) {
                 let now_s = start.elapsed().as_secs_f64();
-                let stepped = lock(&physical).step(now_s, now_s - last_s);
+                let stepped = lock_state(&physical).step(now_s, now_s - last_s);
                 if let Err(error) = stepped {
                     eprintln!("atrs-emulators: a serial port failed ({error}); emulators stopped");
                     return;
@@ -173,7 +168,7 @@ impl FrameSource for EmulatedCamera {
         self.next_due_s = (self.next_due_s + FRAME_PERIOD_S).max(exposed_s);
         self.frame += 1;
         let (chair, lux_klux) = {
-            let mut site = lock(&self.physical);
+            let mut site = lock_state(&self.physical);
             site.exposed_pose = site.chair.pose;
             (site.chair.pose, site.lux_klux)
         };
@@ -200,7 +195,7 @@ struct EmulatedSite {
 
 impl SiteControl for EmulatedSite {
     fn apply(&mut self, command: SimCommand) {
-        let physical = &mut *lock(&self.physical);
+        let physical = &mut *lock_state(&self.physical);
         let site = SiteRefs {
             chair: &mut physical.chair.pose,
             lux_klux: &mut physical.lux_klux,
@@ -212,11 +207,11 @@ impl SiteControl for EmulatedSite {
 
     /// The pose the newest frame shows (the chair has moved on a little since).
     fn true_pose(&self) -> Option<Pose> {
-        Some(lock(&self.physical).exposed_pose)
+        Some(lock_state(&self.physical).exposed_pose)
     }
 
     fn lux_klux(&self) -> f64 {
-        lock(&self.physical).lux_klux
+        lock_state(&self.physical).lux_klux
     }
 }
 

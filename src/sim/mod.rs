@@ -12,3 +12,12 @@ pub mod render;
 pub mod sequences;
 pub mod simulate;
 pub mod site;
+
+/// Locks simulated state shared between threads. A thread that panicked while holding it left
+/// state that is still a valid simulation (every update is a whole assignment), so the others
+/// carry on with it rather than panic in turn.
+pub(crate) fn lock_state<T>(state: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    state
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}

@@ -155,20 +155,25 @@ impl DockingRun {
     }
 }
 
+/// Asks the engine to dock, stepping it until it accepts, at most [`MAX_READY_STEPS`] times:
+/// over real links the lift reports only after the first exchange, and docking is refused (the
+/// lift is not reporting) until then. True once docking has started.
+pub fn start_docking(engine: &mut Engine) -> bool {
+    for _ in 0..MAX_READY_STEPS {
+        engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+        if engine.mode() == DriveMode::Dock {
+            return true;
+        }
+        engine.step();
+    }
+    false
+}
+
 /// Docks from wherever the engine's site has the chair, step by step, until docked, aborted or
 /// out of time, counting false poses against the site's truth.
 fn drive_docking(mut engine: Engine, period_s: f64, lux_klux: f64, start: Pose) -> DockingRun {
     let mut run = DockingRun::not_started(lux_klux, start, "timeout".into());
-    // Over real links the lift reports only after the first exchange: docking is refused
-    // (lift not reporting) until then.
-    for _ in 0..MAX_READY_STEPS {
-        engine.handle(EngineCommand::SetMode(DriveMode::Dock));
-        if engine.mode() == DriveMode::Dock {
-            break;
-        }
-        engine.step();
-    }
-    if engine.mode() != DriveMode::Dock {
+    if !start_docking(&mut engine) {
         run.outcome = DockingOutcome::Failed("docking refused by the interlocks".into());
         return run;
     }

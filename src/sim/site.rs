@@ -5,6 +5,7 @@
 use super::camera::SimulatedCamera;
 use super::dock;
 use super::lift::SimLift;
+use super::lock_state;
 use super::render::Renderer;
 use crate::calib::{Calibration, SiteCalib};
 use crate::control::{Command, integrate_arc};
@@ -20,7 +21,7 @@ use crate::vision::search::WorldRect;
 use rand::{Rng, SeedableRng, rngs::SmallRng};
 use rand_distr::{Distribution, StandardNormal};
 use std::collections::VecDeque;
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 
 /// The chair's firmware stops it when no valid command has arrived for this long, seconds.
 pub const CHAIR_WATCHDOG_S: f64 = 0.3;
@@ -81,12 +82,6 @@ struct World {
 }
 
 type Shared = Arc<Mutex<World>>;
-
-fn lock(world: &Shared) -> MutexGuard<'_, World> {
-    world
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
 
 impl World {
     /// One camera period: deliver due commands, run the chair's watchdog and motion, the dock
@@ -180,7 +175,7 @@ struct SimCamera(Shared);
 
 impl FrameSource for SimCamera {
     fn next_frame(&mut self) -> Result<Frame, LinkError> {
-        let mut world = lock(&self.0);
+        let mut world = lock_state(&self.0);
         world.advance();
         let image = world.camera.capture(
             world.chair,
@@ -195,7 +190,7 @@ impl FrameSource for SimCamera {
     }
 
     fn regions_of_interest(&mut self, regions: Option<&[WorldRect]>) {
-        lock(&self.0).regions = regions.map(<[WorldRect]>::to_vec);
+        lock_state(&self.0).regions = regions.map(<[WorldRect]>::to_vec);
     }
 }
 
@@ -203,7 +198,7 @@ struct SimChairLink(Shared);
 
 impl ChairLink for SimChairLink {
     fn send(&mut self, command: ChairCommand) -> Result<(), LinkError> {
-        let mut world = lock(&self.0);
+        let mut world = lock_state(&self.0);
         let lost = world.link_dropped || world.rng.random::<f64>() < world.config.rf_loss_fraction;
         if world.recent_losses.len() == LOSS_WINDOW {
             world.recent_losses.pop_front();
@@ -217,7 +212,7 @@ impl ChairLink for SimChairLink {
     }
 
     fn receive(&mut self) -> Option<ChairStatus> {
-        let world = lock(&self.0);
+        let world = lock_state(&self.0);
         (world.last_delivery_s == world.time_s).then_some(ChairStatus {
             executing: world.executing,
             acknowledged: world.acknowledged,
@@ -225,7 +220,7 @@ impl ChairLink for SimChairLink {
     }
 
     fn health(&self) -> LinkHealth {
-        let world = lock(&self.0);
+        let world = lock_state(&self.0);
         let lost = world.recent_losses.iter().filter(|l| **l).count();
         LinkHealth {
             loss_fraction: lost as f64 / world.recent_losses.len().max(1) as f64,
@@ -239,11 +234,14 @@ struct SimLiftLink(Shared);
 
 impl LiftLink for SimLiftLink {
     fn send(&mut self, command: LiftCommand) -> Result<(), LinkError> {
-        lock(&self.0).lift.command(command).map_err(LinkError::Lift)
+        lock_state(&self.0)
+            .lift
+            .command(command)
+            .map_err(LinkError::Lift)
     }
 
     fn status(&self) -> LiftStatus {
-        lock(&self.0).lift.status()
+        lock_state(&self.0).lift.status()
     }
 }
 
@@ -252,7 +250,7 @@ struct SimClock(Shared);
 
 impl Clock for SimClock {
     fn now_s(&self) -> f64 {
-        lock(&self.0).time_s
+        lock_state(&self.0).time_s
     }
 
     fn wait_until(&mut self, _time_s: f64) {}
@@ -262,7 +260,7 @@ struct SimSite(Shared);
 
 impl SiteControl for SimSite {
     fn apply(&mut self, command: SimCommand) {
-        let world = &mut *lock(&self.0);
+        let world = &mut *lock_state(&self.0);
         let site = SiteRefs {
             chair: &mut world.chair,
             lux_klux: &mut world.lux_klux,
@@ -273,11 +271,11 @@ impl SiteControl for SimSite {
     }
 
     fn true_pose(&self) -> Option<Pose> {
-        Some(lock(&self.0).chair)
+        Some(lock_state(&self.0).chair)
     }
 
     fn lux_klux(&self) -> f64 {
-        lock(&self.0).lux_klux
+        lock_state(&self.0).lux_klux
     }
 }
 
