@@ -1,4 +1,6 @@
 //! Criterion benches of the controller study: one Monte Carlo trial per controller.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::calib::Calibration;
 use atrs::sim::montecarlo::{ControllerKind, Gains, StudyConfig, run_trial};

@@ -1,5 +1,7 @@
 //! Criterion benches of the vision hot paths on rendered frames: the virtual-camera warp, NID
 //! over a 144 x 144 window, initial localisation, and one tracked frame.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::calib::{Calibration, Ring};
 use atrs::camera::{CameraModel, PlaneGrid, WarpLut};

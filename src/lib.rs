@@ -10,5 +10,6 @@ pub mod engine;
 pub mod geometry;
 pub mod io;
 pub mod sim;
+pub mod sites;
 pub mod ui;
 pub mod vision;

@@ -1,5 +1,7 @@
 //! The `atrs` vision commands as scripts use them: CONTRACT.md's JSON lines, and one clear line
 //! on stderr with a non-zero exit for bad input.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -5,11 +5,15 @@
 //! the tests take turns, building their renderer and views inside their turn too (on a shared
 //! two-core machine, other work during a real-time docking tests the scheduler, and a late
 //! frame rightly stops the chair).
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::calib::Calibration;
 use atrs::control::{Command, DockingState};
 use atrs::engine::links::LiftPosition;
-use atrs::engine::{DriveMode, Engine, EngineCommand, EngineConfig, SimCommand, Telemetry};
+use atrs::engine::{
+    DriveMode, Engine, EngineCommand, OverrunPolicy, SimCommand, StopReason, Telemetry,
+};
 use atrs::sim::emulated::{EmulatedConfig, emulated_site};
 use atrs::sim::simulate::{DockingOutcome, SimulationKit, SiteLinks, run_docking, start_docking};
 use std::sync::{Mutex, MutexGuard, PoisonError};
@@ -26,6 +30,11 @@ fn take_turn() -> MutexGuard<'static, ()> {
     ONE_AT_A_TIME.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
+/// Frames this many periods old still count as fresh here. These tests check the serial links,
+/// the emulators and the dock, not the host's scheduler; real-time frames on a shared two-core
+/// machine can be a stall late, and the stale-frame watchdog has its own test (tests/engine.rs).
+const STALL_TOLERANT_FRAME_PERIODS: f64 = 15.0;
+
 fn engine_on_emulators(kit: &SimulationKit) -> Engine {
     let site = EmulatedConfig {
         seed: 7,
@@ -34,15 +43,16 @@ fn engine_on_emulators(kit: &SimulationKit) -> Engine {
         full_frames: false,
     };
     let outside = emulated_site(&kit.calib, kit.renderer.clone(), site).expect("pseudo-terminals");
-    let config = EngineConfig {
-        make_views: false,
-        ..EngineConfig::for_site(&kit.calib)
-    };
-    Engine::with_views(&kit.calib, config, outside, kit.views.clone())
+    Engine::with_views(&kit.calib, kit.engine, outside, kit.views.clone())
 }
 
+/// The study's kit; its engines count overruns instead of stopping on them (as every simulated
+/// run does) and tolerate late frames.
 fn kit() -> SimulationKit {
-    SimulationKit::new(&Calibration::nominal().unwrap())
+    let mut kit = SimulationKit::new(&Calibration::nominal().unwrap());
+    assert_eq!(kit.engine.overrun, OverrunPolicy::Count);
+    kit.engine.stale_frame_periods = STALL_TOLERANT_FRAME_PERIODS;
+    kit
 }
 
 #[test]
@@ -60,7 +70,7 @@ fn after_docking_over_serial_the_lift_controller_accepts_raise_and_reports_it() 
     let _turn = take_turn();
     let kit = kit();
     let mut engine = engine_on_emulators(&kit);
-    assert!(start_docking(&mut engine), "docking was accepted");
+    start_docking(&mut engine).expect("docking was accepted");
     let docked = (0..MAX_DOCKING_STEPS)
         .map(|_| engine.step().telemetry)
         .find(|t| t.docking == DockingState::Docked);
@@ -82,7 +92,7 @@ fn an_rf_dropout_stops_the_emulated_chair_and_the_engine_says_why() {
     let _turn = take_turn();
     let kit = kit();
     let mut engine = engine_on_emulators(&kit);
-    assert!(start_docking(&mut engine), "docking was accepted");
+    start_docking(&mut engine).expect("docking was accepted");
     for _ in 0..20 {
         let moving = engine.step().telemetry;
         assert_eq!(moving.mode, DriveMode::Dock, "{}", moving.status);
@@ -95,7 +105,10 @@ fn an_rf_dropout_stops_the_emulated_chair_and_the_engine_says_why() {
         .position(|t| t.mode == DriveMode::Stopped)
         .expect("the engine stopped");
     assert!(stopped_at < 9, "stopped after {} periods", stopped_at + 1);
-    assert!(steps[stopped_at].status.contains("Chair link silent"));
+    assert!(matches!(
+        steps[stopped_at].safe_stop,
+        Some(StopReason::ChairLinkSilent { .. })
+    ));
     // The chair's own watchdog stopped it already (0.3 s without a command): it stays put.
     let pose = |t: &Telemetry| t.true_pose.expect("the emulated site knows the truth");
     let still = pose(&steps[10]);

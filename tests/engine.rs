@@ -1,6 +1,8 @@
 //! The engine on the simulated site: a full docking through the engine thread and its messages,
 //! then the lift; STOP at once; interlocks and watchdogs, each of which would fail without the
 //! protection it checks.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::calib::Calibration;
 use atrs::control::{Command, DockingState};
@@ -8,8 +10,10 @@ use atrs::engine::links::{
     ChairCommand, ChairLink, ChairStatus, Frame, FrameSource, LiftCommand, LiftLink, LiftPosition,
     LiftStatus, LinkError, LinkHealth,
 };
+use atrs::engine::reasons::{Action, LiftSensorFault};
 use atrs::engine::{
-    DriveMode, Engine, EngineCommand, EngineConfig, Pacing, SimCommand, Telemetry, spawn,
+    DriveMode, Engine, EngineCommand, EngineConfig, Pacing, Refusal, RefusalReason, SimCommand,
+    StopReason, Telemetry, spawn,
 };
 use atrs::geometry::Pose;
 use atrs::sim::render::Renderer;
@@ -168,13 +172,12 @@ fn the_lift_is_refused_while_the_chair_is_not_docked_and_locked() {
     engine.step();
     engine.handle(EngineCommand::Lift(LiftCommand::Raise));
     let telemetry = engine.step().telemetry;
-    assert!(
-        telemetry
-            .refusal
-            .as_deref()
-            .is_some_and(|r| r.contains("Lift raise")),
-        "{:?}",
-        telemetry.refusal
+    assert_eq!(
+        telemetry.refusal,
+        Some(Refusal::new(
+            Action::Lift(LiftCommand::Raise),
+            RefusalReason::ChairMoving
+        ))
     );
     assert_eq!(
         telemetry.lift.position,
@@ -198,7 +201,10 @@ fn a_silent_link_stops_the_chair_within_a_period_of_the_timeout() {
         .expect("stopped");
     assert!(stopped_at <= 9, "stopped after {stopped_at} periods");
     assert_eq!(last_sent(&sent), Command::STOP);
-    assert!(engine.step().telemetry.status.contains("Chair link silent"));
+    assert!(matches!(
+        engine.step().telemetry.safe_stop,
+        Some(StopReason::ChairLinkSilent { .. })
+    ));
 }
 
 #[test]
@@ -250,11 +256,10 @@ fn a_stale_frame_stops_the_chair_in_the_same_period() {
     let telemetry = engine.step().telemetry;
     assert_eq!(last_sent(&sent), Command::STOP);
     assert_eq!(telemetry.mode, DriveMode::Stopped);
-    assert!(
-        telemetry.status.contains("Camera frames are 200 ms late"),
-        "{}",
-        telemetry.status
-    );
+    match telemetry.safe_stop {
+        Some(StopReason::StaleFrame { late_ms }) => assert!((late_ms - 200.0).abs() < 1e-6),
+        other => panic!("stopped for {other:?}"),
+    }
 }
 
 /// A lift whose sensors can be made to contradict each other.
@@ -270,6 +275,9 @@ impl LiftLink for FaultyLift {
             *self.stops.lock().unwrap() += 1;
         }
         self.inner.send(command)
+    }
+    fn poll(&mut self) -> Vec<LinkError> {
+        self.inner.poll()
     }
     fn status(&self) -> LiftStatus {
         self.fault
@@ -317,9 +325,14 @@ fn lift_sensors_that_disagree_stop_the_chair_and_the_lift() {
     assert_eq!(telemetry.command, Command::STOP);
     assert_eq!(telemetry.mode, DriveMode::Stopped);
     assert!(
-        telemetry.status.contains("Lift sensors disagree"),
-        "{}",
-        telemetry.status
+        matches!(
+            telemetry.safe_stop,
+            Some(StopReason::LiftSensors(
+                LiftSensorFault::GroundSwitchRaised { .. }
+            ))
+        ),
+        "{:?}",
+        telemetry.safe_stop
     );
     assert!(stops >= 1, "the lift was told to stop too");
 }
@@ -329,11 +342,7 @@ fn a_lift_controller_that_stops_reporting_stops_the_chair() {
     let (telemetry, _) = docking_until_the_lift_reads(LiftStatus::UNKNOWN);
     assert_eq!(telemetry.command, Command::STOP);
     assert_eq!(telemetry.mode, DriveMode::Stopped);
-    assert!(
-        telemetry.status.contains("Lift controller not reporting"),
-        "{}",
-        telemetry.status
-    );
+    assert_eq!(telemetry.safe_stop, Some(StopReason::LiftNotReporting));
 }
 
 #[test]
@@ -355,8 +364,8 @@ fn an_engine_overrun_stops_the_chair() {
     let telemetry = engine.step().telemetry;
     assert_eq!(telemetry.command, Command::STOP);
     assert!(
-        telemetry.status.contains("Engine overran its period"),
-        "{}",
-        telemetry.status
+        matches!(telemetry.safe_stop, Some(StopReason::Overrun { .. })),
+        "{:?}",
+        telemetry.safe_stop
     );
 }

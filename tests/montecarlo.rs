@@ -1,5 +1,7 @@
 //! The controller study: reproducible whatever the thread count, the paper's shape, the hybrid
 //! beyond it, and `atrs montecarlo` as scripts use it.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::calib::Calibration;
 use atrs::sim::montecarlo::{ControllerKind, Gains, Row, StudyConfig, run_study};

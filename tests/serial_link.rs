@@ -1,6 +1,8 @@
 //! The chair's RF serial link over pseudo-terminal pairs: the vehicle's link and the chair
 //! emulator talk the protocol; the emulated chair stops by itself when commands stop arriving,
 //! whatever is lost or delayed on the way.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::control::Command;
 use atrs::engine::links::{ChairCommand, ChairLink};

@@ -1,10 +1,13 @@
 //! The dashboard as its users drive it: egui_kittest on the real app struct, with the engine
 //! running on the simulated site, widgets found by their accessible labels.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::calib::Calibration;
 use atrs::control::{Command, DockingState};
-use atrs::engine::{DriveMode, Pacing, Telemetry};
-use atrs::ui::{DockApp, start_simulated_engine};
+use atrs::engine::{DriveMode, EngineSetup, Pacing, Telemetry};
+use atrs::sites::simulated_engine;
+use atrs::ui::DockApp;
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
 use std::sync::Arc;
@@ -12,7 +15,11 @@ use std::time::{Duration, Instant};
 
 fn harness() -> Harness<'static, DockApp> {
     let calib = Calibration::nominal().unwrap();
-    let engine = start_simulated_engine(&calib, Pacing::AsFastAsPossible, Arc::new(|| {})).unwrap();
+    let setup = EngineSetup {
+        pacing: Pacing::AsFastAsPossible,
+        ..simulated_engine(&calib)
+    };
+    let engine = setup.start(&calib, Arc::new(|| {})).unwrap();
     let mut harness = Harness::builder()
         .with_size([1280.0, 800.0])
         .build_ui_state(|ui, app: &mut DockApp| app.show(ui), DockApp::new(engine));

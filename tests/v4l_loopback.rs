@@ -9,6 +9,8 @@
 //! ```
 //!
 //! `ATRS_LOOPBACK_DEVICE` names another device than `/dev/video42`.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 #![cfg(feature = "v4l")]
 
 use atrs::calib::Calibration;

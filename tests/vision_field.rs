@@ -1,5 +1,7 @@
 //! What the field brings: each condition gives an accurate pose or not-found with a reason,
 //! never a wrong pose; a ring look-alike on the ground is never chosen.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
 

@@ -1,5 +1,7 @@
 //! End-to-end localisation on rendered frames: accuracy over the handoff box and daylight, the
 //! docked pose, and frames where the right answer is "not found".
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
 

@@ -1,5 +1,7 @@
 //! Nothing hard-codes the nominal fiducials: a site with another ring design and another
 //! spacing works from its own site.json alone.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::calib::{Calibration, CameraCalib, SiteCalib};
 use atrs::geometry::Pose;

@@ -1,4 +1,6 @@
 //! Tracking a rendered 15 Hz docking approach, through a sudden change of light.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
 

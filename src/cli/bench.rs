@@ -34,6 +34,19 @@ fn summary(mut ms: Vec<f64>) -> (f64, f64) {
     (median, ms.last().copied().unwrap_or(f64::NAN))
 }
 
+/// The least time of each frame over the runs, for the frames tracked in at least one run;
+/// `runs[r][i]` is `None` where run `r` localised frame `i` instead of tracking it.
+fn least_tracked_ms(runs: &[Vec<Option<f64>>]) -> Vec<f64> {
+    let frames = runs.iter().map(Vec::len).max().unwrap_or(0);
+    (0..frames)
+        .filter_map(|index| {
+            runs.iter()
+                .filter_map(|run| run.get(index).copied().flatten())
+                .reduce(f64::min)
+        })
+        .collect()
+}
+
 fn least_ms(repeat: usize, mut work: impl FnMut()) -> f64 {
     (0..repeat.max(1))
         .map(|_| {
@@ -84,29 +97,24 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
             frame.save(dir.join("track").join(format!("{index:06}.png")))?;
         }
     }
-    let mut track_ms = Vec::new();
-    let mut tracked = 0;
+    let mut runs = Vec::new();
     for _ in 0..args.repeat.max(1) {
         let mut tracker = Tracker::new(
             Vision::with_views(vision.views().clone(), &calib, Default::default()),
             TrackConfig::default(),
         );
-        for (index, frame) in frames.iter().enumerate() {
+        let mut run = Vec::with_capacity(frames.len());
+        for frame in &frames {
             let start = Instant::now();
             let report = tracker.step(frame)?;
             let ms = start.elapsed().as_secs_f64() * 1e3;
-            if report.mode == Mode::Track {
-                tracked += 1;
-                match track_ms.get_mut(index) {
-                    Some(best) => *best = ms.min(*best),
-                    None => track_ms.resize(index + 1, ms),
-                }
-            }
+            run.push((report.mode == Mode::Track).then_some(ms));
         }
+        runs.push(run);
     }
+    let tracked = runs.iter().flatten().flatten().count();
     let (locate_median, locate_worst) = summary(locate_ms);
-    let (track_median, track_worst) =
-        summary(track_ms.into_iter().filter(|ms| ms.is_finite()).collect());
+    let (track_median, track_worst) = summary(least_tracked_ms(&runs));
     println!(
         "frame 1024x768, one thread, least of {} runs per frame",
         args.repeat.max(1)
@@ -121,4 +129,18 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         frames.len()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn untracked_frames_add_no_time_and_each_frame_keeps_its_least() {
+        let runs = vec![
+            vec![None, Some(0.5), None, Some(0.3)],
+            vec![None, Some(0.4), None, Some(0.6)],
+        ];
+        assert_eq!(least_tracked_ms(&runs), vec![0.4, 0.3]);
+    }
 }

@@ -2,6 +2,9 @@
 //! `track`, `montecarlo`). This is the binary's edge: errors become one clear line and a
 //! non-zero exit status here, with anyhow context naming the file.
 
+// The binary's edge: the commands print their results and errors themselves.
+#![allow(clippy::print_stdout, clippy::print_stderr)]
+
 mod bench;
 mod cameras;
 mod emulate;
@@ -12,15 +15,11 @@ mod simulate;
 mod vision_cmds;
 
 use crate::calib::Calibration;
-use crate::engine::{EngineConfig, EngineSetup, Pacing};
-use crate::io::hardware::HardwareConfig;
-use crate::io::vehicle::vehicle_outside;
-use crate::sim::emulated::{EmulatedConfig, emulated_site};
-use crate::sim::render::Renderer;
 use crate::sim::simulate::SiteLinks;
+use crate::sites::{Site, engine_setup};
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Debug, Parser)]
@@ -123,48 +122,15 @@ pub fn run() -> ExitCode {
 
 fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
     let calib = args.calib.load()?;
-    let setup = match (&args.hardware, args.links) {
-        (Some(path), _) => vehicle_engine(&calib, path)?,
-        (None, SiteLinks::Simulated) => crate::ui::simulated_engine(&calib),
-        (None, SiteLinks::Serial) => emulated_engine(&calib)?,
+    let site = match (&args.hardware, args.links) {
+        (Some(path), _) => Site::Vehicle(path.clone()),
+        (None, SiteLinks::Simulated) => Site::Simulated,
+        (None, SiteLinks::Serial) => Site::Emulated,
     };
+    let setup = engine_setup(&calib, &site).context("the engine's site did not start")?;
     crate::ui::run(&calib, setup, args.dock)
         .map_err(|e| anyhow::anyhow!("the app could not start: {e}"))?;
     Ok(ExitCode::SUCCESS)
-}
-
-/// The vehicle: its links from the hardware file, the chair's silence timeout from there too,
-/// and the camera pacing the engine.
-fn vehicle_engine(calib: &Calibration, path: &Path) -> anyhow::Result<EngineSetup> {
-    let hardware = HardwareConfig::load(path)
-        .with_context(|| format!("bad hardware file {}", path.display()))?;
-    let outside = vehicle_outside(calib, &hardware)
-        .with_context(|| format!("cannot open the hardware of {}", path.display()))?;
-    Ok(EngineSetup {
-        outside,
-        config: EngineConfig {
-            link_silent_s: hardware.chair.timeout_s,
-            ..EngineConfig::for_site(calib)
-        },
-        pacing: Pacing::AsFastAsPossible,
-    })
-}
-
-/// The simulated site behind the real serial links; its camera paces the engine.
-fn emulated_engine(calib: &Calibration) -> anyhow::Result<EngineSetup> {
-    let site = EmulatedConfig {
-        seed: 1,
-        lux_klux: 30.0,
-        chair: calib.site.handoff_pose,
-        full_frames: true,
-    };
-    let renderer = std::sync::Arc::new(Renderer::new(calib));
-    let outside = emulated_site(calib, renderer, site).context("cannot start the emulated site")?;
-    Ok(EngineSetup {
-        outside,
-        config: EngineConfig::for_site(calib),
-        pacing: Pacing::AsFastAsPossible,
-    })
 }
 
 /// Parses "a,b" or "a,b,c" lists of numbers for flags such as `--pose X,Y,THETA`.

@@ -35,6 +35,11 @@ pub struct SimulateArgs {
     json: bool,
 }
 
+/// A figure that may be absent, for the table.
+fn or_none(value: Option<f64>, decimals: usize) -> String {
+    value.map_or_else(|| "none".into(), |v| format!("{v:.decimals$}"))
+}
+
 fn table(summary: &SimulationSummary) -> String {
     let mut text = format!(
         "{:>8} {:>8} {:>10} {:>9}\n",
@@ -49,24 +54,37 @@ fn table(summary: &SimulationSummary) -> String {
             100.0 * row.successes as f64 / row.trials.max(1) as f64
         );
     }
+    let timing = &summary.timing;
     text += &format!(
-        "all: {}/{} docked ({:.1} %), {} false poses, mean docking {:.1} s; tracked engine step (track + control) median {:.3} ms, p99 {:.3} ms; {} localising steps, median {:.2} ms; {:.1} s\n",
+        "all: {}/{} docked ({:.1} %), {} false poses, mean docking {} s\n",
         summary.successes,
         summary.trials,
         100.0 * summary.reliability,
         summary.false_poses,
-        summary.mean_docking_s,
-        summary.step_ms_median,
-        summary.step_ms_p99,
+        or_none(summary.mean_docking_s, 1),
+    );
+    text += &format!(
+        "retries: {} re-localisations, {} back-offs; {} dockings retried, {} of them docked\n",
+        summary.retries.relocalisations,
+        summary.retries.back_offs,
+        summary.retries.dockings_retried,
+        summary.retries.docked_after_retry
+    );
+    text += &format!(
+        "host: tracked step median {} ms, p99 {} ms; {} localising steps, median {} ms; {} steps over budget (worst {:.1} ms); {:.1} s\n",
+        or_none(timing.step_ms_median, 3),
+        or_none(timing.step_ms_p99, 3),
         summary.locate_steps,
-        summary.locate_step_ms_median,
+        or_none(timing.locate_step_ms_median, 2),
+        timing.overruns,
+        timing.worst_step_ms,
         summary.elapsed_s
     );
-    for (reason, count) in &summary.failures {
-        text += &format!("  failed, {reason}: {count}\n");
+    for (code, count) in &summary.failures {
+        text += &format!("  failed, {code}: {count}\n");
     }
-    for status in &summary.safe_stops {
-        text += &format!("  stopped: {status}\n");
+    for stop in &summary.safe_stops {
+        text += &format!("  {stop}\n");
     }
     text
 }

@@ -19,14 +19,19 @@ const PREDICTION_HORIZON_S: f64 = 60.0;
 /// While path following, the prediction is re-checked this often, seconds.
 const PREDICTION_PERIOD_S: f64 = 1.0;
 
-/// Why the supervisor stopped the chair for good.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+/// Why the supervisor stopped the chair for good (serialised with its reason code,
+/// `engine::reasons`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, strum::EnumIter, thiserror::Error)]
 pub enum AbortReason {
     /// Outside the corridor the rails' clearance allows, at the platform edge.
+    #[error("stopped: {:.0} cm off the line at the platform edge", .y_m.abs() * 100.0)]
     LeftCorridor { y_m: f64, theta_rad: f64 },
     /// No progress towards the dock for the configured time.
+    #[default]
+    #[error("stopped: no progress towards the lift")]
     NoProgress,
     /// The recovery manoeuvre took too long.
+    #[error("stopped: recovery took too long")]
     RecoveryTimeout,
 }
 
@@ -38,6 +43,8 @@ pub enum DockingState {
     Recovery(RecoveryPhase),
     PathFollowing,
     Docked,
+    /// Reversing along the docking line to the staging pose, to try the docking again.
+    BackingOff,
     Undocking,
     Undocked,
     Aborted(AbortReason),
@@ -61,17 +68,8 @@ impl fmt::Display for DockingState {
             Self::Docked => write!(f, "docked"),
             Self::Undocking => write!(f, "undocking"),
             Self::Undocked => write!(f, "undocked at the handoff site"),
-            Self::Aborted(AbortReason::LeftCorridor { y_m, .. }) => write!(
-                f,
-                "stopped: {:.0} cm off the line at the platform edge",
-                y_m.abs() * 100.0
-            ),
-            Self::Aborted(AbortReason::NoProgress) => {
-                write!(f, "stopped: no progress towards the lift")
-            }
-            Self::Aborted(AbortReason::RecoveryTimeout) => {
-                write!(f, "stopped: recovery took too long")
-            }
+            Self::BackingOff => write!(f, "backing off to try again"),
+            Self::Aborted(reason) => write!(f, "{reason}"),
         }
     }
 }
@@ -105,6 +103,9 @@ pub struct SupervisorConfig {
     pub min_progress_m: f64,
     /// Abort a recovery that lasts longer than this, seconds.
     pub max_recovery_s: f64,
+    /// Where a failed docking backs off to before it tries again: world x on the docking line,
+    /// far enough out that the predictive recovery can still correct the approach, metres.
+    pub staging_x_m: f64,
 }
 
 impl SupervisorConfig {
@@ -125,6 +126,7 @@ impl SupervisorConfig {
             progress_window_s: 10.0,
             min_progress_m: 0.05,
             max_recovery_s: 60.0,
+            staging_x_m: -1.3,
         }
     }
 }
@@ -182,6 +184,24 @@ impl Supervisor {
         }
     }
 
+    /// Backs off along the docking line to the staging pose; once there, docks again from
+    /// [`DockingState::Localising`] (a failed arrival: lock not engaged, corridor, no progress).
+    pub fn start_backing_off(&mut self) {
+        self.enter(DockingState::BackingOff);
+    }
+
+    /// Resumes after the fiducials were lost for a while: a path follow that the pose now calls
+    /// to correct (outside the handoff box, or a predicted miss) re-plans through recovery, while
+    /// there is still room for it.
+    pub fn resume(&mut self, pose: &Pose) {
+        if self.state == DockingState::PathFollowing
+            && pose.x_m < self.config.last_recovery_x_m
+            && self.needs_recovery(pose)
+        {
+            self.begin_recovery(pose);
+        }
+    }
+
     /// Stops whatever runs; the supervisor idles.
     pub fn stop(&mut self) {
         self.enter(DockingState::Idle);
@@ -214,6 +234,7 @@ impl Supervisor {
             DockingState::Recovery(_) => self.recover(&pose),
             DockingState::PathFollowing => self.follow(&pose),
             DockingState::Undocking => self.undock(&pose),
+            DockingState::BackingOff => self.back_off(&pose),
         };
         command.limited(&self.config.limits)
     }
@@ -361,6 +382,16 @@ impl Supervisor {
             return Some(AbortReason::NoProgress);
         }
         None
+    }
+
+    /// Reverses along the docking line (the undocking follower) to the staging pose, then docks
+    /// again.
+    fn back_off(&mut self, pose: &Pose) -> Command {
+        if pose.x_m <= self.config.staging_x_m {
+            self.enter(DockingState::Localising);
+            return Command::STOP;
+        }
+        self.config.follower.reversing().step(pose)
     }
 
     fn undock(&mut self, pose: &Pose) -> Command {

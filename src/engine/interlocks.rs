@@ -1,17 +1,18 @@
 //! Interlocks as pure functions: whether a mode or a lift command is allowed now, and if not,
-//! why, in words the driver understands. The engine refuses what they forbid; the UI disables
-//! the button and shows the same reason.
+//! why, as a typed [`Refusal`] (its text is what the driver reads). The engine refuses what they
+//! forbid; the UI disables the button and shows the same reason.
 
+use super::reasons::{Action, LiftSensorFault, Refusal, RefusalReason};
 use crate::control::DockingState;
 use crate::engine::links::{LiftCommand, LiftPosition, LiftStatus};
 use crate::engine::messages::DriveMode;
 use crate::geometry::Pose;
+use serde::Serialize;
 
 /// An end-position switch and the height encoder disagree beyond this height fraction.
 const POSITION_SENSOR_TOLERANCE: f64 = 0.05;
 /// The dock lock can only hold a chair this close to the dock (as the vision sees it), metres.
 const LOCK_NEAR_DOCK_M: f64 = 0.10;
-use serde::Serialize;
 
 /// What the interlocks look at.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,96 +34,77 @@ impl InterlockInputs {
 
 /// Why a lift command is refused, or `None` if allowed. The lift moves only with the chair
 /// docked and locked on it, or with no chair involved (deploying an empty platform).
-pub fn lift_refusal(command: LiftCommand, inputs: &InterlockInputs) -> Option<String> {
+pub fn lift_refusal(command: LiftCommand, inputs: &InterlockInputs) -> Option<Refusal> {
     use LiftPosition::*;
+    use RefusalReason::*;
     let position = inputs.lift.position;
-    let refusal = match command {
+    let reason = match command {
         LiftCommand::Stop => return None,
-        _ if position == Unknown => "the lift controller is not reporting",
-        _ if inputs.chair_may_be_moving() => "the chair is moving: stop it first",
-        LiftCommand::Deploy if position != Stowed => "the lift is already deployed",
-        LiftCommand::Raise | LiftCommand::Stow if !inputs.docked_and_locked() => {
-            "the chair is not docked and locked on the lift"
-        }
-        LiftCommand::Raise if !matches!(position, AtGround | Halted) => {
-            "the lift is not at the ground"
-        }
-        LiftCommand::Stow if position != AtFloor => "raise the lift to the vehicle floor first",
-        LiftCommand::Lower if !matches!(position, AtFloor | Halted) => "the lift is not raised",
+        _ if position == Unknown => LiftNotReporting,
+        _ if inputs.chair_may_be_moving() => ChairMoving,
+        LiftCommand::Deploy if position != Stowed => LiftAlreadyDeployed,
+        LiftCommand::Raise | LiftCommand::Stow if !inputs.docked_and_locked() => NotDockedAndLocked,
+        LiftCommand::Raise if !matches!(position, AtGround | Halted) => LiftNotAtGround,
+        LiftCommand::Stow if position != AtFloor => LiftNotAtFloor,
+        LiftCommand::Lower if !matches!(position, AtFloor | Halted) => LiftNotRaised,
         _ => return None,
     };
-    Some(format!("Lift {}: {refusal}", lift_verb(command)))
+    Some(Refusal::new(Action::Lift(command), reason))
 }
 
 /// Why a drive mode is refused, or `None` if allowed.
-pub fn mode_refusal(mode: DriveMode, inputs: &InterlockInputs) -> Option<String> {
+pub fn mode_refusal(mode: DriveMode, inputs: &InterlockInputs) -> Option<Refusal> {
+    use RefusalReason::*;
     let at_ground = inputs.lift.position == LiftPosition::AtGround;
-    let refusal = match mode {
+    let reason = match mode {
         DriveMode::Stopped => return None,
-        _ if inputs.lift.position == LiftPosition::Unknown => {
-            "the lift controller is not reporting"
-        }
-        DriveMode::Dock if inputs.docking == DockingState::Docked => "the chair is already docked",
-        DriveMode::Dock if !at_ground => "deploy the lift to the ground first",
+        _ if inputs.lift.position == LiftPosition::Unknown => LiftNotReporting,
+        DriveMode::Dock if inputs.docking == DockingState::Docked => AlreadyDocked,
+        DriveMode::Dock if !at_ground => LiftNotDeployed,
         DriveMode::Undock
             if inputs.docking != DockingState::Docked && !inputs.lift.lock_engaged =>
         {
-            "the chair is not docked"
+            NotDocked
         }
-        DriveMode::Undock if !at_ground => "lower the lift to the ground first",
-        DriveMode::Manual if inputs.lift.lock_engaged && !at_ground => {
-            "the chair is locked on a raised lift"
-        }
+        DriveMode::Undock if !at_ground => LiftNotLowered,
+        DriveMode::Manual if inputs.lift.lock_engaged && !at_ground => LockedOnRaisedLift,
         _ => return None,
     };
-    Some(format!("{mode:?}: {refusal}"))
+    Some(Refusal::new(Action::Mode(mode), reason))
 }
 
 /// Lift sensors that contradict each other (or the vision), which stop everything: an
 /// end-position switch against the height encoder, or the lock against where the chair is seen.
-pub fn lift_sensor_fault(lift: &LiftStatus, estimate: Option<Pose>) -> Option<String> {
+pub fn lift_sensor_fault(lift: &LiftStatus, estimate: Option<Pose>) -> Option<LiftSensorFault> {
     let height_percent = 100.0 * lift.height_fraction;
     match lift.position {
         LiftPosition::AtGround if lift.height_fraction > POSITION_SENSOR_TOLERANCE => {
-            Some(format!(
-                "Lift sensors disagree: at-ground switch on, platform {height_percent:.0} % raised"
-            ))
+            Some(LiftSensorFault::GroundSwitchRaised { height_percent })
         }
         LiftPosition::AtFloor if lift.height_fraction < 1.0 - POSITION_SENSOR_TOLERANCE => {
-            Some(format!(
-                "Lift sensors disagree: at-floor switch on, platform only {height_percent:.0} % raised"
-            ))
+            Some(LiftSensorFault::FloorSwitchLow { height_percent })
         }
         _ => match estimate {
-            Some(pose) if lift.lock_engaged && pose.x_m < -LOCK_NEAR_DOCK_M => Some(format!(
-                "Lift sensors disagree: dock lock engaged, chair seen {:.2} m from the dock",
-                -pose.x_m
-            )),
+            Some(pose) if lift.lock_engaged && pose.x_m < -LOCK_NEAR_DOCK_M => {
+                Some(LiftSensorFault::LockedAwayFromDock {
+                    distance_m: -pose.x_m,
+                })
+            }
             _ => None,
         },
-    }
-}
-
-fn lift_verb(command: LiftCommand) -> &'static str {
-    match command {
-        LiftCommand::Deploy => "deploy",
-        LiftCommand::Stow => "stow",
-        LiftCommand::Raise => "raise",
-        LiftCommand::Lower => "lower",
-        LiftCommand::Stop => "stop",
     }
 }
 
 /// Every button's permission, sent with the telemetry so that the UI can disable with a reason.
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct Permissions {
-    pub manual: Option<String>,
-    pub dock: Option<String>,
-    pub undock: Option<String>,
-    pub deploy: Option<String>,
-    pub raise: Option<String>,
-    pub lower: Option<String>,
-    pub stow: Option<String>,
+    pub manual: Option<Refusal>,
+    pub dock: Option<Refusal>,
+    pub undock: Option<Refusal>,
+    pub deploy: Option<Refusal>,
+    pub raise: Option<Refusal>,
+    pub lower: Option<Refusal>,
+    pub stow: Option<Refusal>,
 }
 
 impl Permissions {
@@ -176,9 +158,8 @@ mod tests {
             false,
         );
         assert!(
-            lift_refusal(LiftCommand::Raise, &docked_unlocked)
-                .unwrap()
-                .contains("not docked and locked")
+            lift_refusal(LiftCommand::Raise, &docked_unlocked).map(|r| r.reason)
+                == Some(RefusalReason::NotDockedAndLocked)
         );
         let docking = inputs(
             DriveMode::Dock,
@@ -187,9 +168,8 @@ mod tests {
             false,
         );
         assert!(
-            lift_refusal(LiftCommand::Raise, &docking)
-                .unwrap()
-                .contains("moving")
+            lift_refusal(LiftCommand::Raise, &docking).map(|r| r.reason)
+                == Some(RefusalReason::ChairMoving)
         );
     }
 
@@ -216,9 +196,8 @@ mod tests {
             true,
         );
         assert!(
-            lift_refusal(LiftCommand::Stow, &ground)
-                .unwrap()
-                .contains("raise the lift")
+            lift_refusal(LiftCommand::Stow, &ground).map(|r| r.reason)
+                == Some(RefusalReason::LiftNotAtFloor)
         );
     }
 
@@ -229,22 +208,19 @@ mod tests {
             height_fraction,
             lock_engaged,
         };
-        assert!(
-            lift_sensor_fault(&status(LiftPosition::AtGround, 0.5, false), None)
-                .unwrap()
-                .contains("at-ground switch")
-        );
-        assert!(
-            lift_sensor_fault(&status(LiftPosition::AtFloor, 0.4, true), None)
-                .unwrap()
-                .contains("at-floor switch")
-        );
+        assert!(matches!(
+            lift_sensor_fault(&status(LiftPosition::AtGround, 0.5, false), None),
+            Some(LiftSensorFault::GroundSwitchRaised { .. })
+        ));
+        assert!(matches!(
+            lift_sensor_fault(&status(LiftPosition::AtFloor, 0.4, true), None),
+            Some(LiftSensorFault::FloorSwitchLow { .. })
+        ));
         let far = Some(Pose::new(-1.2, 0.0, 0.0));
-        assert!(
-            lift_sensor_fault(&status(LiftPosition::AtGround, 0.0, true), far)
-                .unwrap()
-                .contains("dock lock engaged")
-        );
+        assert!(matches!(
+            lift_sensor_fault(&status(LiftPosition::AtGround, 0.0, true), far),
+            Some(LiftSensorFault::LockedAwayFromDock { .. })
+        ));
         assert_eq!(
             lift_sensor_fault(
                 &status(LiftPosition::AtGround, 0.0, true),
@@ -278,9 +254,8 @@ mod tests {
             false,
         );
         assert!(
-            mode_refusal(DriveMode::Dock, &stowed)
-                .unwrap()
-                .contains("deploy the lift")
+            mode_refusal(DriveMode::Dock, &stowed).map(|r| r.reason)
+                == Some(RefusalReason::LiftNotDeployed)
         );
         let ready = inputs(
             DriveMode::Stopped,
@@ -290,9 +265,8 @@ mod tests {
         );
         assert_eq!(mode_refusal(DriveMode::Dock, &ready), None);
         assert!(
-            mode_refusal(DriveMode::Undock, &ready)
-                .unwrap()
-                .contains("not docked")
+            mode_refusal(DriveMode::Undock, &ready).map(|r| r.reason)
+                == Some(RefusalReason::NotDocked)
         );
     }
 
@@ -305,7 +279,7 @@ mod tests {
         };
         for mode in [DriveMode::Dock, DriveMode::Undock, DriveMode::Manual] {
             let refusal = mode_refusal(mode, &silent).expect("refused");
-            assert!(refusal.contains("not reporting"), "{refusal}");
+            assert_eq!(refusal.reason, RefusalReason::LiftNotReporting, "{refusal}");
         }
         for command in [LiftCommand::Raise, LiftCommand::Lower, LiftCommand::Deploy] {
             assert!(lift_refusal(command, &silent).is_some(), "{command:?}");

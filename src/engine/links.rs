@@ -7,19 +7,49 @@ use crate::vision::search::WorldRect;
 use image::GrayImage;
 use serde::Serialize;
 use std::sync::Arc;
+use strum::EnumIter;
 
-/// Errors of the links to the outside world.
-#[derive(Debug, Clone, thiserror::Error, PartialEq)]
+/// Errors of the links to the outside world. Device and OS messages travel as `detail`; the
+/// variant gives the stable code (`engine::reasons`).
+#[derive(Debug, Clone, thiserror::Error, PartialEq, Default, EnumIter)]
 pub enum LinkError {
     /// No frame could be captured.
-    #[error("camera: {0}")]
-    Camera(String),
+    #[error("camera {device}: {detail}")]
+    Camera { device: String, detail: String },
+    /// The capture thread ended (its frame source is gone).
+    #[default]
+    #[error("the capture thread ended")]
+    CaptureEnded,
     /// The chair link could not send.
-    #[error("chair link: {0}")]
-    Chair(String),
-    /// The lift controller could not be reached.
-    #[error("lift: {0}")]
-    Lift(String),
+    #[error("chair link: {detail}")]
+    ChairWrite { detail: String },
+    /// The lift link could not send.
+    #[error("lift link: {detail}")]
+    LiftWrite { detail: String },
+    /// The lift controller did not acknowledge a command in time.
+    #[error("the lift controller did not answer {command:?} within {timeout_ms} ms")]
+    LiftNoAnswer {
+        command: LiftCommand,
+        timeout_ms: u64,
+    },
+    /// The lift controller's own interlock refused a command.
+    #[error("the lift controller refused {command:?}: {refusal}")]
+    LiftRefused {
+        command: LiftCommand,
+        refusal: LiftRefusal,
+    },
+}
+
+/// Why the lift controller refused a command (its own interlock, protocol codes 1 and 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, thiserror::Error)]
+pub enum LiftRefusal {
+    /// Raise or stow without the chair docked and the lock confirmed.
+    #[default]
+    #[error("chair not docked and locked")]
+    NotLocked = 1,
+    /// The command makes no sense from where the platform is.
+    #[error("not from where the platform is")]
+    WrongPosition = 2,
 }
 
 /// One captured frame and when it was exposed.
@@ -75,7 +105,7 @@ pub trait ChairLink: Send {
 }
 
 /// Lift platform commands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub enum LiftCommand {
     /// Unfold the platform and lower it to the ground (ready for docking).
     Deploy,
@@ -86,6 +116,7 @@ pub enum LiftCommand {
     /// Lower the platform from the vehicle floor to the ground.
     Lower,
     /// Halt the platform where it is.
+    #[default]
     Stop,
 }
 
@@ -124,9 +155,16 @@ impl LiftStatus {
     };
 }
 
-/// The link to the lift controller.
+/// The link to the lift controller. Nothing here waits for the controller: a command's answer
+/// (accepted, refused, or none in time) arrives later through [`LiftLink::poll`], so that the
+/// control loop never blocks on the lift.
 pub trait LiftLink: Send {
+    /// Sends a command without waiting for its answer; an error only if it could not be sent.
     fn send(&mut self, command: LiftCommand) -> Result<(), LinkError>;
+    /// Reads what the controller has said since the last call, without waiting; returns the
+    /// commands it refused or did not answer in time.
+    fn poll(&mut self) -> Vec<LinkError>;
+    /// The newest status (no I/O).
     fn status(&self) -> LiftStatus;
 }
 
@@ -136,6 +174,20 @@ pub trait Clock: Send {
     fn now_s(&self) -> f64;
     /// Waits until `time_s` (returns at once if it has passed, or in simulated time).
     fn wait_until(&mut self, time_s: f64);
+}
+
+/// Measures the engine's own work for the step budget. Apart from the [`Clock`]: in simulation
+/// the clock is the simulated world's, while the work still takes the host's time; tests inject
+/// a timer that says how long each step took.
+pub trait StepTimer: Send {
+    /// Seconds since an arbitrary origin, monotonic.
+    fn now_s(&self) -> f64;
+}
+
+impl StepTimer for RealClock {
+    fn now_s(&self) -> f64 {
+        Clock::now_s(self)
+    }
 }
 
 /// Wall-clock time. Copies share their origin, so a frame source can stamp frames in the
@@ -159,7 +211,7 @@ impl Clock for RealClock {
     }
 
     fn wait_until(&mut self, time_s: f64) {
-        let remaining = time_s - self.now_s();
+        let remaining = time_s - Clock::now_s(self);
         if remaining > 0.0 {
             std::thread::sleep(std::time::Duration::from_secs_f64(remaining));
         }

@@ -4,9 +4,12 @@
 use crate::camera::PlaneGrid;
 use crate::control::{Command, DockingState};
 use crate::engine::links::{LiftCommand, LiftStatus, LinkHealth};
+use crate::engine::reasons::{Refusal, StopReason};
+use crate::engine::retries::RetryCounts;
 use crate::geometry::Pose;
 use crate::vision::search::WorldRect;
-use crate::vision::{FiducialObservation, Mode};
+use crate::vision::{FiducialObservation, Mode, NotFound};
+use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
 use image::GrayImage;
 use serde::Serialize;
 use std::sync::{Arc, Mutex};
@@ -59,6 +62,16 @@ pub struct StageTimings {
     pub capture_ms: f64,
     pub vision_ms: f64,
     pub control_ms: f64,
+    /// The whole step, frame in to command out: what the step budget is checked against.
+    pub step_ms: f64,
+}
+
+/// Steps over the engine's budget so far (counted whether or not they stopped the chair).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Overruns {
+    pub count: u64,
+    /// The slowest step so far, milliseconds.
+    pub worst_step_ms: f64,
 }
 
 /// Everything the UI shows, sent once per engine step.
@@ -74,7 +87,7 @@ pub struct Telemetry {
     pub vision_mode: Option<Mode>,
     pub detections: Vec<FiducialObservation>,
     /// Why the chair was not found this frame.
-    pub not_found: Option<String>,
+    pub not_found: Option<NotFound>,
     /// Where the tracker searched (fiducial world positions it predicted).
     pub predicted_xy_m: Option<[[f64; 2]; 2]>,
     /// The tracker's search windows on the fiducial plane.
@@ -86,14 +99,66 @@ pub struct Telemetry {
     pub link: LinkHealth,
     pub lift: LiftStatus,
     /// The last refused command's reason, shown until the next command.
-    pub refusal: Option<String>,
+    pub refusal: Option<Refusal>,
+    /// Why the engine last stopped the chair by itself, until a mode is chosen again.
+    pub safe_stop: Option<StopReason>,
+    /// Retries of the current docking.
+    pub retries: RetryCounts,
     pub timings: StageTimings,
+    pub overruns: Overruns,
     /// The plain-language status line.
     pub status: String,
     /// The simulated light level, when simulating.
     pub lux_klux: Option<f64>,
     /// Every button's interlock: `None` allowed, else why not.
     pub permissions: crate::engine::interlocks::Permissions,
+}
+
+/// What happened that the UI must hear about even if it misses a telemetry message.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum EngineEvent {
+    /// A command was refused.
+    Refused(Refusal),
+    /// The engine stopped the chair by itself.
+    Stopped(StopReason),
+    /// The docking is being tried again (a re-localisation or a back-off).
+    Retrying(RetryCounts),
+}
+
+/// A bounded queue whose writer never waits: when it is full, the oldest value is dropped to
+/// make room. With capacity 1 it is a latest-value slot that a reader can also wait on.
+#[derive(Debug, Clone)]
+pub struct NewestWins<T> {
+    sender: Sender<T>,
+    /// The writer's own handle on the queue, to drop the oldest value when full.
+    evict: Receiver<T>,
+}
+
+impl<T> NewestWins<T> {
+    /// A queue of `capacity` values and its reading end.
+    pub fn bounded(capacity: usize) -> (Self, Receiver<T>) {
+        let (sender, receiver) = bounded(capacity.max(1));
+        let queue = Self {
+            sender,
+            evict: receiver.clone(),
+        };
+        (queue, receiver)
+    }
+
+    /// Queues `value`, dropping the oldest queued values if there is no room.
+    pub fn put(&self, mut value: T) {
+        loop {
+            match self.sender.try_send(value) {
+                Ok(()) => return,
+                Err(TrySendError::Full(back)) => {
+                    let _ = self.evict.try_recv();
+                    value = back;
+                }
+                // Unreachable while `evict` lives; nothing to deliver to otherwise.
+                Err(TrySendError::Disconnected(_)) => return,
+            }
+        }
+    }
 }
 
 /// The newest images: the raw camera frame and the unwarped overhead view of the handoff area.
@@ -133,5 +198,28 @@ impl<T> LatestSlot<T> {
             Ok(slot) => slot.clone(),
             Err(poisoned) => poisoned.into_inner().clone(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_full_newest_wins_queue_drops_the_oldest_value() {
+        let (queue, reader) = NewestWins::bounded(2);
+        for value in 1..=5 {
+            queue.put(value);
+        }
+        assert_eq!(reader.try_iter().collect::<Vec<_>>(), vec![4, 5]);
+    }
+
+    #[test]
+    fn a_latest_value_slot_keeps_only_the_newest() {
+        let (slot, reader) = NewestWins::bounded(1);
+        slot.put("old");
+        slot.put("new");
+        assert_eq!(reader.try_recv(), Ok("new"));
+        assert!(reader.try_recv().is_err());
     }
 }

@@ -1,17 +1,23 @@
 //! The docking engine (no egui here: it runs headless). [`Engine`] is a plain struct stepped
 //! once per camera period; [`spawn`] runs it on a named thread that talks only through bounded
-//! crossbeam channels (commands in, telemetry out), a latest-value slot for the newest images
-//! and a waker that asks the UI to repaint.
+//! crossbeam channels (commands in; newest telemetry, events and images out) and a waker that
+//! asks the UI to repaint, with the frame source on a capture thread of its own.
 
 mod core;
 pub mod interlocks;
 pub mod links;
 pub mod messages;
+pub mod reasons;
+pub mod retries;
 mod status;
+mod step;
 mod thread;
 
-pub use core::{ENGINE_KP, Engine, EngineConfig, Outside, SiteControl, StepOutput};
+pub use core::{ENGINE_KP, Engine, EngineConfig, Outside, OverrunPolicy, SiteControl};
 pub use messages::{
-    DriveMode, EngineCommand, LatestSlot, SimCommand, StageTimings, Telemetry, Views,
+    DriveMode, EngineCommand, EngineEvent, LatestSlot, NewestWins, Overruns, SimCommand,
+    StageTimings, Telemetry, Views,
 };
+pub use reasons::{Reason, Refusal, RefusalReason, StopReason};
+pub use step::StepOutput;
 pub use thread::{EngineHandle, EngineSetup, Pacing, Waker, spawn};

@@ -3,6 +3,7 @@
 
 use crate::control::DockingState;
 use crate::engine::messages::DriveMode;
+use crate::engine::reasons::StopReason;
 use crate::geometry::Pose;
 
 /// One sentence for the driver.
@@ -10,11 +11,11 @@ pub fn status_line(
     mode: DriveMode,
     docking: DockingState,
     estimate: Option<Pose>,
-    safe_stop: Option<&str>,
+    safe_stop: Option<&StopReason>,
     lock_engaged: bool,
 ) -> String {
     if let Some(why) = safe_stop {
-        return why.to_owned();
+        return why.to_string();
     }
     let distance = |pose: &Pose| (-pose.x_m).max(0.0);
     match (mode, docking, estimate) {
@@ -24,6 +25,9 @@ pub fn status_line(
         (_, DockingState::Docked, _) => "Docked, but the lock has not engaged".into(),
         (_, DockingState::Undocked, _) => "Undocked at the handoff site".into(),
         (_, DockingState::Aborted(_), _) => capitalised(&docking.to_string()),
+        (DriveMode::Dock, DockingState::BackingOff, _) => {
+            "Backing off to try the docking again".into()
+        }
         (DriveMode::Dock | DriveMode::Undock, _, None) => "Fiducials lost: chair stopped".into(),
         (DriveMode::Dock, DockingState::PathFollowing, Some(pose)) => format!(
             "Chair found {:.2} m behind the lift, docking",
@@ -91,7 +95,7 @@ mod tests {
                 DriveMode::Dock,
                 DockingState::Idle,
                 None,
-                Some("Chair link silent for 0.6 s: chair stopped"),
+                Some(&StopReason::ChairLinkSilent { silent_s: 0.6 }),
                 false
             ),
             "Chair link silent for 0.6 s: chair stopped"

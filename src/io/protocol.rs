@@ -4,6 +4,7 @@
 //! panics on any input, and after garbage or a bad CRC resynchronises on the next valid frame.
 
 use crate::control::Command;
+pub use crate::engine::links::LiftRefusal;
 use crate::engine::links::{LiftCommand, LiftPosition, LiftStatus};
 
 /// Start of every frame.
@@ -60,15 +61,6 @@ pub enum Message {
     Lift(LiftCommand),
     /// Lift controller -> vehicle: acknowledgement, position, sensors, and a refusal if any.
     LiftReport(LiftReport),
-}
-
-/// Why the lift controller refused a command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LiftRefusal {
-    /// Raise or stow without the chair docked and the lock confirmed.
-    NotLocked = 1,
-    /// The command makes no sense from where the platform is.
-    WrongPosition = 2,
 }
 
 /// The lift controller's sensors.

@@ -45,7 +45,9 @@ impl SerialChairLink {
     fn read_available(&mut self) -> Result<(), LinkError> {
         self.decoder
             .read_from(self.port.as_mut())
-            .map_err(|e| LinkError::Chair(e.to_string()))
+            .map_err(|e| LinkError::ChairWrite {
+                detail: e.to_string(),
+            })
     }
 }
 
@@ -59,7 +61,9 @@ impl ChairLink for SerialChairLink {
         };
         self.port
             .write_all(&encode(sequence, &message))
-            .map_err(|e| LinkError::Chair(e.to_string()))?;
+            .map_err(|e| LinkError::ChairWrite {
+                detail: e.to_string(),
+            })?;
         if self.recent.len() == LOSS_WINDOW {
             self.recent.pop_front();
         }

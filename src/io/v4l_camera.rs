@@ -117,9 +117,13 @@ fn monotonic_now_s() -> f64 {
         tv_sec: 0,
         tv_nsec: 0,
     };
+    // One of the crate's documented unsafe sites (Cargo.toml [lints]).
     // SAFETY: clock_gettime writes one timespec through a valid pointer; CLOCK_MONOTONIC always
     // exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut now) };
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut now)
+    };
     now.tv_sec as f64 + now.tv_nsec as f64 * 1e-9
 }
 
@@ -217,14 +221,16 @@ impl V4lCamera {
 
 impl FrameSource for V4lCamera {
     fn next_frame(&mut self) -> Result<Frame, LinkError> {
-        let (buffer, meta) = self
-            .stream
-            .next()
-            .map_err(|e| LinkError::Camera(format!("{}: {e}", self.path)))?;
+        let (buffer, meta) = self.stream.next().map_err(|e| LinkError::Camera {
+            device: self.path.clone(),
+            detail: e.to_string(),
+        })?;
         let dequeued_s = self.clock.now_s();
         let used = buffer.get(..meta.bytesused as usize).unwrap_or(buffer);
-        let image = to_gray(used, self.mode)
-            .map_err(|e| LinkError::Camera(format!("{}: {e}", self.path)))?;
+        let image = to_gray(used, self.mode).map_err(|e| LinkError::Camera {
+            device: self.path.clone(),
+            detail: e.to_string(),
+        })?;
         let stamp_s = meta.timestamp.sec as f64 + meta.timestamp.usec as f64 * 1e-6;
         Ok(Frame {
             image: Arc::new(image),

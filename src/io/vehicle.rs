@@ -49,8 +49,13 @@ pub fn vehicle_outside(
     Ok(Outside {
         source,
         chair: Box::new(SerialChairLink::new(chair)),
-        lift: Box::new(SerialLiftLink::new(lift, lift_timeout)),
+        lift: Box::new(SerialLiftLink::with_clock(
+            lift,
+            lift_timeout,
+            Box::new(clock),
+        )),
         clock: Box::new(clock),
+        timer: Box::new(clock),
         site: None,
     })
 }

@@ -46,7 +46,10 @@ impl SimulatedCamera {
             Some(rects) if !rects.is_empty() => self.renderer.render_within(&scene, &rects),
             _ => self.renderer.render(&scene),
         };
-        rendered.map_err(|e| LinkError::Camera(e.to_string()))
+        rendered.map_err(|e| LinkError::Camera {
+            device: "the simulated camera".into(),
+            detail: e.to_string(),
+        })
     }
 
     fn pixel_regions(&self, regions: Option<&[WorldRect]>) -> Option<Vec<PixelRect>> {

@@ -119,6 +119,7 @@ pub fn emulated_site(
         chair: Box::new(SerialChairLink::new(Box::new(vehicle_chair))),
         lift: Box::new(SerialLiftLink::new(Box::new(vehicle_lift), LIFT_TIMEOUT)),
         clock: Box::new(clock),
+        timer: Box::new(clock),
         site: Some(Box::new(EmulatedSite {
             physical,
             running,
@@ -140,7 +141,7 @@ fn spawn_emulators(physical: Shared, running: Arc<AtomicBool>) -> std::io::Resul
                 let now_s = start.elapsed().as_secs_f64();
                 let stepped = lock_state(&physical).step(now_s, now_s - last_s);
                 if let Err(error) = stepped {
-                    eprintln!("atrs-emulators: a serial port failed ({error}); emulators stopped");
+                    log::error!("a serial port failed ({error}); emulators stopped");
                     return;
                 }
                 last_s = now_s;
@@ -162,7 +163,7 @@ struct EmulatedCamera {
 
 impl FrameSource for EmulatedCamera {
     fn next_frame(&mut self) -> Result<Frame, LinkError> {
-        self.clock.wait_until(self.next_due_s);
+        Clock::wait_until(&mut self.clock, self.next_due_s);
         let exposed_s = self.clock.now_s();
         // A consumer that fell behind gets the next frame a period from now, not a burst.
         self.next_due_s = (self.next_due_s + FRAME_PERIOD_S).max(exposed_s);

@@ -2,7 +2,7 @@
 //! floor, lowering, stowing and halted, with travel times, and the dock lock that engages when
 //! the chair arrives docked with speed.
 
-use crate::engine::links::{LiftCommand, LiftPosition, LiftStatus};
+use crate::engine::links::{LiftCommand, LiftPosition, LiftRefusal, LiftStatus};
 
 /// Time to unfold and lower, or to fold, the platform, seconds.
 const FOLD_TIME_S: f64 = 6.0;
@@ -41,7 +41,7 @@ impl SimLift {
 
     /// Starts a motion. The lift's own controller accepts only moves that make sense from where it
     /// is (the engine's interlocks decide whether the chair allows them); refusals come back.
-    pub fn command(&mut self, command: LiftCommand) -> Result<(), String> {
+    pub fn command(&mut self, command: LiftCommand) -> Result<(), LiftRefusal> {
         use LiftPosition::*;
         let next = match (command, self.position) {
             (LiftCommand::Stop, Deploying | Raising | Lowering | Stowing) => Halted,
@@ -50,9 +50,7 @@ impl SimLift {
             (LiftCommand::Raise, AtGround | Halted) => Raising,
             (LiftCommand::Lower, AtFloor | Halted) => Lowering,
             (LiftCommand::Stow, AtFloor) => Stowing,
-            (command, position) => {
-                return Err(format!("lift cannot {command:?} from {position:?}"));
-            }
+            _ => return Err(LiftRefusal::WrongPosition),
         };
         if matches!(next, Deploying | Stowing) {
             self.fold_progress = 0.0;

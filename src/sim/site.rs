@@ -13,7 +13,7 @@ use crate::engine::Outside;
 use crate::engine::SiteControl;
 use crate::engine::links::{
     ChairCommand, ChairLink, ChairStatus, Clock, Frame, FrameSource, LiftCommand, LiftLink,
-    LiftStatus, LinkError, LinkHealth,
+    LiftStatus, LinkError, LinkHealth, RealClock,
 };
 use crate::engine::messages::SimCommand;
 use crate::geometry::Pose;
@@ -167,6 +167,7 @@ pub fn simulated_site(calib: &Calibration, renderer: Arc<Renderer>, config: Site
         chair: Box::new(SimChairLink(world.clone())),
         lift: Box::new(SimLiftLink(world.clone())),
         clock: Box::new(SimClock(world.clone())),
+        timer: Box::new(RealClock::default()),
         site: Some(Box::new(SimSite(world))),
     }
 }
@@ -237,7 +238,12 @@ impl LiftLink for SimLiftLink {
         lock_state(&self.0)
             .lift
             .command(command)
-            .map_err(LinkError::Lift)
+            .map_err(|refusal| LinkError::LiftRefused { command, refusal })
+    }
+
+    /// The simulated controller answers at once, through `send`.
+    fn poll(&mut self) -> Vec<LinkError> {
+        Vec::new()
     }
 
     fn status(&self) -> LiftStatus {

@@ -8,7 +8,7 @@ use super::theme::{self, BIG_BUTTON, STOP_BUTTON};
 use super::view::ViewChoice;
 use crate::control::{ChairLimits, Command};
 use crate::engine::links::{LiftCommand, LiftPosition};
-use crate::engine::{DriveMode, EngineCommand, SimCommand, Telemetry};
+use crate::engine::{DriveMode, EngineCommand, Refusal, SimCommand, Telemetry};
 use egui::{Button, RichText, Ui};
 
 /// Step commands of the switch-access driving buttons: speed (m/s) and turn rate (rad/s).
@@ -18,15 +18,16 @@ const STEP_TURN_RADPS: f64 = 0.2;
 const LIGHT_RANGE_KLUX: std::ops::RangeInclusive<f64> = 0.5..=100.0;
 
 /// A big button, disabled with its reason shown as text beneath it (touchscreens have no hover).
-fn guarded_button(ui: &mut Ui, label: &str, refusal: Option<&str>) -> bool {
+fn guarded_button(ui: &mut Ui, label: &str, refusal: Option<&Refusal>) -> bool {
     ui.set_max_width(BIG_BUTTON.x);
     let response = ui.add_enabled(
         refusal.is_none(),
         Button::new(RichText::new(label).strong()).min_size(BIG_BUTTON),
     );
     match refusal {
-        Some(reason) => {
-            response.on_disabled_hover_text(reason);
+        Some(refusal) => {
+            let reason = refusal.to_string();
+            response.on_disabled_hover_text(&reason);
             ui.label(RichText::new(reason).small());
             false
         }
@@ -55,7 +56,7 @@ impl DockApp {
                     .as_ref()
                     .map_or("Starting the engine…", |t| t.status.as_str());
                 ui.label(RichText::new(status).size(28.0).strong());
-                if let Some(refusal) = self.telemetry.as_ref().and_then(|t| t.refusal.as_deref()) {
+                if let Some(refusal) = self.telemetry.as_ref().and_then(|t| t.refusal.as_ref()) {
                     ui.label(RichText::new(format!("Refused: {refusal}")).size(22.0));
                 }
             });
@@ -99,7 +100,7 @@ impl DockApp {
                 ("Undock", DriveMode::Undock, &t.permissions.undock),
             ] {
                 ui.vertical(|ui| {
-                    if guarded_button(ui, label, refusal.as_deref()) {
+                    if guarded_button(ui, label, refusal.as_ref()) {
                         self.send(EngineCommand::SetMode(mode));
                     }
                 });
@@ -122,7 +123,7 @@ impl DockApp {
                 for (label, command, refusal) in row {
                     ui.vertical(|ui| {
                         ui.set_max_width(2.0 * BIG_BUTTON.x);
-                        if guarded_button(ui, label, refusal.as_deref()) {
+                        if guarded_button(ui, label, refusal.as_ref()) {
                             self.send(EngineCommand::Lift(*command));
                         }
                     });
@@ -146,6 +147,15 @@ impl DockApp {
             ))
             .small(),
         );
+        if t.retries.relocalisations + t.retries.back_offs > 0 {
+            ui.label(format!(
+                "Retries: {} re-localisations, {} back-offs",
+                t.retries.relocalisations, t.retries.back_offs
+            ));
+        }
+        for event in self.recent_events.iter().rev() {
+            ui.label(RichText::new(event).small());
+        }
         if t.lux_klux.is_some() {
             ui.separator();
             self.simulation_controls(ui, &t);

@@ -8,11 +8,8 @@ mod theme;
 mod view;
 
 use crate::calib::Calibration;
-use crate::engine::{
-    DriveMode, EngineCommand, EngineConfig, EngineHandle, EngineSetup, Pacing, Telemetry,
-};
-use crate::sim::render::Renderer;
-use crate::sim::site::{SiteConfig, simulated_site};
+use crate::engine::{DriveMode, EngineCommand, EngineEvent, EngineHandle, EngineSetup, Telemetry};
+use std::collections::VecDeque;
 use std::sync::Arc;
 use view::{LiveView, ViewChoice};
 
@@ -20,12 +17,16 @@ use view::{LiveView, ViewChoice};
 const TRAVELLED_POINTS: usize = 3000;
 /// A new travelled point is kept once the chair has moved this far, metres.
 const TRAVELLED_STEP_M: f64 = 0.01;
+/// Engine events (refusals, stops, retries) listed on the dashboard.
+const RECENT_EVENTS: usize = 3;
 
 /// The app: the engine's handle and what the screens show.
 pub struct DockApp {
     engine: EngineHandle,
     telemetry: Option<Telemetry>,
     travelled: Vec<[f64; 2]>,
+    /// The newest engine events, in words, oldest first.
+    recent_events: VecDeque<String>,
     view: LiveView,
     view_choice: ViewChoice,
     light_klux: f64,
@@ -39,6 +40,7 @@ impl DockApp {
             engine,
             telemetry: None,
             travelled: Vec::new(),
+            recent_events: VecDeque::new(),
             view: LiveView::default(),
             view_choice: ViewChoice::Overhead,
             light_klux: 30.0,
@@ -61,9 +63,16 @@ impl DockApp {
         }
     }
 
-    /// Takes in all telemetry since the last frame (the engine never waits for the UI).
+    /// Takes in the newest telemetry and the events since the last frame (the engine never
+    /// waits for the UI).
     fn receive(&mut self) {
-        for telemetry in self.engine.drain_telemetry() {
+        for event in self.engine.drain_events() {
+            if self.recent_events.len() == RECENT_EVENTS {
+                self.recent_events.pop_front();
+            }
+            self.recent_events.push_back(event_text(&event));
+        }
+        if let Some(telemetry) = self.engine.latest_telemetry() {
             if let Some(pose) = telemetry.estimate {
                 let far = self.travelled.last().is_none_or(|last| {
                     (last[0] - pose.x_m).hypot(last[1] - pose.y_m) > TRAVELLED_STEP_M
@@ -103,40 +112,24 @@ impl DockApp {
 }
 
 fn log_dropped(command: EngineCommand) {
-    eprintln!("atrs: the engine did not take {command:?} (queue full or engine stopped)");
+    log::warn!("the engine did not take {command:?} (queue full or engine stopped)");
+}
+
+fn event_text(event: &EngineEvent) -> String {
+    match event {
+        EngineEvent::Refused(refusal) => format!("Refused: {refusal}"),
+        EngineEvent::Stopped(why) => format!("Stopped: {why}"),
+        EngineEvent::Retrying(counts) => format!(
+            "Trying again ({} re-localisations, {} back-offs so far)",
+            counts.relocalisations, counts.back_offs
+        ),
+    }
 }
 
 impl eframe::App for DockApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.show(ui);
     }
-}
-
-/// The simulated site, whole frames (the app shows them), paced by the engine thread.
-pub fn simulated_engine(calib: &Calibration) -> EngineSetup {
-    let outside = simulated_site(
-        calib,
-        Arc::new(Renderer::new(calib)),
-        SiteConfig::at_handoff(calib),
-    );
-    EngineSetup {
-        outside,
-        config: EngineConfig::for_site(calib),
-        pacing: Pacing::RealTime,
-    }
-}
-
-/// Starts the engine on the simulated site (whole frames, for the view).
-pub fn start_simulated_engine(
-    calib: &Calibration,
-    pacing: Pacing,
-    waker: crate::engine::Waker,
-) -> std::io::Result<EngineHandle> {
-    let setup = EngineSetup {
-        pacing,
-        ..simulated_engine(calib)
-    };
-    setup.start(calib, waker)
 }
 
 /// Runs the app until its window closes; `dock` starts docking at once.

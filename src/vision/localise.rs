@@ -78,8 +78,8 @@ pub struct Localisation {
     pub fiducials: [FiducialObservation; 2],
 }
 
-/// Why no chair was reported.
-#[derive(Debug, Clone, PartialEq)]
+/// Why no chair was reported (reason codes in `engine::reasons`).
+#[derive(Debug, Clone, PartialEq, strum::EnumIter)]
 pub enum NotFound {
     /// No refined candidate that looks printed (modulation) reached the acceptance threshold.
     NoCandidate {

@@ -219,8 +219,12 @@ fn correlate_row(
     {
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
+            // The crate's one unsafe site outside the `v4l` feature (Cargo.toml [lints]).
             // SAFETY: the CPU supports the features the function is compiled for (checked above).
-            unsafe { correlate_row_avx2(zero_mean, side, image, width, row, out) };
+            #[allow(unsafe_code)]
+            unsafe {
+                correlate_row_avx2(zero_mean, side, image, width, row, out)
+            };
             return;
         }
     }

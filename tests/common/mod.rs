@@ -1,4 +1,6 @@
 //! Shared set-up of the end-to-end tests: the nominal calibration, its renderer and vision.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 #![allow(dead_code)]
 
 use atrs::calib::Calibration;

@@ -1,0 +1,323 @@
+//! One camera period of the [`Engine`]: the frame's checks (capture error, staleness), vision,
+//! the watchdogs, the command of the mode (with the docking's retries), the step budget, and
+//! the telemetry of the step. The budget covers the whole step, frame in to command out, as
+//! the injected [`super::links::StepTimer`] measures it.
+
+use super::core::{Engine, OverrunPolicy};
+use super::interlocks::{Permissions, lift_sensor_fault};
+use super::links::{Frame, LiftCommand, LiftPosition, LinkError};
+use super::messages::{DriveMode, EngineEvent, StageTimings, Telemetry, Views};
+use super::reasons::{Action, Refusal, RefusalReason, StopReason};
+use super::retries::{Arrival, Sighting};
+use super::status::status_line;
+use crate::control::{Command, DockingState};
+use crate::geometry::Pose;
+use crate::vision::FrameReport;
+use image::GrayImage;
+use std::sync::Arc;
+
+/// Every this many predicted steps one point of the displayed path ahead.
+const PATH_AHEAD_EVERY: usize = 5;
+const MS_PER_S: f64 = 1e3;
+
+/// What one step produced.
+#[derive(Debug, Clone)]
+pub struct StepOutput {
+    pub telemetry: Telemetry,
+    pub views: Option<Views>,
+}
+
+impl Engine {
+    /// One camera period: waits for the frame source's next frame, then [`Self::step_with`].
+    pub fn step(&mut self) -> StepOutput {
+        let asked_s = self.outside.timer.now_s();
+        let frame = self.outside.source.next_frame();
+        let capture_ms = (self.outside.timer.now_s() - asked_s) * MS_PER_S;
+        self.step_with(frame, capture_ms)
+    }
+
+    /// One camera period on a frame that has arrived (or the capture's error).
+    pub fn step_with(&mut self, frame: Result<Frame, LinkError>, capture_ms: f64) -> StepOutput {
+        self.poll_lift();
+        let frame = match frame {
+            Ok(frame) => frame,
+            Err(error) => {
+                self.stop_now(Some(StopReason::CameraFailed(error)));
+                let timings = StageTimings {
+                    capture_ms,
+                    ..Default::default()
+                };
+                return self.output(None, None, timings, Command::STOP);
+            }
+        };
+        let started_s = self.outside.timer.now_s();
+        let age_s = self.outside.clock.now_s() - frame.timestamp_s;
+        if age_s > self.config.stale_frame_periods * self.config.period_s {
+            let why = StopReason::StaleFrame {
+                late_ms: age_s * MS_PER_S,
+            };
+            return self.stopped_output(&frame.image, capture_ms, why);
+        }
+        let report = match self.tracker.step(&frame.image) {
+            Ok(report) => report,
+            Err(error) => {
+                let why = StopReason::ImageUnusable {
+                    detail: error.to_string(),
+                };
+                return self.stopped_output(&frame.image, capture_ms, why);
+            }
+        };
+        if !self.config.make_views {
+            let windows = self.tracker.next_search_windows();
+            self.outside
+                .source
+                .regions_of_interest(windows.as_ref().map(|w| &w[..]));
+        }
+        let vision_done_s = self.outside.timer.now_s();
+        let estimate = report.outcome.as_ref().ok().map(|found| found.pose);
+        let mut command = self.control(estimate);
+        let done_s = self.outside.timer.now_s();
+        if self.over_budget(done_s - started_s) {
+            command = Command::STOP;
+        }
+        self.send(command);
+        let _ = self.outside.chair.receive();
+        let timings = StageTimings {
+            capture_ms,
+            vision_ms: (vision_done_s - started_s) * MS_PER_S,
+            control_ms: (done_s - vision_done_s) * MS_PER_S,
+            step_ms: (done_s - started_s) * MS_PER_S,
+        };
+        self.output(Some(&frame.image), Some(report), timings, command)
+    }
+
+    /// Takes in the lift controller's answers: a refused or unanswered command is a refusal.
+    fn poll_lift(&mut self) {
+        for answer in self.outside.lift.poll() {
+            let command = match &answer {
+                LinkError::LiftNoAnswer { command, .. }
+                | LinkError::LiftRefused { command, .. } => *command,
+                _ => LiftCommand::Stop,
+            };
+            self.refuse(Refusal::new(
+                Action::Lift(command),
+                RefusalReason::Link(answer),
+            ));
+        }
+    }
+
+    /// Counts a step over budget; true when the policy stops the chair for it.
+    fn over_budget(&mut self, step_s: f64) -> bool {
+        let step_ms = step_s * MS_PER_S;
+        self.overruns.worst_step_ms = self.overruns.worst_step_ms.max(step_ms);
+        if step_s <= self.config.max_step_s {
+            return false;
+        }
+        self.overruns.count += 1;
+        match self.config.overrun {
+            OverrunPolicy::Count => false,
+            OverrunPolicy::StopChair => {
+                self.stop_now(Some(StopReason::Overrun { step_ms }));
+                true
+            }
+        }
+    }
+
+    /// Stops the chair for `why` and reports the frame that caused it.
+    fn stopped_output(
+        &mut self,
+        image: &Arc<GrayImage>,
+        capture_ms: f64,
+        why: StopReason,
+    ) -> StepOutput {
+        self.stop_now(Some(why));
+        let timings = StageTimings {
+            capture_ms,
+            ..Default::default()
+        };
+        self.output(Some(image), None, timings, Command::STOP)
+    }
+
+    /// Why the chair must stop now whatever the mode, if it must.
+    fn watchdog(&self, estimate: Option<Pose>) -> Option<StopReason> {
+        if let Some(fault) = lift_sensor_fault(&self.outside.lift.status(), estimate) {
+            return Some(StopReason::LiftSensors(fault));
+        }
+        if self.mode == DriveMode::Stopped {
+            return None;
+        }
+        if self.outside.lift.status().position == LiftPosition::Unknown {
+            return Some(StopReason::LiftNotReporting);
+        }
+        let silent_s = self.outside.chair.health().silent_s;
+        (silent_s > self.config.link_silent_s).then_some(StopReason::ChairLinkSilent { silent_s })
+    }
+
+    /// The command of this period, with the watchdogs applied.
+    fn control(&mut self, estimate: Option<Pose>) -> Command {
+        if let Some(why) = self.watchdog(estimate) {
+            if matches!(why, StopReason::LiftSensors(_)) {
+                // Best effort: the lift must halt too; a failed send changes nothing here.
+                let _ = self.outside.lift.send(LiftCommand::Stop);
+            }
+            self.stop_now(Some(why));
+            return Command::STOP;
+        }
+        if self.mode == DriveMode::Dock && self.outside.lift.status().lock_engaged {
+            self.supervisor.lock_confirmed();
+        }
+        let command = match self.mode {
+            DriveMode::Stopped => Command::STOP,
+            DriveMode::Manual
+                if self.outside.clock.now_s() - self.teleop_at_s > self.config.teleop_timeout_s =>
+            {
+                Command::STOP
+            }
+            DriveMode::Manual => self.teleop,
+            DriveMode::Dock | DriveMode::Undock => self.autonomous(estimate),
+        };
+        command.limited(&self.config.supervisor.limits)
+    }
+
+    /// Docking or undocking: the supervisor's command, with the retries around it.
+    fn autonomous(&mut self, estimate: Option<Pose>) -> Command {
+        let dt_s = self.config.period_s;
+        let searching = matches!(
+            self.supervisor.state(),
+            DockingState::Localising
+                | DockingState::Recovery(_)
+                | DockingState::PathFollowing
+                | DockingState::BackingOff
+                | DockingState::Undocking
+        );
+        if searching {
+            match self.retries.sighting(estimate.is_some(), dt_s) {
+                Sighting::Carry => {}
+                Sighting::Reacquired => {
+                    if let Some(pose) = estimate {
+                        self.supervisor.resume(&pose);
+                    }
+                }
+                Sighting::Relocalising => self.announce_retry(),
+                Sighting::HandOver(why) => {
+                    self.stop_now(Some(why));
+                    return Command::STOP;
+                }
+            }
+        }
+        let command = self.supervisor.step(estimate, dt_s);
+        let state = self.supervisor.state();
+        let lock_engaged = self.outside.lift.status().lock_engaged;
+        let finished = match state {
+            DockingState::Docked => lock_engaged,
+            DockingState::Undocked => true,
+            _ => false,
+        };
+        if finished {
+            self.mode = DriveMode::Stopped;
+            return command;
+        }
+        if self.mode != DriveMode::Dock {
+            return command;
+        }
+        match self.retries.arrival(state, lock_engaged, dt_s) {
+            Arrival::Carry => command,
+            Arrival::BackOff => {
+                self.supervisor.start_backing_off();
+                self.announce_retry();
+                Command::STOP
+            }
+            Arrival::HandOver(why) => {
+                self.stop_now(Some(why));
+                Command::STOP
+            }
+        }
+    }
+
+    fn announce_retry(&mut self) {
+        self.events
+            .push(EngineEvent::Retrying(self.retries.counts()));
+    }
+
+    /// The follower's predicted path while docking, thinned for display.
+    fn path_ahead(&self, estimate: Option<Pose>) -> Vec<[f64; 2]> {
+        match (self.mode, self.supervisor.state(), estimate) {
+            (DriveMode::Dock, DockingState::PathFollowing, Some(pose))
+                if self.config.make_views =>
+            {
+                self.supervisor
+                    .predicted_path(&pose)
+                    .iter()
+                    .step_by(PATH_AHEAD_EVERY)
+                    .map(|p| [p.x_m, p.y_m])
+                    .collect()
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    fn output(
+        &mut self,
+        image: Option<&Arc<GrayImage>>,
+        report: Option<FrameReport>,
+        timings: StageTimings,
+        command: Command,
+    ) -> StepOutput {
+        let inputs = self.interlock_inputs();
+        let found = report
+            .as_ref()
+            .and_then(|r| r.outcome.as_ref().ok().copied());
+        let estimate = found.map(|f| f.pose);
+        let telemetry = Telemetry {
+            time_s: self.outside.clock.now_s(),
+            mode: self.mode,
+            docking: self.supervisor.state(),
+            estimate,
+            true_pose: self.outside.site.as_ref().and_then(|s| s.true_pose()),
+            vision_mode: report.as_ref().map(|r| r.mode),
+            detections: found.map(|f| f.fiducials.to_vec()).unwrap_or_default(),
+            not_found: report
+                .as_ref()
+                .and_then(|r| r.outcome.as_ref().err().cloned()),
+            predicted_xy_m: report.as_ref().and_then(|r| r.predicted_xy_m),
+            search_windows: self
+                .tracker
+                .next_search_windows()
+                .map(|w| w.to_vec())
+                .unwrap_or_default(),
+            path_ahead: self.path_ahead(estimate),
+            command,
+            link: self.outside.chair.health(),
+            lift: inputs.lift,
+            refusal: self.refusal.clone(),
+            safe_stop: self.safe_stop.clone(),
+            retries: self.retries.counts(),
+            timings,
+            overruns: self.overruns,
+            status: status_line(
+                self.mode,
+                self.supervisor.state(),
+                estimate,
+                self.safe_stop.as_ref(),
+                inputs.lift.lock_engaged,
+            ),
+            lux_klux: self.outside.site.as_ref().map(|s| s.lux_klux()),
+            permissions: Permissions::evaluate(&inputs),
+        };
+        StepOutput {
+            telemetry,
+            views: self.views_of(image),
+        }
+    }
+
+    fn views_of(&mut self, image: Option<&Arc<GrayImage>>) -> Option<Views> {
+        let (overview, raw) = (self.overview.as_ref()?, image?);
+        self.views_sequence += 1;
+        Some(Views {
+            raw: raw.clone(),
+            overview: Arc::new(overview.warp_to_image(raw)),
+            overview_grid: *overview.grid(),
+            sequence: self.views_sequence,
+        })
+    }
+}
