@@ -4,103 +4,26 @@
 // Test code: a broken set-up should panic with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use atrs::calib::Calibration;
 use atrs::control::{Command, DockingState};
-use atrs::engine::links::{
-    ChairCommand, ChairLink, ChairStatus, Frame, FrameSource, LiftCommand, LiftLink, LiftPosition,
-    LiftStatus, LinkError, LinkHealth,
-};
+use atrs::engine::links::{LiftCommand, LiftLink, LiftPosition, LiftStatus, LinkError};
 use atrs::engine::reasons::{Action, LiftSensorFault};
 use atrs::engine::{
     DriveMode, Engine, EngineCommand, EngineConfig, Pacing, Refusal, RefusalReason, SimCommand,
     StopReason, Telemetry, spawn,
 };
 use atrs::geometry::Pose;
-use atrs::sim::render::Renderer;
-use atrs::sim::site::{SiteConfig, simulated_site};
+use atrs::sim::site::SiteConfig;
+use common::engine_kit::{FrameFault, Rig, SentLog, headless_config, site_outside};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-/// Wraps a chair link and records every command sent through it.
-struct Recording {
-    inner: Box<dyn ChairLink>,
-    sent: Arc<Mutex<Vec<ChairCommand>>>,
-}
-
-impl ChairLink for Recording {
-    fn send(&mut self, command: ChairCommand) -> Result<(), LinkError> {
-        self.sent.lock().unwrap().push(command);
-        self.inner.send(command)
-    }
-    fn receive(&mut self) -> Option<ChairStatus> {
-        self.inner.receive()
-    }
-    fn health(&self) -> LinkHealth {
-        self.inner.health()
-    }
-}
-
-/// Every command the engine sent to the chair, in order.
-type SentLog = Arc<Mutex<Vec<ChairCommand>>>;
-/// Set to make the frame source deliver late frames.
-type LateSwitch = Arc<Mutex<bool>>;
-
-/// Delivers the frames of another source late by a fixed lag, once `late` is set.
-struct Laggy {
-    inner: Box<dyn FrameSource>,
-    late: Arc<Mutex<bool>>,
-}
-
-impl FrameSource for Laggy {
-    fn next_frame(&mut self) -> Result<Frame, LinkError> {
-        let mut frame = self.inner.next_frame()?;
-        if *self.late.lock().unwrap() {
-            frame.timestamp_s -= 0.2;
-        }
-        Ok(frame)
-    }
-}
-
-/// A tested step this slow would only mean the tests share two cores.
-const CONTENDED_STEP_BUDGET_S: f64 = 5.0;
-
-/// The engine as configured for the site, headless. Its overrun watchdog gets a budget that CPU
-/// contention cannot exhaust: tests of other protections run side by side, and a step that
-/// waits for a core must not trip the wrong watchdog (`an_engine_overrun_stops_the_chair` tests
-/// that one with a budget no step can meet).
-fn headless_config(calib: &Calibration) -> EngineConfig {
-    EngineConfig {
-        make_views: false,
-        max_step_s: CONTENDED_STEP_BUDGET_S,
-        ..EngineConfig::for_site(calib)
-    }
-}
-
+/// The rig's engine and its recorded chair commands.
 fn engine_with(site: impl FnOnce(&mut SiteConfig)) -> (Engine, SentLog) {
-    let (engine, sent, _) = engine_with_lag(site);
-    (engine, sent)
-}
-
-fn engine_with_lag(site: impl FnOnce(&mut SiteConfig)) -> (Engine, SentLog, LateSwitch) {
-    let calib = Calibration::nominal().unwrap();
-    let mut config = SiteConfig {
-        full_frames: false,
-        ..SiteConfig::at_handoff(&calib)
-    };
-    site(&mut config);
-    let mut outside = simulated_site(&calib, Arc::new(Renderer::new(&calib)), config);
-    let sent = Arc::new(Mutex::new(Vec::new()));
-    outside.chair = Box::new(Recording {
-        inner: outside.chair,
-        sent: sent.clone(),
-    });
-    let late = Arc::new(Mutex::new(false));
-    outside.source = Box::new(Laggy {
-        inner: outside.source,
-        late: late.clone(),
-    });
-    let engine_config = headless_config(&calib);
-    (Engine::new(&calib, engine_config, outside), sent, late)
+    let rig = Rig::new(site);
+    (rig.engine, rig.sent)
 }
 
 fn last_sent(sent: &SentLog) -> Command {
@@ -245,16 +168,16 @@ fn joystick_commands_are_limited() {
 
 #[test]
 fn a_stale_frame_stops_the_chair_in_the_same_period() {
-    let (mut engine, sent, late) = engine_with_lag(|_| {});
-    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    let mut rig = Rig::new(|_| {});
+    rig.engine.handle(EngineCommand::SetMode(DriveMode::Dock));
     for _ in 0..5 {
-        engine.step();
+        rig.engine.step();
     }
-    assert!(last_sent(&sent).speed_mps > 0.2);
+    assert!(rig.last_sent().speed_mps > 0.2);
     // Frames now arrive 0.2 s old: three periods, more than the two allowed.
-    *late.lock().unwrap() = true;
-    let telemetry = engine.step().telemetry;
-    assert_eq!(last_sent(&sent), Command::STOP);
+    rig.set_fault(FrameFault::Late);
+    let telemetry = rig.engine.step().telemetry;
+    assert_eq!(rig.last_sent(), Command::STOP);
     assert_eq!(telemetry.mode, DriveMode::Stopped);
     match telemetry.safe_stop {
         Some(StopReason::StaleFrame { late_ms }) => assert!((late_ms - 200.0).abs() < 1e-6),
@@ -291,11 +214,7 @@ impl LiftLink for FaultyLift {
 /// and how many stops the lift was sent.
 fn docking_until_the_lift_reads(fault: LiftStatus) -> (Telemetry, usize) {
     let calib = Calibration::nominal().unwrap();
-    let site = SiteConfig {
-        full_frames: false,
-        ..SiteConfig::at_handoff(&calib)
-    };
-    let mut outside = simulated_site(&calib, Arc::new(Renderer::new(&calib)), site);
+    let mut outside = site_outside(&calib, |_| {});
     let (faulty, stops) = (Arc::new(Mutex::new(None)), Arc::new(Mutex::new(0)));
     outside.lift = Box::new(FaultyLift {
         inner: outside.lift,
@@ -348,11 +267,7 @@ fn a_lift_controller_that_stops_reporting_stops_the_chair() {
 #[test]
 fn an_engine_overrun_stops_the_chair() {
     let calib = Calibration::nominal().unwrap();
-    let site = SiteConfig {
-        full_frames: false,
-        ..SiteConfig::at_handoff(&calib)
-    };
-    let outside = simulated_site(&calib, Arc::new(Renderer::new(&calib)), site);
+    let outside = site_outside(&calib, |_| {});
     // A budget no step can meet stands in for a slow machine.
     let config = EngineConfig {
         make_views: false,

@@ -5,31 +5,17 @@
 // Test code: a broken set-up should panic with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use atrs::engine::links::{Clock, LiftCommand, LiftLink, LiftPosition, LiftRefusal, LinkError};
+mod common;
+
+use atrs::engine::links::{LiftCommand, LiftLink, LiftPosition, LiftRefusal, LinkError};
 use atrs::io::serial_lift::SerialLiftLink;
 use atrs::sim::lift::SimLift;
 use atrs::sim::lift_emulator::LiftEmulator;
+use common::engine_kit::ManualClock;
 use serialport::{SerialPort, TTYPort};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-
-/// A clock the test moves by hand.
-#[derive(Clone, Default)]
-struct ManualClock(Arc<Mutex<f64>>);
-
-impl ManualClock {
-    fn advance(&self, seconds: f64) {
-        *self.0.lock().unwrap() += seconds;
-    }
-}
-
-impl Clock for ManualClock {
-    fn now_s(&self) -> f64 {
-        *self.0.lock().unwrap()
-    }
-    fn wait_until(&mut self, _time_s: f64) {}
-}
 
 type Emulated = (
     SerialLiftLink,

@@ -3,6 +3,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 #![allow(dead_code)]
 
+pub mod engine_kit;
+
 use atrs::calib::Calibration;
 use atrs::geometry::{Pose, wrap_angle};
 use atrs::sim::render::Renderer;
