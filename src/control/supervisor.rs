@@ -194,6 +194,8 @@ impl Supervisor {
     /// to correct (outside the handoff box, or a predicted miss) re-plans through recovery, while
     /// there is still room for it.
     pub fn resume(&mut self, pose: &Pose) {
+        // Time spent lost, standing still, is not a lack of progress.
+        self.progress_mark = (self.state_time_s, f64::NEG_INFINITY);
         if self.state == DockingState::PathFollowing
             && pose.x_m < self.config.last_recovery_x_m
             && self.needs_recovery(pose)

@@ -169,3 +169,45 @@ fn every_state_reads_as_plain_language() {
         "stopped: 6 cm off the line at the platform edge"
     );
 }
+
+#[test]
+fn backing_off_reverses_along_the_line_to_the_staging_pose_then_docks_again() {
+    let mut s = supervisor();
+    s.start_backing_off();
+    let mut pose = Pose::new(0.0, 0.02, 0.03);
+    let mut reversed = false;
+    for _ in 0..1000 {
+        let command = s.step(Some(pose), DT_S);
+        reversed |= command.speed_mps < 0.0;
+        if s.state() != DockingState::BackingOff {
+            break;
+        }
+        pose = integrate_arc(pose, command, DT_S);
+    }
+    assert!(reversed, "it reversed");
+    assert_eq!(s.state(), DockingState::Localising, "ready to dock again");
+    assert!(pose.x_m <= s.config().staging_x_m + 0.03, "{pose:?}");
+    let (arrival, _, _) = run(&mut s, pose, 2000);
+    assert_eq!(s.state(), DockingState::Docked, "{arrival:?}");
+}
+
+#[test]
+fn resuming_far_from_the_lift_replans_through_recovery_when_the_pose_needs_it() {
+    let mut s = supervisor();
+    s.start_docking();
+    s.step(Some(Pose::new(-1.8, 0.0, 0.0)), DT_S);
+    assert_eq!(s.state(), DockingState::PathFollowing);
+    // Found again after a loss, well off the line: re-planned.
+    s.resume(&Pose::new(-1.7, 0.45, 0.6));
+    assert!(
+        matches!(s.state(), DockingState::Recovery(_)),
+        "{:?}",
+        s.state()
+    );
+    // Close to the lift there is no room to recover: the follower carries on.
+    let mut near = supervisor();
+    near.start_docking();
+    near.step(Some(Pose::new(-1.8, 0.0, 0.0)), DT_S);
+    near.resume(&Pose::new(-0.8, 0.1, 0.2));
+    assert_eq!(near.state(), DockingState::PathFollowing);
+}
