@@ -78,6 +78,11 @@ fn locate_prints_the_contract_fields_for_each_image_in_order() {
     assert!(found["ms"].is_number());
     assert_eq!(lines[1]["found"], false);
     assert!(lines[1]["reason"].as_str().unwrap().contains("candidate"));
+    assert_eq!(lines[1]["code"], "no_candidate");
+    assert!(
+        found.get("code").is_none(),
+        "a found frame has no reason code"
+    );
     assert!(lines[1].get("pose").is_none());
 }
 

@@ -16,7 +16,7 @@ use atrs::engine::{
 };
 use atrs::geometry::Pose;
 use atrs::sim::site::SiteConfig;
-use common::engine_kit::{FrameFault, Rig, SentLog, headless_config, site_outside};
+use common::engine_kit::{FrameFault, Rig, SentLog, dock_for, headless_config, site_outside};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -67,10 +67,7 @@ fn a_full_docking_through_the_engine_thread_then_the_lift_goes_up() {
 #[test]
 fn stop_mid_docking_sends_a_zero_command_at_once() {
     let (mut engine, sent) = engine_with(|_| {});
-    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
-    for _ in 0..20 {
-        engine.step();
-    }
+    dock_for(&mut engine, 20);
     assert!(last_sent(&sent).speed_mps > 0.2, "docking at speed");
     engine.handle(EngineCommand::Stop);
     // Before any further step: the stop is already on the link.
@@ -113,10 +110,7 @@ fn the_lift_is_refused_while_the_chair_is_not_docked_and_locked() {
 #[test]
 fn a_silent_link_stops_the_chair_within_a_period_of_the_timeout() {
     let (mut engine, sent) = engine_with(|_| {});
-    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
-    for _ in 0..5 {
-        engine.step();
-    }
+    dock_for(&mut engine, 5);
     engine.handle(EngineCommand::Sim(SimCommand::DropLink(true)));
     // 0.5 s of silence is 7.5 periods; the stop must come by the 9th.
     let stopped_at = (1..=12)
@@ -133,10 +127,7 @@ fn a_silent_link_stops_the_chair_within_a_period_of_the_timeout() {
 #[test]
 fn losing_the_fiducials_stops_the_chair() {
     let (mut engine, sent) = engine_with(|_| {});
-    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
-    for _ in 0..5 {
-        engine.step();
-    }
+    dock_for(&mut engine, 5);
     // The chair vanishes from view (carried away).
     engine.handle(EngineCommand::Sim(SimCommand::PlaceChair(Pose::new(
         -6.0, 3.0, 0.0,
@@ -169,10 +160,7 @@ fn joystick_commands_are_limited() {
 #[test]
 fn a_stale_frame_stops_the_chair_in_the_same_period() {
     let mut rig = Rig::new(|_| {});
-    rig.engine.handle(EngineCommand::SetMode(DriveMode::Dock));
-    for _ in 0..5 {
-        rig.engine.step();
-    }
+    dock_for(&mut rig.engine, 5);
     assert!(rig.last_sent().speed_mps > 0.2);
     // Frames now arrive 0.2 s old: three periods, more than the two allowed.
     rig.set_fault(FrameFault::Late);

@@ -12,7 +12,7 @@ use atrs::control::{Command, DockingState};
 use atrs::engine::links::{LiftCommand, LiftLink, LiftStatus, LinkError};
 use atrs::engine::{DriveMode, EngineCommand, EngineEvent, StopReason, Telemetry};
 use atrs::geometry::Pose;
-use common::engine_kit::{FrameFault, Rig, headless_config};
+use common::engine_kit::{FrameFault, Rig, dock_for, headless_config};
 
 /// Periods (15 Hz) a docking may take in these tests: two simulated minutes.
 const MAX_PERIODS: usize = 15 * 120;
@@ -94,10 +94,7 @@ fn assert_no_false_pose(steps: &[Telemetry]) {
 #[test]
 fn fiducials_lost_mid_docking_are_relocalised_and_the_docking_resumes() {
     let mut rig = Rig::new(|_| {});
-    rig.engine.handle(EngineCommand::SetMode(DriveMode::Dock));
-    for _ in 0..20 {
-        rig.engine.step();
-    }
+    dock_for(&mut rig.engine, 20);
     rig.set_fault(FrameFault::Blank);
     for _ in 0..SHORT_LOSS_PERIODS {
         let telemetry = rig.engine.step().telemetry;
@@ -123,10 +120,7 @@ fn fiducials_lost_mid_docking_are_relocalised_and_the_docking_resumes() {
 #[test]
 fn fiducials_lost_for_good_hand_the_chair_to_the_driver() {
     let mut rig = Rig::new(|_| {});
-    rig.engine.handle(EngineCommand::SetMode(DriveMode::Dock));
-    for _ in 0..20 {
-        rig.engine.step();
-    }
+    dock_for(&mut rig.engine, 20);
     rig.set_fault(FrameFault::Blank);
     let (steps, events) = run_to_the_end(&mut rig);
     let last = steps.last().unwrap();

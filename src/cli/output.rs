@@ -1,6 +1,8 @@
 //! The JSON lines of `atrs locate` and `atrs track` (CONTRACT.md): field names and order fixed,
-//! extra diagnosis fields (`zncc`, `margin`, `contrast_dn` per fiducial) added.
+//! extra diagnosis fields (`zncc`, `margin`, `contrast_dn` per fiducial) and the not-found
+//! reason's stable `code` (CONTRACT.md "Reason codes") added.
 
+use crate::engine::Reason;
 use crate::geometry::Pose;
 use crate::vision::{FiducialObservation, Mode, Outcome};
 use serde::Serialize;
@@ -11,6 +13,8 @@ pub struct FrameLine<'a> {
     pub found: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub code: Option<&'static str>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pose: Option<Pose>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -27,6 +31,7 @@ impl<'a> FrameLine<'a> {
             frame,
             found: found.is_some(),
             reason: outcome.as_ref().err().map(ToString::to_string),
+            code: outcome.as_ref().err().map(Reason::code),
             pose: found.map(|f| f.pose),
             fiducials: found.map(|f| f.fiducials),
             mode,

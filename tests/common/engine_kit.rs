@@ -116,6 +116,16 @@ pub fn site_outside(calib: &Calibration, site: impl FnOnce(&mut SiteConfig)) -> 
     simulated_site(calib, Arc::new(Renderer::new(calib)), config)
 }
 
+/// Asks the engine to dock and steps it for `periods`.
+pub fn dock_for(engine: &mut Engine, periods: usize) {
+    engine.handle(atrs::engine::EngineCommand::SetMode(
+        atrs::engine::DriveMode::Dock,
+    ));
+    for _ in 0..periods {
+        engine.step();
+    }
+}
+
 /// A headless engine on the simulated site with its chair link recorded and its camera faulty
 /// on demand.
 pub struct Rig {
