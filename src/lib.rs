@@ -8,6 +8,7 @@ pub mod cli;
 pub mod control;
 pub mod engine;
 pub mod geometry;
+pub mod inputs;
 pub mod io;
 pub mod sim;
 pub mod sites;

@@ -6,7 +6,7 @@
 
 use atrs::calib::Calibration;
 use atrs::engine::links::StepTimer;
-use atrs::sim::simulate::{SimulationKit, SiteLinks, run_simulation, summarise};
+use atrs::sim::simulate::{SimulationKit, SiteLinks, run_simulation};
 use serde_json::Value;
 use std::process::Command;
 use std::sync::Arc;
@@ -47,10 +47,9 @@ fn study(kit: &SimulationKit, threads: usize) -> Value {
         .num_threads(threads)
         .build()
         .unwrap();
-    let runs =
+    let tally =
         pool.install(|| run_simulation(kit, SiteLinks::Simulated, TRIALS, SEED, &LUX, &|| {}));
-    let mut json =
-        serde_json::to_value(summarise(&runs, SiteLinks::Simulated, SEED, &LUX, 0.0)).unwrap();
+    let mut json = serde_json::to_value(tally.summary(SiteLinks::Simulated, SEED, 0.0)).unwrap();
     json.as_object_mut().unwrap().remove("elapsed_s");
     json
 }

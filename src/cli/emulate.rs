@@ -3,6 +3,7 @@
 //! so that the vehicle side can be run against them. Each prints what it is doing whenever that
 //! changes.
 
+use super::bounds;
 use crate::engine::links::LiftStatus;
 use crate::geometry::Pose;
 use crate::sim::chair_emulator::{ChairEmulator, EMULATOR_RATE_HZ};
@@ -30,8 +31,8 @@ pub struct EmulatorArgs {
     /// Baud rate (calib/hardware.json: 57600 for the chair's RF modem, 19200 for the lift).
     #[arg(long)]
     baud: Option<u32>,
-    /// Stop after this many seconds (default: run until killed).
-    #[arg(long)]
+    /// Stop after this many seconds, 0 to 604800 (default: run until killed).
+    #[arg(long, value_parser = bounds::emulator_seconds)]
     seconds: Option<f64>,
 }
 

@@ -6,6 +6,7 @@
 #![allow(clippy::print_stdout, clippy::print_stderr)]
 
 mod bench;
+mod bounds;
 mod cameras;
 mod emulate;
 mod montecarlo;

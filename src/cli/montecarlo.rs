@@ -1,7 +1,7 @@
 //! `atrs montecarlo`: the controller-only study (CONTRACT.md JSON with `--json`; the human table
 //! otherwise; progress on stderr).
 
-use super::CalibArg;
+use super::{CalibArg, bounds};
 use crate::sim::montecarlo::{
     ControllerKind, Gains, NoisePreset, Row, StartBox, StudyConfig, run_study, write_plots,
 };
@@ -17,7 +17,7 @@ pub struct MonteCarloArgs {
     #[command(flatten)]
     calib: CalibArg,
     /// Trials per gain set.
-    #[arg(long, default_value_t = 25_000)]
+    #[arg(long, default_value_t = 25_000, value_parser = bounds::montecarlo_trials)]
     trials: usize,
     /// Proportional gains: a comma list or start:stop:step.
     #[arg(long, default_value = "0.1:2.0:0.1", value_parser = parse_list)]
@@ -38,8 +38,8 @@ pub struct MonteCarloArgs {
     /// Start box X0:X1,Y0:Y1 in metres (default the paper's -2.3:-1.3,-0.5:0.5).
     #[arg(long, value_parser = parse_start_box, allow_hyphen_values = true)]
     start_box: Option<[f64; 4]>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads, 1 to 256 (default: all cores).
+    #[arg(long, value_parser = bounds::threads)]
     threads: Option<usize>,
     /// Print the CONTRACT.md JSON document on stdout (the table goes to stderr).
     #[arg(long)]
@@ -61,10 +61,20 @@ fn parse_list(text: &str) -> Result<GainList, String> {
             if step.is_nan() || step <= 0.0 || stop < start {
                 return Err(format!("`{text}`: need start <= stop and a positive step"));
             }
-            let count = ((stop - start) / step + 1e-9).floor() as usize + 1;
+            let count = ((stop - start) / step + 1e-9).floor() + 1.0;
+            if !count.is_finite() || count > bounds::MAX_GAINS as f64 {
+                return Err(format!(
+                    "`{text}` gives {count:.0} gains; at most {}",
+                    bounds::MAX_GAINS
+                ));
+            }
+            let count = count as usize;
             (0..count)
                 .map(|i| ((start + i as f64 * step) * 1e9).round() / 1e9)
                 .collect()
+        }
+        [_] if text.split(',').count() > bounds::MAX_GAINS => {
+            return Err(format!("`{text}`: at most {} gains", bounds::MAX_GAINS));
         }
         [_] => text.split(',').map(number).collect::<Result<Vec<_>, _>>()?,
         _ => return Err(format!("`{text}`: a comma list or start:stop:step")),
@@ -117,7 +127,14 @@ fn study_config(
             kp.len()
         ),
     };
-    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
+    let total = args.trials as f64 * kp.len() as f64;
+    anyhow::ensure!(
+        total <= bounds::MONTECARLO_TOTAL_TRIALS as f64,
+        "--trials {} for {} gains is {total:.0} trials; at most {} in one run",
+        args.trials,
+        kp.len(),
+        bounds::MONTECARLO_TOTAL_TRIALS
+    );
     let mut config = StudyConfig::paper(site);
     config.trials = args.trials;
     config.seed = args.seed;
@@ -160,7 +177,7 @@ fn table(rows: &[Row]) -> String {
     for row in rows {
         let f = &row.failures;
         text += &format!(
-            "{:<8} {:>5.2} {:>6.3} {:>8} {:>9.2}% {:>8.2}% - {:>6.2}% {:>8} {:>8} {:>8} {:>8} {:>9} {:>7.1}\n",
+            "{:<8} {:>5.2} {:>6.3} {:>8} {:>9.2}% {:>8.2}% - {:>6.2}% {:>8} {:>8} {:>8} {:>8} {:>9} {:>7}\n",
             format!("{:?}", row.controller).to_lowercase(),
             row.kp,
             row.kd,
@@ -174,6 +191,7 @@ fn table(rows: &[Row]) -> String {
             f.aborted,
             row.recoveries,
             row.mean_time_s
+                .map_or_else(|| "none".into(), |t| format!("{t:.1}"))
         );
     }
     text
@@ -184,7 +202,6 @@ pub fn run(args: &MonteCarloArgs) -> anyhow::Result<ExitCode> {
     let config = study_config(args, &calib.site)?;
     let mut pool = rayon::ThreadPoolBuilder::new().thread_name(|i| format!("montecarlo-{i}"));
     if let Some(threads) = args.threads {
-        anyhow::ensure!(threads > 0, "--threads must be at least 1");
         pool = pool.num_threads(threads);
     }
     let pool = pool.build().context("cannot start the worker threads")?;

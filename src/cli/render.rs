@@ -1,6 +1,6 @@
 //! `atrs render`: one frame of the simulated site to a PNG file.
 
-use super::{CalibArg, parse_numbers};
+use super::{CalibArg, bounds, parse_numbers};
 use crate::geometry::Pose;
 use crate::sim::render::{GroundRing, Motion, Occluder, Renderer, Scene, ShadowEdge};
 use anyhow::Context;
@@ -20,8 +20,8 @@ pub struct RenderArgs {
     /// Render the site with no chair.
     #[arg(long, conflicts_with = "pose")]
     no_chair: bool,
-    /// Illuminance, kilolux (5-95 daylight, below 2 dusk).
-    #[arg(long, default_value_t = 30.0)]
+    /// Illuminance, kilolux (5-95 daylight, below 2 dusk; 0 to 150).
+    #[arg(long, default_value_t = 30.0, value_parser = bounds::lux_klux)]
     lux: f64,
     /// Output PNG file.
     #[arg(long)]
@@ -29,23 +29,23 @@ pub struct RenderArgs {
     /// Sensor-noise seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Chair speed during the exposure (m/s), for motion blur.
-    #[arg(long, default_value_t = 0.0)]
+    /// Chair speed during the exposure (m/s, -2 to 2), for motion blur.
+    #[arg(long, default_value_t = 0.0, value_parser = bounds::speed_mps, allow_hyphen_values = true)]
     speed: f64,
-    /// Defocus blur radius, pixels.
-    #[arg(long, default_value_t = 0)]
-    defocus: usize,
-    /// JPEG quality (an MJPEG camera's artefacts).
-    #[arg(long)]
+    /// Defocus blur radius, pixels (0 to 20).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=20))]
+    defocus: u8,
+    /// JPEG quality (an MJPEG camera's artefacts), 1 to 100.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=100))]
     jpeg: Option<u8>,
     /// Vignetting strength, 0-1.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = bounds::fraction)]
     vignetting: f64,
-    /// Cover this fraction of the left fiducial with a strap.
-    #[arg(long)]
+    /// Cover this fraction (0-1) of the left fiducial with a strap.
+    #[arg(long, value_parser = bounds::fraction)]
     occlude: Option<f64>,
-    /// A shadow edge across the site at this world x (shade towards +x).
-    #[arg(long, allow_hyphen_values = true)]
+    /// A shadow edge across the site at this world x (shade towards +x), -20 to 20 m.
+    #[arg(long, allow_hyphen_values = true, value_parser = bounds::site_coordinate_m)]
     shadow_x: Option<f64>,
     /// A ring look-alike on the ground at X,Y.
     #[arg(long, value_parser = parse_numbers::<2>, value_name = "X,Y", allow_hyphen_values = true)]
@@ -67,7 +67,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
             turn_rate_radps: 0.0,
             exposure_s: EXPOSURE_S,
         }),
-        defocus_px: args.defocus,
+        defocus_px: usize::from(args.defocus),
         jpeg_quality: args.jpeg,
         vignetting: args.vignetting,
         occluder: args.occlude.map(|covered_fraction| Occluder {

@@ -1,10 +1,8 @@
 //! `atrs simulate`: closed-loop dockings with vision in the loop (CONTRACT.md JSON with
 //! `--json`; a table by light level otherwise; progress on stderr).
 
-use super::CalibArg;
-use crate::sim::simulate::{
-    SimulationKit, SimulationSummary, SiteLinks, run_simulation, summarise,
-};
+use super::{CalibArg, bounds};
+use crate::sim::simulate::{SimulationKit, SimulationSummary, SiteLinks, run_simulation};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::process::ExitCode;
@@ -14,16 +12,16 @@ use std::time::Instant;
 pub struct SimulateArgs {
     #[command(flatten)]
     calib: CalibArg,
-    /// Dockings to simulate.
-    #[arg(long, default_value_t = 100)]
+    /// Dockings to simulate, 1 to 1,000,000.
+    #[arg(long, default_value_t = 100, value_parser = bounds::simulate_trials)]
     trials: usize,
-    /// Light levels in kilolux, used in turn.
-    #[arg(long, default_value = "5,20,50,95", value_delimiter = ',')]
+    /// Light levels in kilolux (0 to 150), used in turn.
+    #[arg(long, default_value = "5,20,50,95", value_delimiter = ',', value_parser = bounds::lux_klux)]
     lux: Vec<f64>,
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads, 1 to 256 (default: all cores).
+    #[arg(long, value_parser = bounds::threads)]
     threads: Option<usize>,
     /// How the engine reaches the chair and the lift: the simulated site's in-process links, or
     /// the real serial links over pseudo-terminals to the chair and lift emulators (real time:
@@ -90,15 +88,10 @@ fn table(summary: &SimulationSummary) -> String {
 }
 
 pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
-    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
-    anyhow::ensure!(
-        !args.lux.is_empty() && args.lux.iter().all(|l| l.is_finite() && *l >= 0.0),
-        "--lux needs non-negative light levels"
-    );
+    anyhow::ensure!(!args.lux.is_empty(), "--lux needs at least one light level");
     let calib = args.calib.load()?;
     let mut pool = rayon::ThreadPoolBuilder::new().thread_name(|i| format!("simulate-{i}"));
     if let Some(threads) = args.threads {
-        anyhow::ensure!(threads > 0, "--threads must be at least 1");
         pool = pool.num_threads(threads);
     }
     let pool = pool.build().context("cannot start the worker threads")?;
@@ -109,14 +102,14 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} dockings {elapsed_precise}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let runs = pool.install(|| {
+    let tally = pool.install(|| {
         run_simulation(&kit, args.links, args.trials, args.seed, &args.lux, &|| {
             bar.inc(1)
         })
     });
     bar.finish_and_clear();
     let elapsed_s = start.elapsed().as_secs_f64();
-    let summary = summarise(&runs, args.links, args.seed, &args.lux, elapsed_s);
+    let summary = tally.summary(args.links, args.seed, elapsed_s);
     if args.json {
         eprint!("{}", table(&summary));
         println!("{}", serde_json::to_string(&summary)?);

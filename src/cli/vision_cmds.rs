@@ -34,17 +34,7 @@ pub struct TrackArgs {
 
 /// Reads an image as 8-bit gray and checks its size against the calibration.
 pub fn read_frame(path: &Path, width: u32, height: u32) -> anyhow::Result<GrayImage> {
-    let image =
-        image::open(path).with_context(|| format!("cannot read image {}", path.display()))?;
-    let frame = image.to_luma8();
-    anyhow::ensure!(
-        frame.width() == width && frame.height() == height,
-        "{} is {}x{}, the calibration says {width}x{height}",
-        path.display(),
-        frame.width(),
-        frame.height()
-    );
-    Ok(frame)
+    Ok(crate::io::image_file::read_gray(path, width, height)?)
 }
 
 fn file_name(path: &Path) -> String {

@@ -53,7 +53,7 @@ pub enum CaptureError {
     },
     /// An MJPEG frame did not decode.
     #[error("an MJPEG frame did not decode: {0}")]
-    Jpeg(#[from] image::ImageError),
+    Jpeg(image::ImageError),
 }
 
 /// The mode nearest the calibrated size (exact size first, then the smallest area difference),
@@ -97,7 +97,9 @@ pub fn to_gray(buffer: &[u8], mode: CaptureMode) -> Result<GrayImage, CaptureErr
             .collect(),
         PixelFormat::Mjpeg => {
             return Ok(
-                image::load_from_memory_with_format(buffer, image::ImageFormat::Jpeg)?.to_luma8(),
+                image::load_from_memory_with_format(buffer, image::ImageFormat::Jpeg)
+                    .map_err(CaptureError::Jpeg)?
+                    .to_luma8(),
             );
         }
     };

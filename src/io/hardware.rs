@@ -2,7 +2,7 @@
 //! the chair's and the lift's serial ports, baud rates, timeouts). Validated on load; errors
 //! name the file and the field (the same checker as the calibration files).
 
-use crate::calib::{CalibError, Checker, read_json};
+use crate::calib::{CalibError, Checker, parse_json, read_json};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -13,6 +13,13 @@ const CHAIR_FIELDS: [&str; 3] = ["chair.port", "chair.baud", "chair.timeout_s"];
 const LIFT_FIELDS: [&str; 3] = ["lift.port", "lift.baud", "lift.timeout_s"];
 /// Timeouts above this would let the chair run blind too long, seconds.
 const MAX_TIMEOUT_S: f64 = 2.0;
+/// The camera's frame rate range, frames per second.
+const MIN_FPS: f64 = 1.0;
+const MAX_FPS: f64 = 240.0;
+/// The longest manual exposure, microseconds (one second).
+const MAX_EXPOSURE_US: f64 = 1e6;
+/// The largest manual gain in the camera's units.
+const MAX_GAIN: i64 = 1_000_000;
 
 /// The camera's device and the mode the vision wants.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -51,16 +58,31 @@ impl HardwareConfig {
     /// Loads and validates a `hardware.json`.
     pub fn load(path: &Path) -> Result<Self, CalibError> {
         let config: Self = read_json(path)?;
+        config.validate(path)
+    }
+
+    /// Parses and validates the bytes of a `hardware.json` read from `path` (named in errors).
+    pub fn parse(path: &Path, bytes: &[u8]) -> Result<Self, CalibError> {
+        let config: Self = parse_json(path, bytes)?;
+        config.validate(path)
+    }
+
+    fn validate(self, path: &Path) -> Result<Self, CalibError> {
+        let config = self;
         let check = Checker { path };
         if config.camera.device.trim().is_empty() {
             return Err(check.fail("camera.device", "is empty"));
         }
-        check.positive("camera.fps", config.camera.fps)?;
+        check.within("camera.fps", config.camera.fps, MIN_FPS..=MAX_FPS)?;
         if let Some(exposure_us) = config.camera.exposure_us {
-            check.positive("camera.exposure_us", exposure_us)?;
+            check.within("camera.exposure_us", exposure_us, 1.0..=MAX_EXPOSURE_US)?;
         }
-        if config.camera.gain.is_some_and(|gain| gain < 0) {
-            return Err(check.fail("camera.gain", "must not be negative"));
+        if config
+            .camera
+            .gain
+            .is_some_and(|gain| !(0..=MAX_GAIN).contains(&gain))
+        {
+            return Err(check.fail("camera.gain", format!("must be 0 to {MAX_GAIN}")));
         }
         for ([port, baud, timeout], link) in
             [(CHAIR_FIELDS, &config.chair), (LIFT_FIELDS, &config.lift)]

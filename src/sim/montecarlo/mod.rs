@@ -168,8 +168,8 @@ pub struct Row {
     pub failures: Failures,
     /// Trials in which the hybrid supervisor ran its recovery mode.
     pub recoveries: usize,
-    /// Mean simulated time of the successful trials, seconds.
-    pub mean_time_s: f64,
+    /// Mean simulated time of the successful trials, seconds (`null` without one).
+    pub mean_time_s: Option<f64>,
 }
 
 /// The Wilson score interval at 95 % for `successes` of `trials`.
@@ -259,7 +259,8 @@ pub fn run_study(config: &StudyConfig, progress: &(dyn Fn(usize) + Sync)) -> Vec
                 ci95: wilson_interval(tally.successes, config.trials),
                 failures: tally.failures,
                 recoveries: tally.recoveries,
-                mean_time_s: tally.success_time_s / tally.successes.max(1) as f64,
+                mean_time_s: (tally.successes > 0)
+                    .then(|| tally.success_time_s / tally.successes as f64),
             }
         })
         .collect()

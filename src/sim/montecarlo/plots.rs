@@ -30,18 +30,16 @@ pub enum PlotError {
         message: String,
     },
     /// The PNG could not be written.
-    #[error("writing {}: {source}", path.display())]
+    #[error("writing {}: {cause}", path.display())]
     Save {
         path: std::path::PathBuf,
-        #[source]
-        source: image::ImageError,
+        cause: image::ImageError,
     },
     /// The output folder could not be created.
-    #[error("creating {}: {source}", path.display())]
+    #[error("creating {}: {cause}", path.display())]
     Folder {
         path: std::path::PathBuf,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }
 
@@ -49,9 +47,9 @@ pub enum PlotError {
 pub fn write_plots(config: &StudyConfig, rows: &[Row], dir: &Path) -> Result<(), PlotError> {
     plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
         .map_err(|_| PlotError::Font)?;
-    std::fs::create_dir_all(dir).map_err(|source| PlotError::Folder {
+    std::fs::create_dir_all(dir).map_err(|cause| PlotError::Folder {
         path: dir.to_path_buf(),
-        source,
+        cause,
     })?;
     let Some(row) = (0..rows.len()).min_by(|a, b| {
         (rows[*a].kp - PAPER_KP)
@@ -108,7 +106,7 @@ fn figure(
         })?;
     image
         .save(&path)
-        .map_err(|source| PlotError::Save { path, source })
+        .map_err(|cause| PlotError::Save { path, cause })
 }
 
 fn reliability_figure(area: &Area, rows: &[Row]) -> DrawResult {

@@ -54,7 +54,7 @@ const SKY_ALBEDO: f32 = 1.0;
 pub enum RenderError {
     /// The JPEG stage failed to encode or decode.
     #[error("JPEG round trip failed: {0}")]
-    Jpeg(#[from] image::ImageError),
+    Jpeg(image::ImageError),
 }
 
 /// A renderer for one calibration.
@@ -197,7 +197,7 @@ impl Renderer {
             image::imageops::replace(&mut frame, &patch, rect.u0 as i64, rect.v0 as i64);
         }
         Ok(match scene.jpeg_quality {
-            Some(quality) => sensor::jpeg_round_trip(&frame, quality)?,
+            Some(quality) => sensor::jpeg_round_trip(&frame, quality).map_err(RenderError::Jpeg)?,
             None => frame,
         })
     }

@@ -10,7 +10,7 @@
 
 mod summary;
 
-pub use summary::{LuxRow, RetryTotals, SimulationSummary, StepTiming, summarise};
+pub use summary::{LuxRow, RetryTotals, SimulationSummary, StepTiming, Tally, summarise};
 
 use super::emulated::{EmulatedConfig, emulated_site};
 use super::render::Renderer;
@@ -259,7 +259,12 @@ fn drive_docking(mut engine: Engine, period_s: f64, lux_klux: f64, start: Pose) 
     run
 }
 
-/// Runs `trials` dockings, light levels taken in turn from `lux_list`, on the current rayon pool.
+/// Dockings run in parallel before they are tallied: what a study holds at once.
+const TRIALS_PER_BATCH: usize = 256;
+
+/// Runs `trials` dockings, light levels taken in turn from `lux_list`, on the current rayon
+/// pool, and tallies them in trial order, a batch at a time (the tally is the same whatever the
+/// thread count, and a long study holds one batch of runs at most).
 pub fn run_simulation(
     kit: &SimulationKit,
     links: SiteLinks,
@@ -267,13 +272,19 @@ pub fn run_simulation(
     seed: u64,
     lux_list: &[f64],
     progress: &(dyn Fn() + Sync),
-) -> Vec<DockingRun> {
-    (0..trials)
-        .into_par_iter()
-        .map(|index| {
-            let run = run_docking(kit, links, seed, index, lux_list[index % lux_list.len()]);
-            progress();
-            run
-        })
-        .collect()
+) -> Tally {
+    let mut tally = Tally::new(lux_list);
+    for start in (0..trials).step_by(TRIALS_PER_BATCH) {
+        let batch: Vec<DockingRun> = (start..trials.min(start + TRIALS_PER_BATCH))
+            .into_par_iter()
+            .map(|index| {
+                let lux_klux = lux_list[index % lux_list.len()];
+                let run = run_docking(kit, links, seed, index, lux_klux);
+                progress();
+                run
+            })
+            .collect();
+        batch.iter().for_each(|run| tally.add(run));
+    }
+    tally
 }

@@ -4,30 +4,64 @@
 //! Files are parsed into raw serde structs and then validated field by field, so that every error
 //! names the file and the field and no malformed calibration ever reaches the vision code.
 
+mod sanity;
+
+pub use sanity::check_geometry;
+
 use crate::geometry::Pose;
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 /// How far `R R^T` may be from the identity, element-wise, for a rotation to be accepted.
 const ROTATION_ORTHONORMALITY_TOLERANCE: f64 = 1e-6;
+/// Calibration and hardware files are small; a larger one is not one of them, bytes.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
 
-/// Errors from reading or validating a calibration file.
+/// The documented range of every calibration value (README, "Calibration files"). They bound
+/// the work sized from the calibration, the virtual views' tables above all, to well under a
+/// gigabyte, and they refuse values no real site has.
+pub mod limits {
+    /// Image width and height, pixels (a 4K sensor fits).
+    pub const IMAGE_SIDE_PX: std::ops::RangeInclusive<u32> = 16..=4096;
+    /// Focal lengths, pixels.
+    pub const FOCAL_PX: std::ops::RangeInclusive<f64> = 10.0..=100_000.0;
+    /// Each distortion coefficient, in absolute value.
+    pub const DISTORTION_TERM: f64 = 100.0;
+    /// Distance of the world origin from the camera, metres.
+    pub const CAMERA_DISTANCE_M: f64 = 20.0;
+    /// Height of the fiducial plane, metres.
+    pub const FIDUCIAL_HEIGHT_M: std::ops::RangeInclusive<f64> = 0.05..=2.5;
+    /// Distance of a fiducial from the chair's axle centre, metres (a chair, not a bus).
+    pub const FIDUCIAL_REACH_M: f64 = 1.0;
+    /// Ring radii, metres.
+    pub const RING_RADIUS_M: std::ops::RangeInclusive<f64> = 0.003..=0.15;
+    /// Printed rings at most.
+    pub const RINGS: usize = 16;
+    /// Distance of the handoff pose from the dock, metres.
+    pub const HANDOFF_DISTANCE_M: f64 = 5.0;
+    /// Half-widths of the handoff box in x and y, metres.
+    pub const HANDOFF_HALF_WIDTH_M: f64 = 1.0;
+    /// Lateral dock tolerance, metres.
+    pub const DOCK_TOLERANCE_Y_M: f64 = 0.5;
+}
+
+/// Errors from reading or validating a calibration file. Each says its cause in its own text
+/// (and so has no `source()`), so that an error chain says it once.
 #[derive(Debug, thiserror::Error)]
 pub enum CalibError {
-    /// The file could not be read at all (missing, permissions).
-    #[error("cannot read {}: {source}", path.display())]
+    /// The file could not be read at all (missing, permissions, too large).
+    #[error("cannot read {}: {cause}", path.display())]
     Read {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The file is not valid JSON or lacks a field or has one of the wrong type.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Parse {
         path: PathBuf,
-        #[source]
-        source: serde_json::Error,
+        cause: serde_json::Error,
     },
     /// A field parsed but its value is not acceptable.
     #[error("{}: field `{field}` {problem}", path.display())]
@@ -101,12 +135,14 @@ pub struct Calibration {
 }
 
 impl Calibration {
-    /// Loads and validates `DIR/camera.json` and `DIR/site.json`.
+    /// Loads and validates `DIR/camera.json` and `DIR/site.json`, each on its own and then
+    /// together: the camera must see the handoff area and the dock from above, with rings of a
+    /// size it can resolve ([`sanity`]).
     pub fn load(dir: &Path) -> Result<Self, CalibError> {
-        Ok(Self {
-            camera: CameraCalib::load(&dir.join("camera.json"))?,
-            site: SiteCalib::load(&dir.join("site.json"))?,
-        })
+        let camera_path = dir.join("camera.json");
+        let camera = CameraCalib::load(&camera_path)?;
+        let site = SiteCalib::load(&dir.join("site.json"))?;
+        check_geometry(camera, site, &camera_path)
     }
 
     /// The nominal calibration committed in the repository's `calib/` directory.
@@ -144,14 +180,36 @@ struct RawSite {
     dock_tolerance: DockTolerance,
 }
 
+/// Reads a file of at most `max_bytes` (a device or a huge file is refused, not read on).
+pub fn read_limited(path: &Path, max_bytes: u64) -> std::io::Result<Vec<u8>> {
+    let file = std::fs::File::open(path)?;
+    let mut bytes = Vec::new();
+    file.take(max_bytes + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("larger than {max_bytes} bytes"),
+        ));
+    }
+    Ok(bytes)
+}
+
 pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, CalibError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CalibError::Read {
+    let bytes = read_limited(path, MAX_FILE_BYTES).map_err(|cause| CalibError::Read {
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
-    serde_json::from_str(&text).map_err(|source| CalibError::Parse {
+    parse_json(path, &bytes)
+}
+
+/// Parses JSON read from `path` (named in the error).
+pub(crate) fn parse_json<T: for<'de> Deserialize<'de>>(
+    path: &Path,
+    bytes: &[u8],
+) -> Result<T, CalibError> {
+    serde_json::from_slice(bytes).map_err(|cause| CalibError::Parse {
         path: path.to_path_buf(),
-        source,
+        cause,
     })
 }
 
@@ -184,6 +242,27 @@ impl Checker<'_> {
         }
     }
 
+    /// `value` finite and within `range` (the field's documented range).
+    pub(crate) fn within(
+        &self,
+        field: &'static str,
+        value: f64,
+        range: std::ops::RangeInclusive<f64>,
+    ) -> Result<(), CalibError> {
+        self.finite(field, &[value])?;
+        match range.contains(&value) {
+            true => Ok(()),
+            false => Err(self.fail(
+                field,
+                format!(
+                    "is {value}, outside its range {} to {}",
+                    range.start(),
+                    range.end()
+                ),
+            )),
+        }
+    }
+
     fn array<const N: usize>(
         &self,
         field: &'static str,
@@ -202,21 +281,53 @@ impl Checker<'_> {
 impl CameraCalib {
     /// Loads and validates a `camera.json`.
     pub fn load(path: &Path) -> Result<Self, CalibError> {
-        let raw: RawCamera = read_json(path)?;
+        let bytes = read_limited(path, MAX_FILE_BYTES).map_err(|cause| CalibError::Read {
+            path: path.to_path_buf(),
+            cause,
+        })?;
+        Self::parse(path, &bytes)
+    }
+
+    /// Parses and validates the bytes of a `camera.json` read from `path` (named in errors).
+    pub fn parse(path: &Path, bytes: &[u8]) -> Result<Self, CalibError> {
+        let raw: RawCamera = parse_json(path, bytes)?;
         let check = Checker { path };
-        if raw.image_width == 0 || raw.image_height == 0 {
-            return Err(check.fail("image_width/image_height", "must be non-zero"));
+        for (field, side) in [
+            ("image_width", raw.image_width),
+            ("image_height", raw.image_height),
+        ] {
+            if !limits::IMAGE_SIDE_PX.contains(&side) {
+                let (low, high) = (limits::IMAGE_SIDE_PX.start(), limits::IMAGE_SIDE_PX.end());
+                return Err(check.fail(field, format!("is {side} px, outside {low} to {high}")));
+            }
         }
-        check.positive("fx", raw.fx)?;
-        check.positive("fy", raw.fy)?;
-        check.finite("cx", &[raw.cx])?;
-        check.finite("cy", &[raw.cy])?;
+        check.within("fx", raw.fx, limits::FOCAL_PX)?;
+        check.within("fy", raw.fy, limits::FOCAL_PX)?;
+        // The principal point lies on the sensor (OpenCV's pixel-centre convention).
+        check.within("cx", raw.cx, -0.5..=f64::from(raw.image_width) - 0.5)?;
+        check.within("cy", raw.cy, -0.5..=f64::from(raw.image_height) - 0.5)?;
         let dist = check.array::<5>("dist", &raw.dist)?;
+        if let Some(term) = dist.iter().find(|k| k.abs() > limits::DISTORTION_TERM) {
+            return Err(check.fail(
+                "dist",
+                format!("holds {term}, beyond +-{}", limits::DISTORTION_TERM),
+            ));
+        }
         let rotation = parse_rotation(&check, &raw.world_to_camera.rotation)?;
         let translation = check.array::<3>(
             "world_to_camera.translation",
             &raw.world_to_camera.translation,
         )?;
+        let distance_m = Vector3::from(translation).norm();
+        if distance_m > limits::CAMERA_DISTANCE_M {
+            return Err(check.fail(
+                "world_to_camera.translation",
+                format!(
+                    "puts the world origin {distance_m:.1} m from the camera (at most {} m)",
+                    limits::CAMERA_DISTANCE_M
+                ),
+            ));
+        }
         Ok(Self {
             image_width: raw.image_width,
             image_height: raw.image_height,
@@ -257,18 +368,64 @@ fn parse_rotation(check: &Checker, rows: &[Vec<f64>]) -> Result<Matrix3<f64>, Ca
 impl SiteCalib {
     /// Loads and validates a `site.json`.
     pub fn load(path: &Path) -> Result<Self, CalibError> {
-        let raw: RawSite = read_json(path)?;
+        let bytes = read_limited(path, MAX_FILE_BYTES).map_err(|cause| CalibError::Read {
+            path: path.to_path_buf(),
+            cause,
+        })?;
+        Self::parse(path, &bytes)
+    }
+
+    /// Parses and validates the bytes of a `site.json` read from `path` (named in errors).
+    pub fn parse(path: &Path, bytes: &[u8]) -> Result<Self, CalibError> {
+        let raw: RawSite = parse_json(path, bytes)?;
         let check = Checker { path };
-        check.positive("fiducial_height_m", raw.fiducial_height_m)?;
-        let fiducials = parse_fiducials(&check, &raw.fiducials_chair_m)?;
+        check.within(
+            "fiducial_height_m",
+            raw.fiducial_height_m,
+            limits::FIDUCIAL_HEIGHT_M,
+        )?;
         check_rings(&check, &raw.fiducial_rings)?;
-        let [hx, hy, ht] = check.array::<3>("handoff_pose", &raw.handoff_pose)?;
-        let tolerance = check.array::<3>("handoff_tolerance", &raw.handoff_tolerance)?;
-        if tolerance.iter().any(|t| *t < 0.0) {
-            return Err(check.fail("handoff_tolerance", "must be non-negative"));
+        let fiducials = parse_fiducials(&check, &raw.fiducials_chair_m)?;
+        let outer_radius_m = raw.fiducial_rings[0].radius_m;
+        let [a, b] = fiducials;
+        if (a[0] - b[0]).hypot(a[1] - b[1]) < 2.0 * outer_radius_m {
+            return Err(check.fail("fiducials_chair_m", "the two fiducials overlap"));
         }
-        check.positive("dock_tolerance.y_m", raw.dock_tolerance.y_m)?;
-        check.positive("dock_tolerance.theta_rad", raw.dock_tolerance.theta_rad)?;
+        let [hx, hy, ht] = check.array::<3>("handoff_pose", &raw.handoff_pose)?;
+        if hx.hypot(hy) > limits::HANDOFF_DISTANCE_M {
+            return Err(check.fail(
+                "handoff_pose",
+                format!(
+                    "is {:.1} m from the dock (at most {} m)",
+                    hx.hypot(hy),
+                    limits::HANDOFF_DISTANCE_M
+                ),
+            ));
+        }
+        check.within(
+            "handoff_pose",
+            ht,
+            -std::f64::consts::PI..=std::f64::consts::PI,
+        )?;
+        let tolerance = check.array::<3>("handoff_tolerance", &raw.handoff_tolerance)?;
+        let half_width = 0.0..=limits::HANDOFF_HALF_WIDTH_M;
+        check.within("handoff_tolerance", tolerance[0], half_width.clone())?;
+        check.within("handoff_tolerance", tolerance[1], half_width)?;
+        check.within(
+            "handoff_tolerance",
+            tolerance[2],
+            0.0..=std::f64::consts::PI,
+        )?;
+        check.within(
+            "dock_tolerance.y_m",
+            raw.dock_tolerance.y_m,
+            f64::MIN_POSITIVE..=limits::DOCK_TOLERANCE_Y_M,
+        )?;
+        check.within(
+            "dock_tolerance.theta_rad",
+            raw.dock_tolerance.theta_rad,
+            f64::MIN_POSITIVE..=std::f64::consts::FRAC_PI_2,
+        )?;
         Ok(Self {
             fiducial_height_m: raw.fiducial_height_m,
             fiducials_chair_m: fiducials,
@@ -290,19 +447,36 @@ fn parse_fiducials(check: &Checker, rows: &[Vec<f64>]) -> Result<[[f64; 2]; 2], 
     }
     let first = check.array::<2>(FIELD, &rows[0])?;
     let second = check.array::<2>(FIELD, &rows[1])?;
-    if (first[0] - second[0]).hypot(first[1] - second[1]) <= 0.0 {
-        return Err(check.fail(FIELD, "the two fiducials coincide"));
+    if let Some(far) = [first, second]
+        .iter()
+        .find(|p| p[0].hypot(p[1]) > limits::FIDUCIAL_REACH_M)
+    {
+        return Err(check.fail(
+            FIELD,
+            format!(
+                "puts a fiducial {:.2} m from the axle centre (at most {} m)",
+                far[0].hypot(far[1]),
+                limits::FIDUCIAL_REACH_M
+            ),
+        ));
     }
     Ok([first, second])
 }
 
 fn check_rings(check: &Checker, rings: &[Ring]) -> Result<(), CalibError> {
     const FIELD: &str = "fiducial_rings";
-    if rings.is_empty() {
-        return Err(check.fail(FIELD, "is empty"));
+    if rings.is_empty() || rings.len() > limits::RINGS {
+        return Err(check.fail(
+            FIELD,
+            format!(
+                "must hold 1 to {} rings, got {}",
+                limits::RINGS,
+                rings.len()
+            ),
+        ));
     }
     for ring in rings {
-        check.positive(FIELD, ring.radius_m)?;
+        check.within(FIELD, ring.radius_m, limits::RING_RADIUS_M)?;
         if !(0.0..=1.0).contains(&ring.gray) {
             return Err(check.fail(FIELD, format!("gray must be in [0, 1], got {}", ring.gray)));
         }
@@ -318,88 +492,4 @@ fn check_rings(check: &Checker, rings: &[Ring]) -> Result<(), CalibError> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn write_temp(name: &str, text: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("atrs-calib-{}-{name}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join(name);
-        std::fs::write(&path, text).unwrap();
-        path
-    }
-
-    fn nominal_camera_text() -> String {
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/camera.json"))
-            .unwrap()
-    }
-
-    #[test]
-    fn nominal_calibration_matches_the_specified_camera_placement() {
-        let calib = Calibration::nominal().unwrap();
-        let cam = &calib.camera;
-        let centre =
-            -cam.camera_from_world_rotation.transpose() * cam.camera_from_world_translation;
-        assert!((centre - Vector3::new(0.6, 0.0, 1.83)).norm() < 1e-9);
-        let optical_axis = cam.camera_from_world_rotation.row(2).transpose();
-        let pitch_from_down = optical_axis.dot(&Vector3::new(0.0, 0.0, -1.0)).acos();
-        assert!((pitch_from_down.to_degrees() - 50.0).abs() < 1e-6);
-        assert!(optical_axis.x < 0.0, "the camera looks towards -x");
-        let image_right = cam.camera_from_world_rotation.row(0).transpose();
-        assert!((image_right - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-9);
-        assert_eq!(calib.site.handoff_pose, Pose::new(-1.8, 0.0, 0.0));
-    }
-
-    #[test]
-    fn a_non_orthonormal_rotation_is_rejected_naming_the_field() {
-        let text = nominal_camera_text().replacen("0.642787609687", "0.9", 1);
-        let err = CameraCalib::load(&write_temp("camera.json", &text)).unwrap_err();
-        let message = err.to_string();
-        assert!(message.contains("world_to_camera.rotation"), "{message}");
-        assert!(message.contains("camera.json"), "{message}");
-    }
-
-    #[test]
-    fn four_distortion_terms_are_rejected() {
-        let text = nominal_camera_text()
-            .replacen("-0.01\n", "\n", 1)
-            .replacen("-0.0003,", "-0.0003", 1);
-        let err = CameraCalib::load(&write_temp("camera4.json", &text)).unwrap_err();
-        assert!(
-            err.to_string().contains("`dist` must have 5 entries"),
-            "{err}"
-        );
-    }
-
-    #[test]
-    fn a_missing_field_is_reported_with_the_file() {
-        let text = nominal_camera_text().replacen("\"fx\": 560.0,", "", 1);
-        let err = CameraCalib::load(&write_temp("camera-nofx.json", &text)).unwrap_err();
-        let message = err.to_string();
-        assert!(message.contains("missing field `fx`") && message.contains("camera-nofx.json"));
-    }
-
-    #[test]
-    fn negative_focal_length_is_rejected() {
-        let text = nominal_camera_text().replacen("\"fy\": 560.0", "\"fy\": -560.0", 1);
-        let err = CameraCalib::load(&write_temp("camera-fy.json", &text)).unwrap_err();
-        assert!(err.to_string().contains("`fy` must be positive"), "{err}");
-    }
-
-    #[test]
-    fn rings_that_do_not_decrease_are_rejected() {
-        let text = r#"{"fiducial_height_m": 0.75, "fiducials_chair_m": [[0.1, 0.3], [0.1, -0.3]],
-          "fiducial_rings": [{"radius_m": 0.02, "gray": 0.0}, {"radius_m": 0.03, "gray": 0.6}],
-          "handoff_pose": [-1.8, 0, 0], "handoff_tolerance": [0.5, 0.5, 0.5],
-          "dock_tolerance": {"y_m": 0.04, "theta_rad": 0.26}}"#;
-        let err = SiteCalib::load(&write_temp("site.json", text)).unwrap_err();
-        assert!(err.to_string().contains("strictly decreasing"), "{err}");
-    }
-
-    #[test]
-    fn a_missing_file_is_a_read_error_naming_it() {
-        let err = Calibration::load(Path::new("/nonexistent/calib")).unwrap_err();
-        assert!(matches!(err, CalibError::Read { .. }));
-        assert!(err.to_string().contains("/nonexistent/calib/camera.json"));
-    }
-}
+mod tests;

@@ -1,0 +1,129 @@
+//! The documented range of every numeric flag (README, "Flags and their ranges"), enforced
+//! where the value enters: clap calls these parsers, so NaN, infinity and values that would
+//! size work beyond reason (a billion trials, ten thousand threads, a gain list of 10^18
+//! entries) are refused with the flag's range before anything is allocated.
+
+use std::ops::RangeInclusive;
+
+/// Dockings `atrs simulate` may run in one invocation (a docking is ~0.3 s of CPU: a million
+/// is about 80 CPU-hours; bigger studies are sharded).
+pub const SIMULATE_TRIALS: RangeInclusive<u64> = 1..=1_000_000;
+/// Trials per gain of `atrs montecarlo`.
+pub const MONTECARLO_TRIALS: RangeInclusive<u64> = 1..=10_000_000;
+/// Trials over all gains of one `atrs montecarlo` run (about an hour on two cores).
+pub const MONTECARLO_TOTAL_TRIALS: u64 = 1_000_000_000;
+/// Worker threads.
+pub const THREADS: RangeInclusive<u64> = 1..=256;
+/// Gains in a `--kp` or `--kd` list.
+pub const MAX_GAINS: usize = 1000;
+/// Illuminance, kilolux (full sun is about 100).
+pub const LUX_KLUX: RangeInclusive<f64> = 0.0..=150.0;
+/// Chair speed for motion blur, m/s (the chair's own limit is 0.3).
+pub const SPEED_MPS: RangeInclusive<f64> = -2.0..=2.0;
+/// A world coordinate on the site, metres.
+pub const SITE_COORDINATE_M: RangeInclusive<f64> = -20.0..=20.0;
+/// A fraction, such as vignetting strength or the share of a ring covered.
+pub const FRACTION: RangeInclusive<f64> = 0.0..=1.0;
+/// How long an emulator runs, seconds (a week).
+pub const EMULATOR_SECONDS: RangeInclusive<f64> = 0.0..=604_800.0;
+
+/// Parses a number and checks it is finite and within `range`.
+pub fn number_in(text: &str, range: RangeInclusive<f64>) -> Result<f64, String> {
+    let value: f64 = text
+        .trim()
+        .parse()
+        .map_err(|e| format!("`{text}` is not a number ({e})"))?;
+    if !value.is_finite() || !range.contains(&value) {
+        return Err(format!(
+            "`{text}` is outside {} to {}",
+            range.start(),
+            range.end()
+        ));
+    }
+    Ok(value)
+}
+
+/// Parses a whole number within `range`.
+pub fn count_in(text: &str, range: RangeInclusive<u64>) -> Result<usize, String> {
+    let value: u64 = text
+        .trim()
+        .parse()
+        .map_err(|e| format!("`{text}` is not a whole number ({e})"))?;
+    if !range.contains(&value) {
+        return Err(format!(
+            "`{text}` is outside {} to {}",
+            range.start(),
+            range.end()
+        ));
+    }
+    usize::try_from(value).map_err(|_| format!("`{text}` is too large for this machine"))
+}
+
+/// `--lux` of `render`: kilolux.
+pub fn lux_klux(text: &str) -> Result<f64, String> {
+    number_in(text, LUX_KLUX)
+}
+
+/// `--speed`: m/s.
+pub fn speed_mps(text: &str) -> Result<f64, String> {
+    number_in(text, SPEED_MPS)
+}
+
+/// A world coordinate such as `--shadow-x`: metres.
+pub fn site_coordinate_m(text: &str) -> Result<f64, String> {
+    number_in(text, SITE_COORDINATE_M)
+}
+
+/// `--vignetting`, `--occlude`: a fraction.
+pub fn fraction(text: &str) -> Result<f64, String> {
+    number_in(text, FRACTION)
+}
+
+/// `--seconds` of the emulators.
+pub fn emulator_seconds(text: &str) -> Result<f64, String> {
+    number_in(text, EMULATOR_SECONDS)
+}
+
+/// `--trials` of `simulate`.
+pub fn simulate_trials(text: &str) -> Result<usize, String> {
+    count_in(text, SIMULATE_TRIALS)
+}
+
+/// `--trials` of `montecarlo`.
+pub fn montecarlo_trials(text: &str) -> Result<usize, String> {
+    count_in(text, MONTECARLO_TRIALS)
+}
+
+/// `--threads`.
+pub fn threads(text: &str) -> Result<usize, String> {
+    count_in(text, THREADS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nan_infinity_and_out_of_range_values_are_refused_with_the_range() {
+        for bad in ["nan", "NaN", "inf", "-inf", "1e300", "-0.1"] {
+            let error = lux_klux(bad).unwrap_err();
+            assert!(error.contains(bad), "{error}");
+        }
+        assert!(lux_klux("200").unwrap_err().contains("0 to 150"));
+        assert_eq!(lux_klux("5"), Ok(5.0));
+    }
+
+    #[test]
+    fn counts_are_bounded_before_anything_is_sized_by_them() {
+        assert!(
+            simulate_trials("1000000000")
+                .unwrap_err()
+                .contains("1 to 1000000")
+        );
+        assert!(montecarlo_trials("18446744073709551615").is_err());
+        assert!(threads("10000").unwrap_err().contains("1 to 256"));
+        assert!(threads("0").is_err());
+        assert!(threads("-3").is_err());
+        assert_eq!(threads("2"), Ok(2));
+    }
+}
