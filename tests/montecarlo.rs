@@ -148,10 +148,10 @@ fn bad_flags_are_clear_errors() {
             vec!["--kp", "0.5,1", "--kd", "1,2,3"],
             "--kd has 3 values for 2 kp values",
         ),
-        (vec!["--threads", "0"], "--threads must be at least 1"),
+        (vec!["--threads", "0"], "`0` is outside 1 to 256"),
         (vec!["--latency", "9"], "9"),
         (vec!["--start-box", "-1,-2,0,1"], "X0 <= X1"),
-        (vec!["--trials", "0"], "--trials must be at least 1"),
+        (vec!["--trials", "0"], "`0` is outside 1 to 10000000"),
     ] {
         let mut full = vec!["montecarlo"];
         full.extend(args.iter());

@@ -13,10 +13,10 @@ pub struct BenchArgs {
     #[command(flatten)]
     calib: CalibArg,
     /// Frames to render and localise (random handoff poses, 5-95 kLux).
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = super::bounds::bench_frames)]
     frames: usize,
     /// Times each frame is processed; the least time is kept (a busy machine only adds time).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = super::bounds::bench_repeats)]
     repeat: usize,
     /// Seed of the poses and the noise.
     #[arg(long, default_value_t = 1)]
@@ -27,11 +27,11 @@ pub struct BenchArgs {
     save: Option<std::path::PathBuf>,
 }
 
-/// Median and worst of a set of timings, milliseconds.
-fn summary(mut ms: Vec<f64>) -> (f64, f64) {
+/// Median and worst of a set of timings, as text ("none" when there are none), milliseconds.
+fn summary(mut ms: Vec<f64>) -> (String, String) {
     ms.sort_by(f64::total_cmp);
-    let median = ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN);
-    (median, ms.last().copied().unwrap_or(f64::NAN))
+    let text = |value: Option<&f64>| value.map_or_else(|| "none".into(), |v| format!("{v:.3}"));
+    (text(ms.get(ms.len() / 2)), text(ms.last()))
 }
 
 /// The least time of each frame over the runs, for the frames tracked in at least one run;
@@ -120,11 +120,11 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         args.repeat.max(1)
     );
     println!(
-        "locate: {locate_median:.3} ms median, {locate_worst:.3} ms worst over {} frames ({found} found)",
+        "locate: {locate_median} ms median, {locate_worst} ms worst over {} frames ({found} found)",
         args.frames
     );
     println!(
-        "track:  {track_median:.3} ms median, {track_worst:.3} ms worst per tracked frame ({} tracked of {})",
+        "track:  {track_median} ms median, {track_worst} ms worst per tracked frame ({} tracked of {})",
         tracked / args.repeat.max(1),
         frames.len()
     );

@@ -22,6 +22,11 @@ pub const LUX_KLUX: RangeInclusive<f64> = 0.0..=150.0;
 pub const SPEED_MPS: RangeInclusive<f64> = -2.0..=2.0;
 /// A world coordinate on the site, metres.
 pub const SITE_COORDINATE_M: RangeInclusive<f64> = -20.0..=20.0;
+/// A heading, in absolute value, radians (two turns).
+pub const HEADING_RAD: f64 = 4.0 * std::f64::consts::PI;
+/// Frames `atrs bench` renders, and times it processes each.
+pub const BENCH_FRAMES: RangeInclusive<u64> = 1..=1000;
+pub const BENCH_REPEATS: RangeInclusive<u64> = 1..=100;
 /// A fraction, such as vignetting strength or the share of a ring covered.
 pub const FRACTION: RangeInclusive<f64> = 0.0..=1.0;
 /// How long an emulator runs, seconds (a week).
@@ -82,6 +87,46 @@ pub fn fraction(text: &str) -> Result<f64, String> {
 /// `--seconds` of the emulators.
 pub fn emulator_seconds(text: &str) -> Result<f64, String> {
     number_in(text, EMULATOR_SECONDS)
+}
+
+/// A point on the site, `X,Y` in metres (`--near`, `--ring`).
+pub fn site_point(text: &str) -> Result<[f64; 2], String> {
+    let point = super::parse_numbers::<2>(text)?;
+    within_site(text, &point)?;
+    Ok(point)
+}
+
+/// A chair pose on the site, `X,Y,THETA` in metres and radians (`--pose`).
+pub fn site_pose(text: &str) -> Result<[f64; 3], String> {
+    let pose = super::parse_numbers::<3>(text)?;
+    within_site(text, &pose[..2])?;
+    if pose[2].abs() > HEADING_RAD {
+        return Err(format!(
+            "`{text}`: the heading must be within +-{HEADING_RAD} rad"
+        ));
+    }
+    Ok(pose)
+}
+
+fn within_site(text: &str, coordinates: &[f64]) -> Result<(), String> {
+    match coordinates.iter().all(|c| SITE_COORDINATE_M.contains(c)) {
+        true => Ok(()),
+        false => Err(format!(
+            "`{text}` is off the site: coordinates {} to {} m",
+            SITE_COORDINATE_M.start(),
+            SITE_COORDINATE_M.end()
+        )),
+    }
+}
+
+/// `--frames` of `bench`.
+pub fn bench_frames(text: &str) -> Result<usize, String> {
+    count_in(text, BENCH_FRAMES)
+}
+
+/// `--repeat` of `bench`.
+pub fn bench_repeats(text: &str) -> Result<usize, String> {
+    count_in(text, BENCH_REPEATS)
 }
 
 /// `--trials` of `simulate`.

@@ -1,6 +1,6 @@
 //! `atrs render`: one frame of the simulated site to a PNG file.
 
-use super::{CalibArg, bounds, parse_numbers};
+use super::{CalibArg, bounds};
 use crate::geometry::Pose;
 use crate::sim::render::{GroundRing, Motion, Occluder, Renderer, Scene, ShadowEdge};
 use anyhow::Context;
@@ -15,7 +15,7 @@ pub struct RenderArgs {
     #[command(flatten)]
     calib: CalibArg,
     /// Chair pose X,Y,THETA (metres, radians), world frame.
-    #[arg(long, value_parser = parse_numbers::<3>, value_name = "X,Y,THETA", allow_hyphen_values = true)]
+    #[arg(long, value_parser = bounds::site_pose, value_name = "X,Y,THETA", allow_hyphen_values = true)]
     pose: Option<[f64; 3]>,
     /// Render the site with no chair.
     #[arg(long, conflicts_with = "pose")]
@@ -48,7 +48,7 @@ pub struct RenderArgs {
     #[arg(long, allow_hyphen_values = true, value_parser = bounds::site_coordinate_m)]
     shadow_x: Option<f64>,
     /// A ring look-alike on the ground at X,Y.
-    #[arg(long, value_parser = parse_numbers::<2>, value_name = "X,Y", allow_hyphen_values = true)]
+    #[arg(long, value_parser = bounds::site_point, value_name = "X,Y", allow_hyphen_values = true)]
     ring: Option<[f64; 2]>,
 }
 

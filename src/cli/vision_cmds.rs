@@ -1,7 +1,7 @@
 //! `atrs locate` and `atrs track`.
 
+use super::CalibArg;
 use super::output::FrameLine;
-use super::{CalibArg, parse_numbers};
 use crate::geometry::Pose;
 use crate::vision::{SearchPrior, TrackConfig, Tracker, Vision};
 use anyhow::Context;
@@ -17,7 +17,7 @@ pub struct LocateArgs {
     calib: CalibArg,
     /// Centre the search window about this world point (X,Y, metres) instead of the handoff site,
     /// e.g. the docked pose when undocking starts.
-    #[arg(long, value_parser = parse_numbers::<2>, value_name = "X,Y")]
+    #[arg(long, value_parser = super::bounds::site_point, value_name = "X,Y", allow_hyphen_values = true)]
     near: Option<[f64; 2]>,
     /// Images to localise (PNG or JPEG, 8-bit gray or RGB).
     #[arg(required = true)]
