@@ -14,6 +14,11 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 fn harness() -> Harness<'static, DockApp> {
+    harness_of_size([1280.0, 800.0])
+}
+
+/// The app in a window of `size` points, on the simulated site, after its first telemetry.
+fn harness_of_size(size: [f32; 2]) -> Harness<'static, DockApp> {
     let calib = Calibration::nominal().unwrap();
     let setup = EngineSetup {
         pacing: Pacing::AsFastAsPossible,
@@ -21,7 +26,7 @@ fn harness() -> Harness<'static, DockApp> {
     };
     let engine = setup.start(&calib, Arc::new(|| {})).unwrap();
     let mut harness = Harness::builder()
-        .with_size([1280.0, 800.0])
+        .with_size(size)
         .build_ui_state(|ui, app: &mut DockApp| app.show(ui), DockApp::new(engine));
     wait_for(&mut harness, "the first telemetry", |_| true);
     harness
@@ -105,5 +110,33 @@ fn raise_lift_is_disabled_with_a_reason_until_the_chair_is_docked() {
             .get_by_label("Raise lift")
             .accesskit_node()
             .is_disabled()
+    );
+}
+
+#[test]
+fn a_watchdog_stop_is_told_in_words_on_the_status_line_and_in_the_recent_events() {
+    // Tall enough that the simulation controls, at the bottom of the controls panel, are in view.
+    let mut harness = harness_of_size([1280.0, 1400.0]);
+    // The simulation control cuts the RF link; docking then starts, and the silent-link
+    // watchdog stops the chair (the engine runs far faster than real time here, so the link is
+    // cut first rather than mid-docking).
+    harness.get_by_label("Drop link").click();
+    harness.step();
+    harness.get_by_label("Dock").click();
+    wait_for(&mut harness, "the watchdog's stop", |t| {
+        t.mode == DriveMode::Stopped && t.safe_stop.is_some()
+    });
+    harness.step();
+    let status = harness.state().telemetry().unwrap().status.clone();
+    assert!(status.starts_with("Chair link silent for"), "{status}");
+    assert!(
+        harness.query_by_label(&status).is_some(),
+        "the status line says why: {status}"
+    );
+    assert!(
+        harness
+            .query_by_label_contains("Stopped: Chair link silent for")
+            .is_some(),
+        "and the recent events list it"
     );
 }
