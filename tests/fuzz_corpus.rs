@@ -1,6 +1,6 @@
 //! The fuzzing corpus replayed on stable: every input the fuzzers kept (`fuzz/corpus/<target>/`,
-//! seeds and what `cargo fuzz` found, minimised), and every input that once broke a parser
-//! (`fuzz/regressions/<target>/`), goes through the same entry point as the fuzz target
+//! minimised), the hand-made seeds (`fuzz/seeds/<target>/`), and every input that once broke a
+//! parser (`fuzz/regressions/<target>/`), goes through the same entry point as the fuzz target
 //! (`atrs::inputs`). An entry point that panics fails this test; one that hangs, never ends it.
 // Test code: a broken set-up should panic with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -29,7 +29,10 @@ fn every_kept_input_goes_through_its_entry_point_without_a_panic() {
     for (target, entry) in ENTRY_POINTS {
         let corpus = inputs_of("corpus", target);
         assert!(!corpus.is_empty(), "no corpus for {target}");
-        for path in corpus.iter().chain(&inputs_of("regressions", target)) {
+        let seeds = inputs_of("seeds", target);
+        assert!(!seeds.is_empty(), "no seeds for {target}");
+        let regressions = inputs_of("regressions", target);
+        for path in corpus.iter().chain(&seeds).chain(&regressions) {
             let bytes = std::fs::read(path).unwrap();
             let outcome = std::panic::catch_unwind(|| entry(&bytes));
             assert!(outcome.is_ok(), "{target} panicked on {}", path.display());
@@ -40,7 +43,7 @@ fn every_kept_input_goes_through_its_entry_point_without_a_panic() {
 #[test]
 fn the_protocol_seeds_are_real_frames() {
     let seed = std::fs::read(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus/protocol_stream/frames_whole"),
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/protocol_stream/frames_whole"),
     )
     .unwrap();
     assert_eq!(protocol_stream(&seed), 5, "the five seed frames decode");
