@@ -194,12 +194,16 @@ pub fn read_limited(path: &Path, max_bytes: u64) -> std::io::Result<Vec<u8>> {
     Ok(bytes)
 }
 
-pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, CalibError> {
-    let bytes = read_limited(path, MAX_FILE_BYTES).map_err(|cause| CalibError::Read {
+/// The bytes of a calibration or hardware file (at most [`MAX_FILE_BYTES`]).
+fn read_file(path: &Path) -> Result<Vec<u8>, CalibError> {
+    read_limited(path, MAX_FILE_BYTES).map_err(|cause| CalibError::Read {
         path: path.to_path_buf(),
         cause,
-    })?;
-    parse_json(path, &bytes)
+    })
+}
+
+pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, CalibError> {
+    parse_json(path, &read_file(path)?)
 }
 
 /// Parses JSON read from `path` (named in the error).
@@ -281,11 +285,7 @@ impl Checker<'_> {
 impl CameraCalib {
     /// Loads and validates a `camera.json`.
     pub fn load(path: &Path) -> Result<Self, CalibError> {
-        let bytes = read_limited(path, MAX_FILE_BYTES).map_err(|cause| CalibError::Read {
-            path: path.to_path_buf(),
-            cause,
-        })?;
-        Self::parse(path, &bytes)
+        Self::parse(path, &read_file(path)?)
     }
 
     /// Parses and validates the bytes of a `camera.json` read from `path` (named in errors).
@@ -368,11 +368,7 @@ fn parse_rotation(check: &Checker, rows: &[Vec<f64>]) -> Result<Matrix3<f64>, Ca
 impl SiteCalib {
     /// Loads and validates a `site.json`.
     pub fn load(path: &Path) -> Result<Self, CalibError> {
-        let bytes = read_limited(path, MAX_FILE_BYTES).map_err(|cause| CalibError::Read {
-            path: path.to_path_buf(),
-            cause,
-        })?;
-        Self::parse(path, &bytes)
+        Self::parse(path, &read_file(path)?)
     }
 
     /// Parses and validates the bytes of a `site.json` read from `path` (named in errors).
