@@ -152,12 +152,6 @@ pub enum Action {
     Simulation,
 }
 
-impl Default for Action {
-    fn default() -> Self {
-        Self::Mode(DriveMode::Dock)
-    }
-}
-
 impl fmt::Display for Action {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -235,7 +229,7 @@ impl Reason for RefusalReason {
 }
 
 /// A refused command: what it asked for and why not.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Refusal {
     pub action: Action,
     pub reason: RefusalReason,

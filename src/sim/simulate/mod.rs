@@ -19,9 +19,11 @@ use super::site::{SiteConfig, simulated_site};
 use crate::calib::Calibration;
 use crate::control::DockingState;
 use crate::engine::links::{RealClock, StepTimer};
+use crate::engine::reasons::Action;
 use crate::engine::retries::RetryCounts;
 use crate::engine::{
-    DriveMode, Engine, EngineCommand, EngineConfig, Overruns, Reason, Refusal, StopReason,
+    DriveMode, Engine, EngineCommand, EngineConfig, Overruns, Reason, Refusal, RefusalReason,
+    StopReason,
 };
 use crate::geometry::{Pose, wrap_angle};
 use crate::vision::Mode;
@@ -202,7 +204,11 @@ impl DockingRun {
 /// over real links the lift reports only after the first exchange, and docking is refused (the
 /// lift is not reporting) until then. The last refusal if it never accepted.
 pub fn start_docking(engine: &mut Engine) -> Result<(), Refusal> {
-    let mut refusal = Refusal::default();
+    // Until the lift has reported, docking is refused for want of its report.
+    let mut refusal = Refusal::new(
+        Action::Mode(DriveMode::Dock),
+        RefusalReason::LiftNotReporting,
+    );
     for _ in 0..MAX_READY_STEPS {
         engine.handle(EngineCommand::SetMode(DriveMode::Dock));
         if engine.mode() == DriveMode::Dock {
