@@ -16,7 +16,7 @@ use atrs::engine::{
 };
 use atrs::geometry::Pose;
 use atrs::sim::site::SiteConfig;
-use common::engine_kit::{FrameFault, Rig, SentLog, dock_for, headless_config, site_outside};
+use common::engine_kit::{FrameFault, Rig, SentLog, dock_for, site_outside};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -209,7 +209,7 @@ fn docking_until_the_lift_reads(fault: LiftStatus) -> (Telemetry, usize) {
         fault: faulty.clone(),
         stops: stops.clone(),
     });
-    let config = headless_config(&calib);
+    let config = EngineConfig::headless(&calib);
     let mut engine = Engine::new(&calib, config, outside);
     engine.handle(EngineCommand::SetMode(DriveMode::Dock));
     for _ in 0..5 {

@@ -10,9 +10,9 @@ mod common;
 
 use atrs::control::{Command, DockingState};
 use atrs::engine::links::{LiftCommand, LiftLink, LiftStatus, LinkError};
-use atrs::engine::{DriveMode, EngineCommand, EngineEvent, StopReason, Telemetry};
+use atrs::engine::{DriveMode, EngineCommand, EngineConfig, EngineEvent, StopReason, Telemetry};
 use atrs::geometry::Pose;
-use common::engine_kit::{FrameFault, Rig, dock_for, headless_config};
+use common::engine_kit::{FrameFault, Rig, dock_for};
 
 /// Periods (15 Hz) a docking may take in these tests: two simulated minutes.
 const MAX_PERIODS: usize = 15 * 120;
@@ -59,7 +59,7 @@ fn rig_missing_locks(hidden: u32) -> Rig {
             });
             outside
         },
-        headless_config,
+        EngineConfig::headless,
     )
 }
 

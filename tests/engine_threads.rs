@@ -9,7 +9,9 @@ mod common;
 use atrs::control::Command;
 use atrs::engine::links::{Frame, FrameSource, LiftCommand, LinkError};
 use atrs::engine::reasons::Action;
-use atrs::engine::{DriveMode, EngineCommand, EngineEvent, Pacing, Refusal, RefusalReason, spawn};
+use atrs::engine::{
+    DriveMode, EngineCommand, EngineConfig, EngineEvent, Pacing, Refusal, RefusalReason, spawn,
+};
 use atrs::io::protocol::{LiftReport, Message, encode};
 use atrs::io::serial_lift::SerialLiftLink;
 use common::engine_kit::{ManualClock, Rig};
@@ -21,6 +23,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 const PERIOD_S: f64 = 1.0 / 15.0;
+/// A silence timeout no test reaches on the link's manual clock.
+const NEVER_SILENT: Duration = Duration::from_secs(24 * 3600);
 /// How long a test waits for something that must happen (a limit, not a timing assertion).
 const PATIENCE: Duration = Duration::from_secs(30);
 
@@ -65,7 +69,7 @@ fn stop_reaches_the_chair_while_the_frame_source_is_still_blocked() {
             });
             outside
         },
-        common::engine_kit::headless_config,
+        EngineConfig::headless,
     );
     let sent = rig.sent.clone();
     let handle = spawn(rig.engine, Pacing::ByCamera, PERIOD_S, Arc::new(|| {})).unwrap();
@@ -137,14 +141,16 @@ fn a_lift_controller_that_never_acknowledges_does_not_hold_up_the_chair() {
     let mut rig = Rig::with(
         |_| {},
         |mut outside| {
+            // Heard once, the controller stays heard: silence is not what this test is about,
+            // and the link's verdict must not hang on when the controller thread gets a core.
             outside.lift = Box::new(SerialLiftLink::with_clock(
                 Box::new(vehicle),
-                Duration::from_secs(1),
+                NEVER_SILENT,
                 Box::new(clock),
             ));
             outside
         },
-        common::engine_kit::headless_config,
+        EngineConfig::headless,
     );
     // The link hears the controller's status before docking may start.
     wait_until("the controller's first report", || {
@@ -184,8 +190,6 @@ fn a_lift_controller_that_never_acknowledges_does_not_hold_up_the_chair() {
         events.extend(rig.engine.take_events());
         periods += 1;
         link_clock.advance(PERIOD_S);
-        // Real time for the controller's reports to arrive.
-        std::thread::sleep(Duration::from_millis(5));
     }
     running.store(false, Ordering::Relaxed);
     controller.join().unwrap();

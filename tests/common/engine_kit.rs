@@ -91,21 +91,6 @@ impl FrameSource for Faulty {
     }
 }
 
-/// A tested step this slow would only mean the tests share two cores.
-pub const CONTENDED_STEP_BUDGET_S: f64 = 5.0;
-
-/// The engine as configured for the site, headless. Its overrun watchdog stops the chair (as on
-/// the vehicle) but with a budget that CPU contention cannot exhaust: tests of other
-/// protections run side by side, and a step that waits for a core must not trip the wrong
-/// watchdog (tests/engine.rs tests that one with a budget no step can meet).
-pub fn headless_config(calib: &Calibration) -> EngineConfig {
-    EngineConfig {
-        make_views: false,
-        max_step_s: CONTENDED_STEP_BUDGET_S,
-        ..EngineConfig::for_site(calib)
-    }
-}
-
 /// The simulated site (regions of interest only), adjusted by `site`.
 pub fn site_outside(calib: &Calibration, site: impl FnOnce(&mut SiteConfig)) -> Outside {
     let mut config = SiteConfig {
@@ -127,7 +112,9 @@ pub fn dock_for(engine: &mut Engine, periods: usize) {
 }
 
 /// A headless engine on the simulated site with its chair link recorded and its camera faulty
-/// on demand.
+/// on demand. Its steps over budget are counted, not stopped on (`EngineConfig::headless`), so
+/// that the tests of other protections do not depend on how busy the host is;
+/// `an_engine_overrun_stops_the_chair` (tests/engine.rs) tests the overrun stop itself.
 pub struct Rig {
     pub engine: Engine,
     pub sent: SentLog,
@@ -136,7 +123,7 @@ pub struct Rig {
 
 impl Rig {
     pub fn new(site: impl FnOnce(&mut SiteConfig)) -> Self {
-        Self::with(site, |outside| outside, headless_config)
+        Self::with(site, |outside| outside, EngineConfig::headless)
     }
 
     /// A rig whose outside world `wrap` may change further, with the engine configured by
