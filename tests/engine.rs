@@ -16,6 +16,7 @@ use atrs::engine::{
 };
 use atrs::geometry::Pose;
 use atrs::sim::site::SiteConfig;
+use atrs::vision::TrackConfig;
 use common::engine_kit::{FrameFault, Rig, SentLog, dock_for, site_outside};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -212,6 +213,10 @@ fn docking_until_the_lift_reads(fault: LiftStatus) -> (Telemetry, usize) {
     let config = EngineConfig::headless(&calib);
     let mut engine = Engine::new(&calib, config, outside);
     engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    // The chair waits for its pose to be confirmed, then drives.
+    for _ in 1..TrackConfig::default().confirm_frames {
+        assert_eq!(engine.step().telemetry.command, Command::STOP);
+    }
     for _ in 0..5 {
         assert_ne!(engine.step().telemetry.command, Command::STOP);
     }

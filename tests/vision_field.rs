@@ -48,7 +48,7 @@ fn motion_blur_at_approach_speed_still_localises() {
 #[test]
 fn slight_defocus_still_localises() {
     let found = run_condition("defocus", |scene| Scene {
-        defocus_px: 1,
+        defocus_sigma_px: 1.0,
         ..scene
     });
     assert!(found >= 14, "found {found} of 16");

@@ -29,6 +29,10 @@ pub const BENCH_FRAMES: RangeInclusive<u64> = 1..=1000;
 pub const BENCH_REPEATS: RangeInclusive<u64> = 1..=100;
 /// A fraction, such as vignetting strength or the share of a ring covered.
 pub const FRACTION: RangeInclusive<f64> = 0.0..=1.0;
+/// Defocus blur sigma, pixels.
+pub const DEFOCUS_SIGMA_PX: RangeInclusive<f64> = 0.0..=20.0;
+/// A response curve's gamma exponent (0.4 lifts the dark tones strongly, 1 is linear).
+pub const GAMMA_EXPONENT: RangeInclusive<f64> = 0.2..=3.0;
 /// How long an emulator runs, seconds (a week).
 pub const EMULATOR_SECONDS: RangeInclusive<f64> = 0.0..=604_800.0;
 
@@ -67,6 +71,28 @@ pub fn count_in(text: &str, range: RangeInclusive<u64>) -> Result<usize, String>
 /// `--lux` of `render`: kilolux.
 pub fn lux_klux(text: &str) -> Result<f64, String> {
     number_in(text, LUX_KLUX)
+}
+
+/// `--defocus`: the blur's sigma, pixels.
+pub fn defocus_sigma_px(text: &str) -> Result<f64, String> {
+    number_in(text, DEFOCUS_SIGMA_PX)
+}
+
+/// `--response`: `linear`, `srgb` or `gamma:G`.
+pub fn response_curve(text: &str) -> Result<crate::sim::render::ResponseCurve, String> {
+    use crate::sim::render::ResponseCurve;
+    match text.trim() {
+        "linear" => Ok(ResponseCurve::Linear),
+        "srgb" => Ok(ResponseCurve::Srgb),
+        other => match other.strip_prefix("gamma:") {
+            Some(exponent) => Ok(ResponseCurve::Gamma(number_in(exponent, GAMMA_EXPONENT)?)),
+            None => Err(format!(
+                "`{text}` is not a response curve: use linear, srgb or gamma:G (G from {} to {})",
+                GAMMA_EXPONENT.start(),
+                GAMMA_EXPONENT.end()
+            )),
+        },
+    }
 }
 
 /// `--speed`: m/s.

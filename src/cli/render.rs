@@ -2,7 +2,9 @@
 
 use super::{CalibArg, bounds};
 use crate::geometry::Pose;
-use crate::sim::render::{GroundRing, Motion, Occluder, Renderer, Scene, ShadowEdge};
+use crate::sim::render::{
+    GroundRing, Motion, Occluder, Renderer, ResponseCurve, Scene, ShadowEdge,
+};
 use anyhow::Context;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -32,9 +34,12 @@ pub struct RenderArgs {
     /// Chair speed during the exposure (m/s, -2 to 2), for motion blur.
     #[arg(long, default_value_t = 0.0, value_parser = bounds::speed_mps, allow_hyphen_values = true)]
     speed: f64,
-    /// Defocus blur radius, pixels (0 to 20).
-    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=20))]
-    defocus: u8,
+    /// Defocus blur, the sigma of a Gaussian spread, pixels (0 to 20).
+    #[arg(long, default_value_t = 0.0, value_parser = bounds::defocus_sigma_px)]
+    defocus: f64,
+    /// The camera's response curve: linear, srgb or gamma:G (G 0.2 to 3).
+    #[arg(long, default_value = "linear", value_parser = bounds::response_curve)]
+    response: ResponseCurve,
     /// JPEG quality (an MJPEG camera's artefacts), 1 to 100.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=100))]
     jpeg: Option<u8>,
@@ -67,7 +72,8 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
             turn_rate_radps: 0.0,
             exposure_s: EXPOSURE_S,
         }),
-        defocus_px: usize::from(args.defocus),
+        defocus_sigma_px: args.defocus,
+        response: args.response,
         jpeg_quality: args.jpeg,
         vignetting: args.vignetting,
         occluder: args.occlude.map(|covered_fraction| Occluder {

@@ -274,6 +274,7 @@ impl Reason for NotFound {
             Self::TrackScoreLow { .. } => "track_score_low",
             Self::TrackWashedOut { .. } => "track_washed_out",
             Self::TrackPairDistance { .. } => "track_pair_distance",
+            Self::TrackUnlike { .. } => "track_unlike",
         }
     }
 }

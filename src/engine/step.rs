@@ -74,7 +74,7 @@ impl Engine {
                 .regions_of_interest(windows.as_ref().map(|w| &w[..]));
         }
         let vision_done_s = self.outside.timer.now_s();
-        let estimate = report.outcome.as_ref().ok().map(|found| found.pose);
+        let estimate = report.confirmed_localisation().map(|found| found.pose);
         let mut command = self.control(estimate);
         let done_s = self.outside.timer.now_s();
         if self.over_budget(done_s - started_s) {
@@ -267,7 +267,11 @@ impl Engine {
         let found = report
             .as_ref()
             .and_then(|r| r.outcome.as_ref().ok().copied());
-        let estimate = found.map(|f| f.pose);
+        // The pose the engine acts on: a confirmed one (the overlays show every detection).
+        let estimate = report
+            .as_ref()
+            .and_then(FrameReport::confirmed_localisation)
+            .map(|f| f.pose);
         let telemetry = Telemetry {
             time_s: self.outside.clock.now_s(),
             mode: self.mode,

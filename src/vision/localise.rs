@@ -2,12 +2,12 @@
 //! the handoff site (or a prior), the best candidate of each subregion, pair validation, lowest
 //! summed NID, up to two window expansions, then not-found with a reason.
 
+pub use super::not_found::{Gate, NotFound, Rejected};
 use super::search::{CoarsePeak, CoarseScan, Match, MatchViews, SearchScratch, WorldRect};
 use crate::calib::SiteCalib;
 use crate::geometry::{Pose, pose_from_point_pair, wrap_angle};
 use nalgebra::Vector3;
 use serde::Serialize;
-use std::fmt;
 
 /// Thresholds of localisation and tracking; defaults measured on rendered scenes (tests/).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -17,12 +17,26 @@ pub struct DetectConfig {
     /// Absolute acceptance: a fiducial's fine ZNCC must reach this, so that a frame without a
     /// chair is not-found rather than a wrong pose.
     pub accept_min_zncc: f64,
-    /// A match's modulation (block sigma / mean) must reach this fraction of the printed design's:
-    /// printed black on gray is deeply modulated in any light, ground texture that happens to
-    /// correlate with the rings is not (measured: fiducials >= 0.58, asphalt <= 0.15, design 1.4).
+    /// A match's modulation (block sigma / mean) must reach this fraction of the printed design's
+    /// (1.4): printed black on gray is deeply modulated in any light, sunlit asphalt is not. A
+    /// response curve that lifts the dark tones lowers the print's modulation, so this is only a
+    /// floor (measured on fiducials: >= 0.82 linear, >= 0.18 at gamma 0.4 with 1.5 px defocus;
+    /// sunlit asphalt <= 0.14); the relative tests below do the real work.
     pub min_modulation_fraction: f64,
+    /// A candidate's coarse peak must beat everything else in its region by this ZNCC: a
+    /// competitor close by is most often the real fiducial the candidate is a piece of.
+    pub min_margin: f64,
+    /// A match's contrast must be this multiple of the window's median block contrast: the
+    /// print stands out of the scene's texture and noise at any light level and through any
+    /// response curve, because both are measured in the same frame (measured: fiducials >= 1.9).
+    pub min_contrast_ratio: f64,
     /// |measured spacing - site spacing| allowed for a valid pair, metres.
     pub pair_distance_tolerance_m: f64,
+    /// The two fiducials are the same print seen through the same camera: the larger modulation
+    /// (sigma / mean) of a pair may be at most this multiple of the smaller. Modulation ignores
+    /// the light's gain, so one armrest in shade and one in sun still pair; a power-law response
+    /// curve maps both fiducials' print levels alike.
+    pub pair_max_modulation_ratio: f64,
     /// Window expansions (by one subregion on every side) before giving up (the paper: two).
     pub max_expansions: usize,
     /// Poses sampled per axis of the prior box to bound the search window.
@@ -34,8 +48,12 @@ impl Default for DetectConfig {
         Self {
             coarse_candidate_min_zncc: 0.45,
             accept_min_zncc: 0.70,
-            min_modulation_fraction: 0.25,
+            min_modulation_fraction: 0.10,
             pair_distance_tolerance_m: 0.03,
+            min_margin: 0.03,
+            min_contrast_ratio: 1.5,
+
+            pair_max_modulation_ratio: 1.6,
             max_expansions: 2,
             window_samples_per_axis: 7,
         }
@@ -68,6 +86,8 @@ pub struct FiducialObservation {
     pub contrast_dn: f64,
     /// Standard deviation over mean of the matched block (light-independent print contrast).
     pub modulation: f64,
+    /// The block's contrast over the search window's median block contrast.
+    pub contrast_ratio: f64,
 }
 
 /// A found chair.
@@ -76,66 +96,6 @@ pub struct Localisation {
     pub pose: Pose,
     /// Left armrest first, as `fiducials_chair_m`.
     pub fiducials: [FiducialObservation; 2],
-}
-
-/// Why no chair was reported (reason codes in `engine::reasons`).
-#[derive(Debug, Clone, PartialEq, strum::EnumIter)]
-pub enum NotFound {
-    /// No refined candidate that looks printed (modulation) reached the acceptance threshold.
-    NoCandidate {
-        best_zncc: f64,
-        threshold: f64,
-        expansions: usize,
-    },
-    /// Candidates were found but no two form a valid pair.
-    NoValidPair {
-        candidates: usize,
-        expansions: usize,
-    },
-    /// Tracking: a fiducial's score fell below the threshold.
-    TrackScoreLow { zncc: f64, threshold: f64 },
-    /// Tracking: a fiducial's match is not modulated like print (washed out, or texture).
-    TrackWashedOut { modulation: f64 },
-    /// Tracking: the two fiducials are not at the site spacing.
-    TrackPairDistance { distance_m: f64 },
-}
-
-impl fmt::Display for NotFound {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::NoCandidate {
-                best_zncc,
-                threshold,
-                expansions,
-            } => write!(
-                f,
-                "no fiducial candidate (best ZNCC {best_zncc:.2} < {threshold:.2}) after {expansions} window expansions"
-            ),
-            Self::NoValidPair {
-                candidates,
-                expansions,
-            } => write!(
-                f,
-                "{candidates} fiducial candidates but no pair at the fiducial spacing after {expansions} window expansions"
-            ),
-            Self::TrackScoreLow { zncc, threshold } => {
-                write!(
-                    f,
-                    "track lost: fiducial score ZNCC {zncc:.2} < {threshold:.2}"
-                )
-            }
-            Self::TrackWashedOut { modulation } => write!(
-                f,
-                "track lost: fiducial washed out (modulation {modulation:.2})"
-            ),
-            Self::TrackPairDistance { distance_m } => {
-                write!(
-                    f,
-                    "track lost: fiducials {distance_m:.3} m apart, not at the site spacing"
-                )
-            }
-        }
-    }
 }
 
 /// The result of looking for the chair in one frame.
@@ -190,19 +150,43 @@ impl Localiser {
         };
         let mut rect = self.window_about(reference);
         let mut outcome = Err(NotFound::NoCandidate {
-            best_zncc: -1.0,
-            threshold: self.config.accept_min_zncc,
+            best: None,
             expansions: 0,
         });
         for expansions in 0..=self.config.max_expansions {
             let candidates = self.candidates(views, frame, rect, scratch, scan);
             outcome = self.best_pair(views, scan, &candidates, reference, expansions);
+
             if outcome.is_ok() {
                 break;
             }
             rect = rect.grown(self.tile_m);
         }
         outcome
+    }
+
+    /// Every refined candidate of the first search window, best ZNCC first, before any gate:
+    /// what the diagnosis shows and the thresholds are measured on.
+    pub fn survey(
+        &self,
+        views: &MatchViews,
+        frame: &image::GrayImage,
+        prior: SearchPrior,
+        scratch: &mut SearchScratch,
+        scan: &mut CoarseScan,
+    ) -> Vec<Match> {
+        let reference = match prior {
+            SearchPrior::Handoff => self.site.handoff_pose,
+            SearchPrior::Near(pose) => pose,
+        };
+        let rect = self.window_about(reference);
+        let mut matches: Vec<Match> = self
+            .candidates(views, frame, rect, scratch, scan)
+            .into_iter()
+            .map(|c| c.matched)
+            .collect();
+        matches.sort_by(|a, b| b.zncc.total_cmp(&a.zncc));
+        matches
     }
 
     /// The window: the bounding box of both fiducials over a grid of poses in the prior's box.
@@ -254,7 +238,9 @@ impl Localiser {
                 if peak.zncc < self.config.coarse_candidate_min_zncc {
                     continue;
                 }
-                if let Some(candidate) = refine_candidate(views, frame, peak, scratch) {
+                if let Some(candidate) =
+                    refine_candidate(views, frame, peak, scan.typical_contrast_dn, scratch)
+                {
                     merge_candidate(&mut candidates, candidate, self.site.fiducial_radius_m());
                 }
             }
@@ -273,21 +259,21 @@ impl Localiser {
         reference: Pose,
         expansions: usize,
     ) -> Outcome {
-        let looks_printed = |c: &&Candidate| self.is_printed(views, &c.matched);
-        let accepted: Vec<&Candidate> = candidates
-            .iter()
-            .filter(|c| c.matched.zncc >= self.config.accept_min_zncc)
-            .filter(looks_printed)
-            .collect();
+        let (mut accepted, mut best_rejected): (Vec<Candidate>, Option<Rejected>) =
+            (Vec::new(), None);
+        for candidate in candidates {
+            match self.gate(views, scan, candidate) {
+                Ok(passed) => accepted.push(passed),
+                Err(rejected) => {
+                    if best_rejected.is_none_or(|b| rejected.zncc > b.zncc) {
+                        best_rejected = Some(rejected);
+                    }
+                }
+            }
+        }
         if accepted.is_empty() {
-            let best_zncc = candidates
-                .iter()
-                .filter(looks_printed)
-                .map(|c| c.matched.zncc)
-                .fold(-1.0, f64::max);
             return Err(NotFound::NoCandidate {
-                best_zncc,
-                threshold: self.config.accept_min_zncc,
+                best: best_rejected,
                 expansions,
             });
         }
@@ -295,33 +281,89 @@ impl Localiser {
         let min_separation_m =
             views.fine_template_side_px() as f64 * views.fine_grid().metres_per_px;
         let mut best: Option<(f64, Candidate, Candidate)> = None;
+        let (mut closest_spacing_error_m, mut unlike_pairs) = (None::<f64>, 0);
         for (i, a) in accepted.iter().enumerate() {
             for b in &accepted[i + 1..] {
                 let distance = distance_m(a.matched.world_xy_m, b.matched.world_xy_m);
-                if (distance - spacing).abs() > self.config.pair_distance_tolerance_m
-                    || distance <= min_separation_m
-                {
+                if distance <= min_separation_m {
+                    continue;
+                }
+                let spacing_error_m = (distance - spacing).abs();
+                if closest_spacing_error_m.is_none_or(|e| spacing_error_m < e) {
+                    closest_spacing_error_m = Some(spacing_error_m);
+                }
+                if spacing_error_m > self.config.pair_distance_tolerance_m {
+                    continue;
+                }
+                if !self.alike(&a.matched, &b.matched) {
+                    unlike_pairs += 1;
                     continue;
                 }
                 let summed_nid = a.matched.nid + b.matched.nid;
                 if best.as_ref().is_none_or(|(s, _, _)| summed_nid < *s) {
-                    best = Some((summed_nid, **a, **b));
+                    best = Some((summed_nid, *a, *b));
                 }
             }
         }
-        let (_, mut a, mut b) = best.ok_or(NotFound::NoValidPair {
+        let (_, a, b) = best.ok_or(NotFound::NoValidPair {
             candidates: accepted.len(),
+            closest_spacing_error_m,
+            unlike_pairs,
             expansions,
         })?;
-        for candidate in [&mut a, &mut b] {
-            candidate.margin = views.margin(scan, &candidate.coarse, self.tile_m);
-        }
         Ok(self.assemble(views, &a, &b, reference))
+    }
+
+    /// The per-candidate tests in order (score, modulation, contrast, margin): the candidate with
+    /// its margin, or what rejected it with the numbers.
+    fn gate(
+        &self,
+        views: &MatchViews,
+        scan: &CoarseScan,
+        candidate: &Candidate,
+    ) -> Result<Candidate, Rejected> {
+        let matched = &candidate.matched;
+        let margin = views.margin(scan, &candidate.coarse, self.tile_m);
+        let rejected = |gate: Gate, threshold: f64| Rejected {
+            zncc: matched.zncc,
+            modulation: matched.modulation,
+            contrast_ratio: matched.contrast_ratio,
+            margin,
+            gate,
+            threshold,
+        };
+        let min_modulation = self.config.min_modulation_fraction * views.design_modulation;
+        if matched.zncc < self.config.accept_min_zncc {
+            Err(rejected(Gate::Score, self.config.accept_min_zncc))
+        } else if matched.modulation < min_modulation {
+            Err(rejected(Gate::Modulation, min_modulation))
+        } else if matched.contrast_ratio < self.config.min_contrast_ratio {
+            Err(rejected(Gate::Contrast, self.config.min_contrast_ratio))
+        } else if margin < self.config.min_margin {
+            Err(rejected(Gate::Margin, self.config.min_margin))
+        } else {
+            Ok(Candidate {
+                margin,
+                ..*candidate
+            })
+        }
+    }
+
+    /// Whether two matches could be the chair's two fiducials by their look: modulations within
+    /// [`DetectConfig::pair_max_modulation_ratio`] of each other.
+    pub(crate) fn alike(&self, a: &Match, b: &Match) -> bool {
+        let (low, high) = if a.modulation <= b.modulation {
+            (a.modulation, b.modulation)
+        } else {
+            (b.modulation, a.modulation)
+        };
+        high <= self.config.pair_max_modulation_ratio * low
     }
 
     /// Whether a match is modulated like the printed fiducial rather than like texture.
     pub(crate) fn is_printed(&self, views: &MatchViews, matched: &Match) -> bool {
         matched.modulation >= self.config.min_modulation_fraction * views.design_modulation
+            && matched.contrast_ratio >= self.config.min_contrast_ratio
     }
 
     /// The pose from a pair, choosing which fiducial is the left one.
@@ -371,6 +413,7 @@ impl Localiser {
             margin: candidate.margin,
             contrast_dn: candidate.matched.contrast_dn,
             modulation: candidate.matched.modulation,
+            contrast_ratio: candidate.matched.contrast_ratio,
         }
     }
 }
@@ -379,10 +422,11 @@ pub(crate) fn refine_candidate(
     views: &MatchViews,
     frame: &image::GrayImage,
     peak: CoarsePeak,
+    typical_contrast_dn: f64,
     scratch: &mut SearchScratch,
 ) -> Option<Candidate> {
     views
-        .refine(frame, peak.world_xy_m, scratch)
+        .refine(frame, peak.world_xy_m, typical_contrast_dn, scratch)
         .map(|matched| Candidate {
             matched,
             coarse: peak,

@@ -6,6 +6,7 @@
 
 pub mod localise;
 pub mod nid;
+pub mod not_found;
 pub mod search;
 pub mod template;
 pub mod track;
@@ -70,6 +71,18 @@ impl Vision {
     ) -> Result<Outcome, VisionError> {
         self.check_frame(frame)?;
         Ok(self.locate_checked(frame, prior))
+    }
+
+    /// Every refined candidate of the first search window, best first, before any gate.
+    pub fn survey(
+        &mut self,
+        frame: &GrayImage,
+        prior: SearchPrior,
+    ) -> Result<Vec<search::Match>, VisionError> {
+        self.check_frame(frame)?;
+        Ok(self
+            .localiser
+            .survey(&self.views, frame, prior, &mut self.scratch, &mut self.scan))
     }
 
     fn locate_checked(&mut self, frame: &GrayImage, prior: SearchPrior) -> Outcome {

@@ -6,7 +6,7 @@
 //! Each peak is then re-matched in a small fine view around it, where the score that is reported
 //! and thresholded is computed, with a quadratic sub-pixel fit.
 
-use super::nid::{ScoreMap, ScoreScratch, nid_from_zncc, score_map};
+use super::nid::{MIN_BLOCK_SIGMA_DN, ScoreMap, ScoreScratch, nid_from_zncc, score_map};
 use super::template::Template;
 use crate::calib::Calibration;
 use crate::camera::{CameraModel, PlaneGrid, WarpLut, WindowPx};
@@ -14,6 +14,11 @@ use image::GrayImage;
 
 /// How far past the docked fiducials the views reach towards the vehicle, metres.
 const DOCK_SIDE_MARGIN_M: f64 = 0.2;
+
+/// Defocus (Gaussian sigma, real pixels) of the extra fine templates a refinement also tries:
+/// a real lens focused for 1.8 m spreads up to ~1.5 px over the approach; the best-fitting
+/// template wins, so a sharp camera loses nothing and a soft one keeps its score.
+pub const DEFOCUS_BANK_SIGMA_PX: [f64; 2] = [0.8, 1.5];
 
 /// Matching parameters that fix the virtual views.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,8 +86,12 @@ pub struct Match {
     /// Standard deviation of the matched block, gray levels (how much signal the fiducial has).
     pub contrast_dn: f64,
     /// Standard deviation over mean of the matched block: high for printed black on a light
-    /// gray, low for texture; independent of the light level.
+    /// gray, low for texture; independent of the light level, not of the response curve.
     pub modulation: f64,
+    /// The block's contrast over the search window's typical block contrast
+    /// ([`CoarseScan::typical_contrast_dn`]): how far the match stands out of the scene's
+    /// texture and noise, whatever the light level.
+    pub contrast_ratio: f64,
 }
 
 /// The best coarse peak of a region of a coarse scan.
@@ -99,6 +108,9 @@ pub struct CoarsePeak {
 #[derive(Debug, Clone, Default)]
 pub struct CoarseScan {
     pub map: ScoreMap,
+    /// The median block contrast (sigma) over the window's positions, gray levels: the scene's
+    /// texture and noise at the fiducial's scale, what a fiducial must stand out of.
+    pub typical_contrast_dn: f64,
     col0: isize,
     row0: isize,
 }
@@ -111,6 +123,8 @@ pub struct MatchViews {
     fine: WarpLut,
     coarse: WarpLut,
     pub fine_template: Template,
+    /// The fine template as a defocused lens shows it ([`DEFOCUS_BANK_SIGMA_PX`]).
+    pub defocused_templates: Vec<Template>,
     pub coarse_template: Template,
     /// sigma / mean of the ideal printed design (with its dark surround): the modulation a
     /// perfectly imaged fiducial would have.
@@ -150,20 +164,32 @@ impl MatchViews {
             .world_from_chair(site.fiducials_chair_m[0]);
         let footprint = pixel_footprint(&camera, handoff_fiducial, plane_z);
         let design = Template::from_rings(&site.fiducial_rings, config.fine_metres_per_px);
+        let fine_template = Template::from_rings_seen_through(
+            &site.fiducial_rings,
+            config.fine_metres_per_px,
+            footprint,
+            0.0,
+        );
+        let defocused_templates: Vec<Template> = DEFOCUS_BANK_SIGMA_PX
+            .iter()
+            .map(|sigma| {
+                Template::from_rings_seen_through(
+                    &site.fiducial_rings,
+                    config.fine_metres_per_px,
+                    footprint,
+                    *sigma,
+                )
+            })
+            .collect();
+        let coarse_template =
+            Template::from_rings_seen_through(&site.fiducial_rings, coarse_scale, footprint, 0.0);
         Self {
             design_modulation: design.sigma() / design.mean().max(f64::EPSILON),
             fine: WarpLut::build(&camera, fine_grid),
             coarse: WarpLut::build(&camera, coarse_grid),
-            fine_template: Template::from_rings_seen_through(
-                &site.fiducial_rings,
-                config.fine_metres_per_px,
-                footprint,
-            ),
-            coarse_template: Template::from_rings_seen_through(
-                &site.fiducial_rings,
-                coarse_scale,
-                footprint,
-            ),
+            fine_template,
+            defocused_templates,
+            coarse_template,
             camera,
             config,
         }
@@ -205,6 +231,7 @@ impl MatchViews {
             &mut scratch.score,
             &mut scan.map,
         );
+        scan.typical_contrast_dn = median_or_floor(&scan.map.block_sigma, MIN_BLOCK_SIGMA_DN);
         scan.col0 = window.col0 + half;
         scan.row0 = window.row0 + half;
     }
@@ -263,6 +290,7 @@ impl MatchViews {
         &self,
         frame: &GrayImage,
         guess_xy_m: [f64; 2],
+        typical_contrast_dn: f64,
         scratch: &mut SearchScratch,
     ) -> Option<Match> {
         let grid = self.fine.grid();
@@ -276,14 +304,23 @@ impl MatchViews {
             height: (2 * (half + radius) + 1) as usize,
         };
         self.fine.warp_window(frame, window, &mut scratch.view);
-        score_map(
-            &self.fine_template,
-            &scratch.view,
-            window.width,
-            window.height,
-            &mut scratch.score,
-            &mut scratch.fine_map,
-        );
+        // The sharp template and the defocused ones; the best-scoring one is kept.
+        let templates = || std::iter::once(&self.fine_template).chain(&self.defocused_templates);
+        let mut best: Option<(usize, f32)> = None;
+        for (index, template) in templates().enumerate() {
+            self.fine_score(template, window, scratch);
+            let map = &scratch.fine_map;
+            if let Some((_, _, zncc)) = map.best_in(0, 0, map.width, map.height)
+                && best.is_none_or(|(_, z)| zncc > z)
+            {
+                best = Some((index, zncc));
+            }
+        }
+        let (winner, _) = best?;
+        if winner + 1 < templates().count() {
+            // The map left in the scratch is the last template's, not the winner's.
+            self.fine_score(templates().nth(winner)?, window, scratch);
+        }
         let map = &scratch.fine_map;
         let (best_col, best_row, zncc) = map.best_in(0, 0, map.width, map.height)?;
         let [dcol, drow] = map.subpixel_offset(best_col, best_row);
@@ -292,22 +329,44 @@ impl MatchViews {
             (window.row0 + half + best_row as isize) as f64 + drow,
         );
         let zncc = f64::from(zncc);
+        let at = best_row * map.width + best_col;
         Some(Match {
             world_xy_m,
             zncc,
             nid: nid_from_zncc(&self.fine_template, zncc),
-            contrast_dn: f64::from(map.block_sigma[best_row * map.width + best_col]),
-            modulation: f64::from(
-                map.block_sigma[best_row * map.width + best_col]
-                    / map.block_mean[best_row * map.width + best_col].max(f32::EPSILON),
-            ),
+            contrast_dn: f64::from(map.block_sigma[at]),
+            modulation: f64::from(map.block_sigma[at] / map.block_mean[at].max(f32::EPSILON)),
+            contrast_ratio: f64::from(map.block_sigma[at]) / typical_contrast_dn,
         })
+    }
+
+    /// Scores every block of the fine window view in `scratch` against one template.
+    fn fine_score(&self, template: &Template, window: WindowPx, scratch: &mut SearchScratch) {
+        score_map(
+            template,
+            &scratch.view,
+            window.width,
+            window.height,
+            &mut scratch.score,
+            &mut scratch.fine_map,
+        );
     }
 
     /// The fine template's side, pixels (m = n).
     pub fn fine_template_side_px(&self) -> usize {
         self.fine_template.side_px()
     }
+}
+
+/// The median of `values`, at least `floor`.
+fn median_or_floor(values: &[f32], floor: f64) -> f64 {
+    let mut sorted = values.to_vec();
+    if sorted.is_empty() {
+        return floor;
+    }
+    let middle = sorted.len() / 2;
+    let (_, median, _) = sorted.select_nth_unstable_by(middle, f32::total_cmp);
+    f64::from(*median).max(floor)
 }
 
 /// World (x, y) displacement on the plane z = `plane_z_m` of one real pixel step along u and v,

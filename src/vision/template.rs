@@ -10,6 +10,10 @@ const AREA_SAMPLES_PER_SIDE: usize = 8;
 const TEMPLATE_MARGIN_FACTOR: f64 = 1.1;
 /// Taps per axis sampling the footprint kernel.
 const KERNEL_TAPS_PER_AXIS: usize = 6;
+/// Taps per axis sampling a defocused kernel (over +-3 sigma).
+const DEFOCUS_TAPS_PER_AXIS: usize = 9;
+/// Variance of the quadratic B-spline (box convolved with tent: 1/12 + 1/6), square pixels.
+const B_SPLINE_VARIANCE_PX2: f64 = 0.25;
 /// Gray of the armrest surface around the printed fiducial (a matte black pad).
 pub const SURROUND_GRAY: f64 = 0.0;
 /// Gray levels of the 8-bit images the template is matched against.
@@ -55,7 +59,7 @@ impl Template {
     /// Renders the ring design at `metres_per_px`: each pixel is the mean of 8 x 8 sub-samples of
     /// "gray of the innermost ring containing the point" (rings drawn outermost first).
     pub fn from_rings(rings: &[Ring], metres_per_px: f64) -> Self {
-        Self::from_rings_seen_through(rings, metres_per_px, [[0.0; 2]; 2])
+        Self::from_rings_seen_through(rings, metres_per_px, [[0.0; 2]; 2], 0.0)
     }
 
     /// The ring design as the real camera delivers it to the virtual view: the design convolved
@@ -63,18 +67,21 @@ impl Template {
     /// displacement of one real pixel step along image axis k) and the warp's bilinear kernel;
     /// together a quadratic B-spline of 3 px support per axis. A zero footprint gives the ideal
     /// design. Far from the camera a fiducial spans only a few real pixels, and this keeps the
-    /// template close to what is actually seen there.
+    /// template close to what is actually seen there. `defocus_sigma_px` adds a defocused lens's
+    /// Gaussian spread (real pixels); the B-spline and the Gaussian are then sampled together as
+    /// one Gaussian of their summed variance, `sigma^2 = 1/4 + defocus^2` (the B-spline's 1/4).
     pub fn from_rings_seen_through(
         rings: &[Ring],
         metres_per_px: f64,
         footprint: [[f64; 2]; 2],
+        defocus_sigma_px: f64,
     ) -> Self {
         let outer_radius_m = rings.iter().map(|r| r.radius_m).fold(0.0, f64::max);
         // The epsilon keeps an exact multiple (0.055 m at 5 mm) from rounding up a whole pixel.
         let half = (outer_radius_m * TEMPLATE_MARGIN_FACTOR / metres_per_px - 1e-9).ceil() as usize;
         let side = 2 * half + 1;
         let step = metres_per_px / AREA_SAMPLES_PER_SIDE as f64;
-        let kernel = footprint_kernel(footprint);
+        let kernel = footprint_kernel(footprint, defocus_sigma_px);
         let mut values = Vec::with_capacity(side * side);
         for row in 0..side {
             for col in 0..side {
@@ -183,22 +190,33 @@ impl Template {
 }
 
 /// World offsets and weights sampling the separable quadratic B-spline (pixel box convolved with
-/// the bilinear tent) mapped through the footprint; one unit-weight tap for a zero footprint.
-fn footprint_kernel(footprint: [[f64; 2]; 2]) -> Vec<(f64, f64, f64)> {
+/// the bilinear tent), or with defocus the Gaussian of the summed variance, mapped through the
+/// footprint; one unit-weight tap for a zero footprint.
+fn footprint_kernel(footprint: [[f64; 2]; 2], defocus_sigma_px: f64) -> Vec<(f64, f64, f64)> {
     if footprint.iter().flatten().all(|v| *v == 0.0) {
         return vec![(0.0, 0.0, 1.0)];
     }
-    let taps: Vec<(f64, f64)> = (0..KERNEL_TAPS_PER_AXIS)
-        .map(|i| {
-            let a = -1.5 + 3.0 * (i as f64 + 0.5) / KERNEL_TAPS_PER_AXIS as f64;
-            let weight = if a.abs() <= 0.5 {
-                0.75 - a * a
-            } else {
-                0.5 * (1.5 - a.abs()).powi(2)
-            };
-            (a, weight)
-        })
-        .collect();
+    let taps: Vec<(f64, f64)> = if defocus_sigma_px > 0.0 {
+        let sigma = (B_SPLINE_VARIANCE_PX2 + defocus_sigma_px.powi(2)).sqrt();
+        (0..DEFOCUS_TAPS_PER_AXIS)
+            .map(|i| {
+                let a = sigma * (-3.0 + 6.0 * (i as f64 + 0.5) / DEFOCUS_TAPS_PER_AXIS as f64);
+                (a, (-0.5 * (a / sigma).powi(2)).exp())
+            })
+            .collect()
+    } else {
+        (0..KERNEL_TAPS_PER_AXIS)
+            .map(|i| {
+                let a = -1.5 + 3.0 * (i as f64 + 0.5) / KERNEL_TAPS_PER_AXIS as f64;
+                let weight = if a.abs() <= 0.5 {
+                    0.75 - a * a
+                } else {
+                    0.5 * (1.5 - a.abs()).powi(2)
+                };
+                (a, weight)
+            })
+            .collect()
+    };
     let total: f64 = taps.iter().map(|(_, w)| w).sum::<f64>().powi(2);
     let [along_u, along_v] = footprint;
     taps.iter()
@@ -300,8 +318,12 @@ mod tests {
     fn a_pixel_footprint_blurs_the_template_along_its_axes_only() {
         let sharp = Template::from_rings(&nominal_rings(), 0.0025);
         // Real pixels 12 mm long along world x, nothing along y.
-        let seen =
-            Template::from_rings_seen_through(&nominal_rings(), 0.0025, [[0.0, 0.0], [0.012, 0.0]]);
+        let seen = Template::from_rings_seen_through(
+            &nominal_rings(),
+            0.0025,
+            [[0.0, 0.0], [0.012, 0.0]],
+            0.0,
+        );
         let at = |t: &Template, r: usize, c: usize| t.values()[r * 29 + c];
         // 15 mm from the centre along y (columns) the gray ring stays; along x (rows) it smears.
         assert!((at(&seen, 14, 20) - at(&sharp, 14, 20)).abs() < 25.0);

@@ -19,6 +19,9 @@ pub struct TrackConfig {
     pub window_px: usize,
     /// A tracked fiducial below this fine ZNCC is lost.
     pub min_zncc: f64,
+    /// Consecutive found frames before a pose is confirmed, i.e. acted on: a wrong pair that
+    /// slips through on one noisy frame (deep dusk) must also survive being tracked.
+    pub confirm_frames: usize,
 }
 
 impl Default for TrackConfig {
@@ -26,6 +29,7 @@ impl Default for TrackConfig {
         Self {
             window_px: 144,
             min_zncc: 0.60,
+            confirm_frames: 3,
         }
     }
 }
@@ -45,6 +49,16 @@ pub struct FrameReport {
     pub outcome: Outcome,
     /// Where the tracker searched (fiducial world positions), when it tracked.
     pub predicted_xy_m: Option<[[f64; 2]; 2]>,
+    /// Found on at least [`TrackConfig::confirm_frames`] consecutive frames, this one included:
+    /// only a confirmed pose moves the chair.
+    pub confirmed: bool,
+}
+
+impl FrameReport {
+    /// The localisation when it is confirmed.
+    pub fn confirmed_localisation(&self) -> Option<&Localisation> {
+        self.outcome.as_ref().ok().filter(|_| self.confirmed)
+    }
 }
 
 /// The sequence tracker: windowed search between frames, localisation at the start and after a loss.
@@ -55,6 +69,8 @@ pub struct Tracker {
     /// Fiducial world positions in the last two found frames, newest last.
     history: Vec<[[f64; 2]; 2]>,
     last_found: Option<Localisation>,
+    /// Consecutive found frames up to the last one.
+    found_run: usize,
 }
 
 impl Tracker {
@@ -64,6 +80,7 @@ impl Tracker {
             config,
             history: Vec::with_capacity(2),
             last_found: None,
+            found_run: 0,
         }
     }
 
@@ -80,6 +97,7 @@ impl Tracker {
     pub fn reset(&mut self) {
         self.history.clear();
         self.last_found = None;
+        self.found_run = 0;
     }
 
     /// The two windows the next frame will be searched in (fiducial plane), when tracking; `None`
@@ -107,6 +125,7 @@ impl Tracker {
                         mode: Mode::Track,
                         outcome: Ok(found),
                         predicted_xy_m: Some(predicted),
+                        confirmed: false,
                     },
                     Err(_) => self.relocalise(frame, Some(predicted)),
                 }
@@ -114,7 +133,10 @@ impl Tracker {
             None => self.relocalise(frame, None),
         };
         self.remember(&report.outcome);
-        Ok(report)
+        Ok(FrameReport {
+            confirmed: report.outcome.is_ok() && self.found_run >= self.config.confirm_frames,
+            ..report
+        })
     }
 
     /// Constant-velocity prediction: `p_next = 2 p_k - p_{k-1}` per fiducial.
@@ -139,6 +161,7 @@ impl Tracker {
             mode: Mode::Locate,
             outcome: self.vision.locate_checked(frame, prior),
             predicted_xy_m: predicted,
+            confirmed: false,
         }
     }
 
@@ -153,8 +176,12 @@ impl Tracker {
                     [found.fiducials[1].x_m, found.fiducials[1].y_m],
                 ]);
                 self.last_found = Some(*found);
+                self.found_run += 1;
             }
-            Err(_) => self.history.clear(),
+            Err(_) => {
+                self.history.clear();
+                self.found_run = 0;
+            }
         }
     }
 
@@ -172,14 +199,14 @@ impl Tracker {
         let second = track_one(views, frame, predicted[1], half_extent_m, scratch, scan);
         let (Some(first), Some(second)) = (first, second) else {
             return Err(NotFound::TrackScoreLow {
-                zncc: -1.0,
+                zncc: None,
                 threshold: self.config.min_zncc,
             });
         };
         let weakest = first.matched.zncc.min(second.matched.zncc);
         if weakest < self.config.min_zncc {
             return Err(NotFound::TrackScoreLow {
-                zncc: weakest,
+                zncc: Some(weakest),
                 threshold: self.config.min_zncc,
             });
         }
@@ -196,6 +223,11 @@ impl Tracker {
             first.matched.world_xy_m,
             second.matched.world_xy_m,
         )?;
+        if !localiser.alike(&first.matched, &second.matched) {
+            return Err(NotFound::TrackUnlike {
+                modulation: [first.matched.modulation, second.matched.modulation],
+            });
+        }
         let [left, right] = localiser.site().fiducials_chair_m;
         let pose = pose_from_point_pair(
             left,
@@ -228,7 +260,7 @@ fn track_one(
         scan,
     );
     let peak = views.coarse_peak(scan, 0..scan.map.width, 0..scan.map.height)?;
-    let mut candidate = refine_candidate(views, frame, peak, scratch)?;
+    let mut candidate = refine_candidate(views, frame, peak, scan.typical_contrast_dn, scratch)?;
     candidate.margin = views.margin(scan, &peak, half_extent_m);
     Some(candidate)
 }

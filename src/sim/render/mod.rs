@@ -39,6 +39,7 @@ enum Surface {
 use image::GrayImage;
 use nalgebra::Vector3;
 pub use scene::{GroundRing, Motion, Occluder, Scene, ShadowEdge};
+pub use sensor::ResponseCurve;
 
 /// Samples per pixel side in the re-rendered regions.
 const SAMPLES_PER_SIDE: usize = 3;
@@ -182,7 +183,7 @@ impl Renderer {
                 self.render_region(region, rect, scene, &chair, &poses, &mut radiance);
             }
             let (width, height) = (rect.u1 - rect.u0, rect.v1 - rect.v0);
-            sensor::box_blur(&mut radiance, width, height, scene.defocus_px);
+            sensor::gaussian_blur(&mut radiance, width, height, scene.defocus_sigma_px);
             let vignetting = scene.vignetting.clamp(0.0, 1.0) as f32;
             let exposure = scene.lux_klux.max(0.0) as f32 * sensor::EXPOSURE_DN_PER_KLUX;
             for (local, value) in radiance.iter_mut().enumerate() {
@@ -193,7 +194,13 @@ impl Renderer {
             let seed = scene
                 .seed
                 .wrapping_add((index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let patch = sensor::quantise_with_noise(&radiance, width as u32, height as u32, seed);
+            let patch = sensor::quantise_with_noise(
+                &radiance,
+                width as u32,
+                height as u32,
+                seed,
+                scene.response,
+            );
             image::imageops::replace(&mut frame, &patch, rect.u0 as i64, rect.v0 as i64);
         }
         Ok(match scene.jpeg_quality {

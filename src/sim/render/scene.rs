@@ -1,5 +1,6 @@
 //! What a rendered frame shows: the chair (or none), the light, and what the field brings.
 
+use super::sensor::ResponseCurve;
 use crate::geometry::Pose;
 
 /// A straight shadow edge on the site: world points with `normal . p > offset_m` are in shade.
@@ -49,8 +50,10 @@ pub struct Scene {
     pub seed: u64,
     pub shadow: Option<ShadowEdge>,
     pub motion: Option<Motion>,
-    /// Defocus blur radius, pixels (0: sharp).
-    pub defocus_px: usize,
+    /// Defocus blur, the standard deviation of a Gaussian point spread, pixels (0: sharp).
+    pub defocus_sigma_px: f64,
+    /// How the camera encodes the linear signal (gamma, sRGB or linear).
+    pub response: ResponseCurve,
     /// JPEG quality of an MJPEG camera (None: raw).
     pub jpeg_quality: Option<u8>,
     /// Vignetting strength in [0, 1]: the corner gain is `1 - s (1 - cos^4 a)`.
@@ -68,7 +71,8 @@ impl Scene {
             seed,
             shadow: None,
             motion: None,
-            defocus_px: 0,
+            defocus_sigma_px: 0.0,
+            response: ResponseCurve::Linear,
             jpeg_quality: None,
             vignetting: 0.0,
             occluder: None,

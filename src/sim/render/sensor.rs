@@ -1,5 +1,6 @@
 //! The camera's sensor and optics: fixed exposure, vignetting, defocus, saturation with blooming,
-//! shot and read noise, 8-bit quantisation and the JPEG artefacts of an MJPEG camera.
+//! shot and read noise, the tone response curve, 8-bit quantisation and the JPEG artefacts of an
+//! MJPEG camera.
 
 use image::GrayImage;
 use rand::{SeedableRng, rngs::SmallRng};
@@ -19,6 +20,78 @@ const SPILL_FRACTION: f32 = 0.8;
 /// Share of the excess spread as glare over neighbours within [`BLOOM_RADIUS_PX`].
 const GLARE_FRACTION: f32 = 0.2;
 const BLOOM_RADIUS_PX: usize = 2;
+
+/// Gaussian tails beyond this many sigmas are cut off.
+const GAUSSIAN_SUPPORT_SIGMAS: f64 = 3.0;
+
+/// How the camera maps the linear sensor signal to its 8-bit output (before quantisation).
+/// Real cameras are rarely linear: most encode with a gamma or an sRGB-like curve that lifts
+/// the dark tones.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum ResponseCurve {
+    /// Output proportional to the signal (a machine-vision camera with gamma off).
+    #[default]
+    Linear,
+    /// `out = in^exponent` on the normalised range (exponent < 1 lifts dark tones).
+    Gamma(f64),
+    /// The sRGB transfer function: a linear toe, then `1.055 in^(1/2.4) - 0.055`.
+    Srgb,
+}
+
+impl ResponseCurve {
+    /// Encodes a linear value normalised to [0, 1] (clamped).
+    pub fn encode(&self, linear: f32) -> f32 {
+        let x = linear.clamp(0.0, 1.0);
+        match self {
+            Self::Linear => x,
+            Self::Gamma(exponent) => x.powf(*exponent as f32),
+            Self::Srgb if x <= 0.003_130_8 => 12.92 * x,
+            Self::Srgb => 1.055 * x.powf(1.0 / 2.4) - 0.055,
+        }
+    }
+}
+
+/// Gaussian blur of standard deviation `sigma_px` (a defocused lens), separable, in place;
+/// edges clamp. A sigma of 0 leaves the values as they are.
+pub fn gaussian_blur(values: &mut [f32], width: usize, height: usize, sigma_px: f64) {
+    if sigma_px <= 0.0 {
+        return;
+    }
+    let radius = (GAUSSIAN_SUPPORT_SIGMAS * sigma_px).ceil() as isize;
+    let weights: Vec<f32> = (-radius..=radius)
+        .map(|i| (-0.5 * (i as f64 / sigma_px).powi(2)).exp() as f32)
+        .collect();
+    let total: f32 = weights.iter().sum();
+    let kernel: Vec<f32> = weights.iter().map(|w| w / total).collect();
+    let mut line = Vec::new();
+    for row in 0..height {
+        convolve_line(values, row * width, 1, width, &kernel, &mut line);
+    }
+    for col in 0..width {
+        convolve_line(values, col, width, height, &kernel, &mut line);
+    }
+}
+
+/// Convolves one line of `len` values spaced `step` apart from `start` with an odd kernel.
+fn convolve_line(
+    values: &mut [f32],
+    start: usize,
+    step: usize,
+    len: usize,
+    kernel: &[f32],
+    line: &mut Vec<f32>,
+) {
+    line.clear();
+    line.extend((0..len).map(|i| values[start + i * step]));
+    let radius = (kernel.len() / 2) as isize;
+    for i in 0..len as isize {
+        values[start + i as usize * step] = kernel
+            .iter()
+            .enumerate()
+            .map(|(k, w)| w * line[(i + k as isize - radius).clamp(0, len as isize - 1) as usize])
+            .sum();
+    }
+}
 
 /// Box blur of radius `radius` (a `2r+1` square), separable, in place; edges clamp.
 pub fn box_blur(values: &mut [f32], width: usize, height: usize, radius: usize) {
@@ -92,15 +165,23 @@ fn spill_column(
     }
 }
 
-/// Adds shot and read noise (Gaussian, variance `read^2 + signal / e_per_dn`), quantises to 8 bits.
-pub fn quantise_with_noise(signal_dn: &[f32], width: u32, height: u32, seed: u64) -> GrayImage {
+/// Adds shot and read noise (Gaussian, variance `read^2 + signal / e_per_dn`) to the linear
+/// signal, encodes it with the camera's response curve and quantises to 8 bits.
+pub fn quantise_with_noise(
+    signal_dn: &[f32],
+    width: u32,
+    height: u32,
+    seed: u64,
+    response: ResponseCurve,
+) -> GrayImage {
     let mut rng = SmallRng::seed_from_u64(seed);
     let pixels = signal_dn
         .iter()
         .map(|s| {
             let sigma = (READ_NOISE_DN * READ_NOISE_DN + s.max(0.0) / ELECTRONS_PER_DN).sqrt();
             let noise: f32 = StandardNormal.sample(&mut rng);
-            (s + sigma * noise).round().clamp(0.0, FULL_SCALE_DN) as u8
+            let linear = (s + sigma * noise) / FULL_SCALE_DN;
+            (FULL_SCALE_DN * response.encode(linear)).round() as u8
         })
         .collect();
     // The buffer has exactly width * height pixels.
@@ -167,8 +248,49 @@ mod tests {
                 / 4096.0)
                 .sqrt()
         };
-        let a = quantise_with_noise(&dark, 64, 64, 7);
-        assert_eq!(a, quantise_with_noise(&dark, 64, 64, 7));
-        assert!(spread(&quantise_with_noise(&bright, 64, 64, 7)) > 2.0 * spread(&a));
+        let linear = ResponseCurve::Linear;
+        let a = quantise_with_noise(&dark, 64, 64, 7, linear);
+        assert_eq!(a, quantise_with_noise(&dark, 64, 64, 7, linear));
+        assert!(spread(&quantise_with_noise(&bright, 64, 64, 7, linear)) > 2.0 * spread(&a));
+    }
+
+    #[test]
+    fn response_curves_keep_black_and_white_and_lift_the_dark_tones() {
+        for curve in [
+            ResponseCurve::Gamma(0.4),
+            ResponseCurve::Gamma(0.6),
+            ResponseCurve::Srgb,
+        ] {
+            assert_eq!(curve.encode(0.0), 0.0);
+            assert!((curve.encode(1.0) - 1.0).abs() < 1e-6);
+            assert!(curve.encode(0.1) > 0.2, "{curve:?} lifts a dark tone");
+            assert!(
+                curve.encode(0.3) > curve.encode(0.2),
+                "{curve:?} is monotone"
+            );
+        }
+        assert_eq!(ResponseCurve::Linear.encode(0.25), 0.25);
+        // sRGB encodes mid-gray 0.18 near 0.46.
+        assert!((ResponseCurve::Srgb.encode(0.18) - 0.46).abs() < 0.01);
+    }
+
+    #[test]
+    fn gaussian_blur_keeps_the_mean_and_spreads_by_sigma() {
+        let mut spike = vec![0.0f32; 41 * 41];
+        spike[20 * 41 + 20] = 1.0;
+        gaussian_blur(&mut spike, 41, 41, 1.5);
+        assert!((spike.iter().sum::<f32>() - 1.0).abs() < 1e-4);
+        let variance: f32 = (0..41)
+            .map(|col| spike[20 * 41 + col] * ((col as f32 - 20.0).powi(2)))
+            .sum::<f32>()
+            / spike[20 * 41..21 * 41].iter().sum::<f32>();
+        assert!(
+            (variance.sqrt() - 1.5).abs() < 0.05,
+            "sigma {}",
+            variance.sqrt()
+        );
+        let mut flat = vec![2.0f32; 100];
+        gaussian_blur(&mut flat, 10, 10, 0.7);
+        assert!(flat.iter().all(|v| (v - 2.0).abs() < 1e-5));
     }
 }

@@ -1,0 +1,204 @@
+//! Why no chair was reported, with the numbers that decided it (reason codes in
+//! `engine::reasons`; the diagnosis builds on these fields).
+
+use std::fmt;
+
+/// The per-candidate test that rejected a match (DetectConfig documents each threshold).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Gate {
+    /// The fine ZNCC was under the acceptance threshold.
+    #[default]
+    Score,
+    /// The block was not modulated like print (block sigma / mean).
+    Modulation,
+    /// The block did not stand out of the window's typical contrast.
+    Contrast,
+    /// Another peak in the candidate's region scored nearly as well (ambiguous).
+    Margin,
+}
+
+impl fmt::Display for Gate {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Score => "score",
+            Self::Modulation => "print-modulation",
+            Self::Contrast => "scene-contrast",
+            Self::Margin => "margin",
+        })
+    }
+}
+
+/// The best candidate that a gate rejected, with its measurements.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Rejected {
+    pub zncc: f64,
+    pub modulation: f64,
+    /// Its contrast over the window's typical block contrast.
+    pub contrast_ratio: f64,
+    pub margin: f64,
+    pub gate: Gate,
+    /// The threshold of that gate.
+    pub threshold: f64,
+}
+
+impl Rejected {
+    /// The measured value the gate compared with its threshold.
+    pub fn measured(&self) -> f64 {
+        match self.gate {
+            Gate::Score => self.zncc,
+            Gate::Modulation => self.modulation,
+            Gate::Contrast => self.contrast_ratio,
+            Gate::Margin => self.margin,
+        }
+    }
+}
+
+/// Why no chair was reported.
+#[derive(Debug, Clone, PartialEq, strum::EnumIter)]
+pub enum NotFound {
+    /// No candidate passed the per-candidate gates; `best` is the highest-scoring one and what
+    /// rejected it (`None`: nothing ring-like was in the window at all).
+    NoCandidate {
+        best: Option<Rejected>,
+        expansions: usize,
+    },
+    /// Candidates passed but no two form a valid pair: none at the site's spacing (the closest
+    /// pair's spacing error is given), or the pairs at that spacing differ in modulation (a
+    /// fiducial and texture).
+    NoValidPair {
+        candidates: usize,
+        closest_spacing_error_m: Option<f64>,
+        unlike_pairs: usize,
+        expansions: usize,
+    },
+    /// Tracking: a fiducial's score fell below the threshold (`zncc` is `None` when the window
+    /// held no peak at all).
+    TrackScoreLow { zncc: Option<f64>, threshold: f64 },
+    /// Tracking: a fiducial's match is not modulated like print (washed out, or texture).
+    TrackWashedOut { modulation: f64 },
+    /// Tracking: the two fiducials are not at the site spacing.
+    TrackPairDistance { distance_m: f64 },
+    /// Tracking: the two matches differ too much in modulation to be the same print.
+    TrackUnlike { modulation: [f64; 2] },
+}
+
+impl fmt::Display for NotFound {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NoCandidate {
+                best: Some(best),
+                expansions,
+            } => write!(
+                f,
+                "no fiducial candidate: the best match failed the {} test ({:.2} < {:.2}; ZNCC {:.2}, modulation {:.2}, contrast {:.1}x the scene's, margin {:.2}) after {expansions} window expansions",
+                best.gate,
+                best.measured(),
+                best.threshold,
+                best.zncc,
+                best.modulation,
+                best.contrast_ratio,
+                best.margin,
+            ),
+            Self::NoCandidate {
+                best: None,
+                expansions,
+            } => write!(
+                f,
+                "no fiducial candidate: nothing ring-like in the search window after {expansions} window expansions"
+            ),
+            Self::NoValidPair {
+                candidates,
+                closest_spacing_error_m,
+                unlike_pairs,
+                expansions,
+            } => {
+                write!(f, "{candidates} fiducial candidates but no valid pair")?;
+                if let Some(error_m) = closest_spacing_error_m {
+                    write!(f, " (closest spacing {:.0} mm off", 1000.0 * error_m)?;
+                    if *unlike_pairs > 0 {
+                        write!(
+                            f,
+                            "; {unlike_pairs} at the spacing too unalike in modulation"
+                        )?;
+                    }
+                    write!(f, ")")?;
+                }
+                write!(f, " after {expansions} window expansions")
+            }
+            Self::TrackScoreLow {
+                zncc: Some(zncc),
+                threshold,
+            } => write!(
+                f,
+                "track lost: fiducial score ZNCC {zncc:.2} < {threshold:.2}"
+            ),
+            Self::TrackScoreLow {
+                zncc: None,
+                threshold: _,
+            } => write!(f, "track lost: no fiducial peak in the tracking window"),
+            Self::TrackWashedOut { modulation } => write!(
+                f,
+                "track lost: fiducial washed out (modulation {modulation:.2})"
+            ),
+            Self::TrackPairDistance { distance_m } => write!(
+                f,
+                "track lost: fiducials {distance_m:.3} m apart, not at the site spacing"
+            ),
+            Self::TrackUnlike { modulation } => write!(
+                f,
+                "track lost: the two matches differ in modulation ({:.2} and {:.2}), not the same print",
+                modulation[0], modulation[1]
+            ),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rejected_candidate_is_told_with_its_gate_and_numbers() {
+        let reason = NotFound::NoCandidate {
+            best: Some(Rejected {
+                zncc: 0.81,
+                modulation: 0.4,
+                contrast_ratio: 1.2,
+                margin: 0.1,
+                gate: Gate::Contrast,
+                threshold: 1.5,
+            }),
+            expansions: 2,
+        }
+        .to_string();
+        assert!(
+            reason.contains("scene-contrast test (1.20 < 1.50"),
+            "{reason}"
+        );
+        assert!(reason.contains("ZNCC 0.81"), "{reason}");
+        assert!(!reason.contains("-1.00"), "no sentinel scores: {reason}");
+    }
+
+    #[test]
+    fn a_window_without_a_ring_says_so_instead_of_a_sentinel_score() {
+        let reason = NotFound::NoCandidate {
+            best: None,
+            expansions: 2,
+        }
+        .to_string();
+        assert!(reason.contains("nothing ring-like"), "{reason}");
+    }
+
+    #[test]
+    fn an_unpaired_candidate_set_gives_the_closest_spacing_error() {
+        let reason = NotFound::NoValidPair {
+            candidates: 3,
+            closest_spacing_error_m: Some(0.052),
+            unlike_pairs: 1,
+            expansions: 0,
+        }
+        .to_string();
+        assert!(reason.contains("52 mm off"), "{reason}");
+        assert!(reason.contains("1 at the spacing too unalike"), "{reason}");
+    }
+}

@@ -1,0 +1,136 @@
+//! What real cameras do to the fiducials: response curves that lift the dark tones (gamma 0.4 to
+//! 1, sRGB), defocus up to 1.5 px, MJPEG at q60 with vignetting. At 5, 20 and 95 kLux the chair is
+//! found on at least 99 % of the frames and never at a wrong pose; an empty site is never a chair,
+//! and in deep dusk the engine never acts on a wrong pose however many frames it searches.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use atrs::calib::Calibration;
+use atrs::sim::render::{ResponseCurve, Scene};
+use atrs::sim::sequences::random_handoff_poses;
+use atrs::sim::simulate::{SimulationKit, SiteLinks, run_simulation};
+use atrs::vision::SearchPrior;
+use common::{assert_not_wrong, nominal};
+
+const DAYLIGHT_KLUX: [f64; 3] = [5.0, 20.0, 95.0];
+/// Handoff poses per light level and condition.
+const POSES: usize = 12;
+
+/// Renders `variant` of a plain scene over handoff poses at each daylight level; panics on a
+/// wrong pose and returns the share found.
+fn found_share(name: &str, variant: impl Fn(Scene) -> Scene) -> f64 {
+    let (calib, renderer, mut vision) = nominal();
+    let mut found = 0;
+    let mut total = 0;
+    for lux in DAYLIGHT_KLUX {
+        for (index, (pose, _)) in random_handoff_poses(&calib.site, POSES, 31)
+            .into_iter()
+            .enumerate()
+        {
+            let scene = variant(Scene::chair_at(pose, lux, 900 + index as u64));
+            let frame = renderer.render(&scene).unwrap();
+            let outcome = vision.locate(&frame, SearchPrior::Handoff).unwrap();
+            let what = format!("{name}, {pose:?}, {lux} kLux");
+            found += usize::from(assert_not_wrong(&outcome, pose, &what));
+            total += 1;
+        }
+    }
+    found as f64 / total as f64
+}
+
+fn assert_found_everywhere(name: &str, variant: impl Fn(Scene) -> Scene) {
+    let share = found_share(name, variant);
+    assert!(
+        share >= 0.99,
+        "{name}: found on {:.1} % of frames",
+        100.0 * share
+    );
+}
+
+#[test]
+fn gamma_curves_from_0_4_to_1_do_not_hide_the_fiducials() {
+    for exponent in [0.4, 0.6, 0.8, 1.0] {
+        assert_found_everywhere(&format!("gamma {exponent}"), |scene| Scene {
+            response: ResponseCurve::Gamma(exponent),
+            ..scene
+        });
+    }
+}
+
+#[test]
+fn an_srgb_camera_sees_the_fiducials() {
+    assert_found_everywhere("sRGB", |scene| Scene {
+        response: ResponseCurve::Srgb,
+        ..scene
+    });
+}
+
+#[test]
+fn defocus_up_to_1_5_px_still_localises() {
+    for sigma in [0.5, 1.0, 1.5] {
+        assert_found_everywhere(&format!("defocus {sigma} px"), |scene| Scene {
+            defocus_sigma_px: sigma,
+            ..scene
+        });
+    }
+}
+
+#[test]
+fn mjpeg_q60_with_vignetting_still_localises() {
+    assert_found_everywhere("JPEG q60 + vignetting", |scene| Scene {
+        jpeg_quality: Some(60),
+        vignetting: 0.6,
+        ..scene
+    });
+}
+
+#[test]
+fn an_srgb_soft_mjpeg_camera_is_never_wrong() {
+    // All at once is beyond what must be found, never beyond what must not be wrong.
+    found_share("sRGB + 1.5 px + q60", |scene| Scene {
+        response: ResponseCurve::Srgb,
+        defocus_sigma_px: 1.5,
+        jpeg_quality: Some(60),
+        vignetting: 0.5,
+        ..scene
+    });
+}
+
+#[test]
+fn an_empty_site_through_any_camera_is_never_a_chair() {
+    let (_, renderer, mut vision) = nominal();
+    for response in [
+        ResponseCurve::Linear,
+        ResponseCurve::Gamma(0.4),
+        ResponseCurve::Srgb,
+    ] {
+        for (seed, lux) in [(1, 0.2), (2, 1.0), (3, 5.0), (4, 20.0), (5, 95.0)] {
+            for defocus_sigma_px in [0.0, 1.5] {
+                let scene = Scene {
+                    response,
+                    defocus_sigma_px,
+                    ..Scene::empty(lux, seed)
+                };
+                let outcome = vision
+                    .locate(&renderer.render(&scene).unwrap(), SearchPrior::Handoff)
+                    .unwrap();
+                assert!(
+                    outcome.is_err(),
+                    "{response:?}, {defocus_sigma_px} px, {lux} kLux: {outcome:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn four_dockings_searching_at_0_2_klux_never_act_on_a_wrong_pose() {
+    // The case of the issue: `atrs simulate --trials 4 --seed 5 --lux 0.2`.
+    let kit = SimulationKit::new(&Calibration::nominal().unwrap());
+    let tally = run_simulation(&kit, SiteLinks::Simulated, 4, 5, &[0.2], &|| {});
+    let summary = serde_json::to_value(tally.summary(SiteLinks::Simulated, 5, 0.0)).unwrap();
+    assert_eq!(summary["false_poses"], 0, "{summary}");
+    assert!(summary["locate_steps"].as_u64().unwrap() > 100, "{summary}");
+}
