@@ -9,9 +9,9 @@ mod common;
 
 use atrs::calib::Calibration;
 use atrs::sim::render::{ResponseCurve, Scene};
-use atrs::sim::sequences::random_handoff_poses;
+use atrs::sim::sequences::{docking_sequence, random_handoff_poses};
 use atrs::sim::simulate::{SimulationKit, SiteLinks, run_simulation};
-use atrs::vision::SearchPrior;
+use atrs::vision::{SearchPrior, TrackConfig, Tracker};
 use common::{assert_not_wrong, nominal};
 
 const DAYLIGHT_KLUX: [f64; 3] = [5.0, 20.0, 95.0];
@@ -96,6 +96,29 @@ fn an_srgb_soft_mjpeg_camera_is_never_wrong() {
         vignetting: 0.5,
         ..scene
     });
+}
+
+#[test]
+fn a_soft_gamma_mjpeg_camera_tracks_a_whole_approach_confirmed_from_the_third_frame() {
+    let (calib, renderer, vision) = nominal();
+    let mut tracker = Tracker::new(vision, TrackConfig::default());
+    for (index, scene) in docking_sequence(&calib.site, 60, 20.0, 5)
+        .into_iter()
+        .enumerate()
+    {
+        let truth = scene.chair.unwrap();
+        let scene = Scene {
+            response: ResponseCurve::Gamma(0.5),
+            defocus_sigma_px: 1.2,
+            jpeg_quality: Some(70),
+            vignetting: 0.4,
+            ..scene
+        };
+        let report = tracker.step(&renderer.render(&scene).unwrap()).unwrap();
+        let found = assert_not_wrong(&report.outcome, truth, &format!("frame {index}"));
+        assert!(found, "frame {index} lost: {:?}", report.outcome);
+        assert_eq!(report.confirmed, index >= 2, "frame {index}");
+    }
 }
 
 #[test]

@@ -50,13 +50,18 @@ fn after_the_chair_leaves_the_view_the_tracker_relocalises_when_it_returns() {
         scene.chair = None;
     }
     let mut tracker = Tracker::new(vision, TrackConfig::default());
+    let mut confirmed = Vec::new();
     let modes: Vec<(Mode, bool)> = scenes
         .iter()
         .map(|scene| {
             let report = tracker.step(&renderer.render(scene).unwrap()).unwrap();
+            confirmed.push(report.confirmed);
             (report.mode, report.outcome.is_ok())
         })
         .collect();
+    // Confirmed on the third found frame, and again three frames after the loss.
+    let expected: Vec<bool> = (0..12).map(|k| (2..4).contains(&k) || k >= 9).collect();
+    assert_eq!(confirmed, expected);
     assert!(
         modes[4..7]
             .iter()

@@ -323,8 +323,7 @@ impl Localiser {
         candidate: &Candidate,
     ) -> Result<Candidate, Rejected> {
         let matched = &candidate.matched;
-        let margin = views.margin(scan, &candidate.coarse, self.tile_m);
-        let rejected = |gate: Gate, threshold: f64| Rejected {
+        let rejected = |gate: Gate, threshold: f64, margin: Option<f64>| Rejected {
             zncc: matched.zncc,
             modulation: matched.modulation,
             contrast_ratio: matched.contrast_ratio,
@@ -334,19 +333,27 @@ impl Localiser {
         };
         let min_modulation = self.config.min_modulation_fraction * views.design_modulation;
         if matched.zncc < self.config.accept_min_zncc {
-            Err(rejected(Gate::Score, self.config.accept_min_zncc))
-        } else if matched.modulation < min_modulation {
-            Err(rejected(Gate::Modulation, min_modulation))
-        } else if matched.contrast_ratio < self.config.min_contrast_ratio {
-            Err(rejected(Gate::Contrast, self.config.min_contrast_ratio))
-        } else if margin < self.config.min_margin {
-            Err(rejected(Gate::Margin, self.config.min_margin))
-        } else {
-            Ok(Candidate {
-                margin,
-                ..*candidate
-            })
+            return Err(rejected(Gate::Score, self.config.accept_min_zncc, None));
         }
+        if matched.modulation < min_modulation {
+            return Err(rejected(Gate::Modulation, min_modulation, None));
+        }
+        if matched.contrast_ratio < self.config.min_contrast_ratio {
+            return Err(rejected(
+                Gate::Contrast,
+                self.config.min_contrast_ratio,
+                None,
+            ));
+        }
+        // The margin scans a whole subregion of the map: only for what passed the rest.
+        let margin = views.margin(scan, &candidate.coarse, self.tile_m);
+        if margin < self.config.min_margin {
+            return Err(rejected(Gate::Margin, self.config.min_margin, Some(margin)));
+        }
+        Ok(Candidate {
+            margin,
+            ..*candidate
+        })
     }
 
     /// Whether two matches could be the chair's two fiducials by their look: modulations within

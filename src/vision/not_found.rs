@@ -35,7 +35,8 @@ pub struct Rejected {
     pub modulation: f64,
     /// Its contrast over the window's typical block contrast.
     pub contrast_ratio: f64,
-    pub margin: f64,
+    /// Computed only for a candidate that passed the other gates (it costs a region scan).
+    pub margin: Option<f64>,
     pub gate: Gate,
     /// The threshold of that gate.
     pub threshold: f64,
@@ -48,7 +49,7 @@ impl Rejected {
             Gate::Score => self.zncc,
             Gate::Modulation => self.modulation,
             Gate::Contrast => self.contrast_ratio,
-            Gate::Margin => self.margin,
+            Gate::Margin => self.margin.unwrap_or(f64::NAN),
         }
     }
 }
@@ -88,17 +89,22 @@ impl fmt::Display for NotFound {
             Self::NoCandidate {
                 best: Some(best),
                 expansions,
-            } => write!(
-                f,
-                "no fiducial candidate: the best match failed the {} test ({:.2} < {:.2}; ZNCC {:.2}, modulation {:.2}, contrast {:.1}x the scene's, margin {:.2}) after {expansions} window expansions",
-                best.gate,
-                best.measured(),
-                best.threshold,
-                best.zncc,
-                best.modulation,
-                best.contrast_ratio,
-                best.margin,
-            ),
+            } => {
+                write!(
+                    f,
+                    "no fiducial candidate: the best match failed the {} test ({:.2} < {:.2}; ZNCC {:.2}, modulation {:.2}, contrast {:.1}x the scene's",
+                    best.gate,
+                    best.measured(),
+                    best.threshold,
+                    best.zncc,
+                    best.modulation,
+                    best.contrast_ratio,
+                )?;
+                if let Some(margin) = best.margin {
+                    write!(f, ", margin {margin:.2}")?;
+                }
+                write!(f, ") after {expansions} window expansions")
+            }
             Self::NoCandidate {
                 best: None,
                 expansions,
@@ -164,7 +170,7 @@ mod tests {
                 zncc: 0.81,
                 modulation: 0.4,
                 contrast_ratio: 1.2,
-                margin: 0.1,
+                margin: None,
                 gate: Gate::Contrast,
                 threshold: 1.5,
             }),

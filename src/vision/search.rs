@@ -19,6 +19,15 @@ const DOCK_SIDE_MARGIN_M: f64 = 0.2;
 /// a real lens focused for 1.8 m spreads up to ~1.5 px over the approach; the best-fitting
 /// template wins, so a sharp camera loses nothing and a soft one keeps its score.
 pub const DEFOCUS_BANK_SIGMA_PX: [f64; 2] = [0.8, 1.5];
+/// Every this many block contrasts of a window enter its median.
+const MEDIAN_SAMPLE_STRIDE: usize = 7;
+/// Fine pixels about the sharp peak where the defocused templates are tried.
+const DEFOCUS_BANK_RADIUS_PX: usize = 1;
+/// Below this sharp ZNCC a defocused template cannot lift a match to acceptance (measured
+/// gains: at most +0.15 on fiducials at 1.5 px of defocus), so it is not tried.
+const DEFOCUS_BANK_MIN_SHARP_ZNCC: f64 = 0.5;
+/// From this sharp ZNCC on the lens is in focus where it matters: the sharp match is kept.
+const DEFOCUS_BANK_MAX_SHARP_ZNCC: f64 = 0.92;
 
 /// Matching parameters that fix the virtual views.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -137,6 +146,9 @@ pub struct SearchScratch {
     view: Vec<f32>,
     score: ScoreScratch,
     fine_map: ScoreMap,
+    /// The blocks about a sharp peak, and their scores against a defocused template.
+    bank_view: Vec<f32>,
+    bank_map: ScoreMap,
 }
 
 impl MatchViews {
@@ -304,29 +316,28 @@ impl MatchViews {
             height: (2 * (half + radius) + 1) as usize,
         };
         self.fine.warp_window(frame, window, &mut scratch.view);
-        // The sharp template and the defocused ones; the best-scoring one is kept.
-        let templates = || std::iter::once(&self.fine_template).chain(&self.defocused_templates);
-        let mut best: Option<(usize, f32)> = None;
-        for (index, template) in templates().enumerate() {
-            self.fine_score(template, window, scratch);
-            let map = &scratch.fine_map;
-            if let Some((_, _, zncc)) = map.best_in(0, 0, map.width, map.height)
-                && best.is_none_or(|(_, z)| zncc > z)
-            {
-                best = Some((index, zncc));
-            }
-        }
-        let (winner, _) = best?;
-        if winner + 1 < templates().count() {
-            // The map left in the scratch is the last template's, not the winner's.
-            self.fine_score(templates().nth(winner)?, window, scratch);
-        }
-        let map = &scratch.fine_map;
-        let (best_col, best_row, zncc) = map.best_in(0, 0, map.width, map.height)?;
+        score_map(
+            &self.fine_template,
+            &scratch.view,
+            window.width,
+            window.height,
+            &mut scratch.score,
+            &mut scratch.fine_map,
+        );
+        let sharp = scratch
+            .fine_map
+            .best_in(0, 0, window.width, window.height)?;
+        let (map, best_col, best_row, zncc, view_col0, view_row0) =
+            match self.defocused_peak(sharp, window.width, scratch) {
+                Some((col0, row0, col, row, zncc)) => {
+                    (&scratch.bank_map, col, row, zncc, col0, row0)
+                }
+                None => (&scratch.fine_map, sharp.0, sharp.1, sharp.2, 0, 0),
+            };
         let [dcol, drow] = map.subpixel_offset(best_col, best_row);
         let world_xy_m = grid.world_of(
-            (window.col0 + half + best_col as isize) as f64 + dcol,
-            (window.row0 + half + best_row as isize) as f64 + drow,
+            (window.col0 + half + (view_col0 + best_col) as isize) as f64 + dcol,
+            (window.row0 + half + (view_row0 + best_row) as isize) as f64 + drow,
         );
         let zncc = f64::from(zncc);
         let at = best_row * map.width + best_col;
@@ -340,16 +351,66 @@ impl MatchViews {
         })
     }
 
-    /// Scores every block of the fine window view in `scratch` against one template.
-    fn fine_score(&self, template: &Template, window: WindowPx, scratch: &mut SearchScratch) {
-        score_map(
-            template,
-            &scratch.view,
-            window.width,
-            window.height,
-            &mut scratch.score,
-            &mut scratch.fine_map,
-        );
+    /// The defocused templates about the sharp peak `(col, row, zncc)` of the fine map (the
+    /// view is `view_width` wide): only the positions within [`DEFOCUS_BANK_RADIUS_PX`] of it
+    /// (defocus spreads a ring symmetrically, so the peak stays put), and only when the sharp
+    /// score leaves a defocused one a chance to matter. The winner's map is left in
+    /// `scratch.bank_map`; returns its sub-view origin, peak and score when it beats the sharp.
+    fn defocused_peak(
+        &self,
+        (col, row, sharp_zncc): (usize, usize, f32),
+        view_width: usize,
+        scratch: &mut SearchScratch,
+    ) -> Option<(usize, usize, usize, usize, f32)> {
+        let sharp = f64::from(sharp_zncc);
+        if !(DEFOCUS_BANK_MIN_SHARP_ZNCC..DEFOCUS_BANK_MAX_SHARP_ZNCC).contains(&sharp) {
+            return None;
+        }
+        let map = &scratch.fine_map;
+        let span = 2 * DEFOCUS_BANK_RADIUS_PX + 1;
+        let col0 = col
+            .saturating_sub(DEFOCUS_BANK_RADIUS_PX)
+            .min(map.width.saturating_sub(span));
+        let row0 = row
+            .saturating_sub(DEFOCUS_BANK_RADIUS_PX)
+            .min(map.height.saturating_sub(span));
+        let side = self.fine_template.side_px() + span.min(map.width).min(map.height) - 1;
+        scratch.bank_view.clear();
+        for r in row0..row0 + side {
+            let start = r * view_width + col0;
+            scratch
+                .bank_view
+                .extend_from_slice(&scratch.view[start..start + side]);
+        }
+        let mut best: Option<(usize, usize, usize, f32)> = None;
+        for (index, template) in self.defocused_templates.iter().enumerate() {
+            score_map(
+                template,
+                &scratch.bank_view,
+                side,
+                side,
+                &mut scratch.score,
+                &mut scratch.bank_map,
+            );
+            let peak = scratch.bank_map.best_in(0, 0, side, side)?;
+            if peak.2 > best.map_or(sharp_zncc, |b| b.3) {
+                best = Some((index, peak.0, peak.1, peak.2));
+            }
+        }
+        let (winner, best_col, best_row, zncc) = best?;
+        if winner + 1 < self.defocused_templates.len() {
+            // The map left in the scratch is the last template's, not the winner's.
+            let template = &self.defocused_templates[winner];
+            score_map(
+                template,
+                &scratch.bank_view,
+                side,
+                side,
+                &mut scratch.score,
+                &mut scratch.bank_map,
+            );
+        }
+        Some((col0, row0, best_col, best_row, zncc))
     }
 
     /// The fine template's side, pixels (m = n).
@@ -358,9 +419,14 @@ impl MatchViews {
     }
 }
 
-/// The median of `values`, at least `floor`.
+/// The median of `values` (of every [`MEDIAN_SAMPLE_STRIDE`]-th: neighbouring blocks overlap
+/// almost wholly, so a sample loses nothing), at least `floor`.
 fn median_or_floor(values: &[f32], floor: f64) -> f64 {
-    let mut sorted = values.to_vec();
+    let mut sorted: Vec<f32> = values
+        .iter()
+        .step_by(MEDIAN_SAMPLE_STRIDE)
+        .copied()
+        .collect();
     if sorted.is_empty() {
         return floor;
     }
