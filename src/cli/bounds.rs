@@ -197,4 +197,20 @@ mod tests {
         assert!(threads("-3").is_err());
         assert_eq!(threads("2"), Ok(2));
     }
+
+    #[test]
+    fn response_curves_are_named_or_a_gamma_in_its_range() {
+        use crate::sim::render::ResponseCurve;
+        assert_eq!(response_curve("srgb"), Ok(ResponseCurve::Srgb));
+        assert_eq!(response_curve("linear"), Ok(ResponseCurve::Linear));
+        assert_eq!(response_curve("gamma:0.45"), Ok(ResponseCurve::Gamma(0.45)));
+        assert!(response_curve("gamma:9").unwrap_err().contains("0.2 to 3"));
+        assert!(response_curve("gamma:nan").is_err());
+        assert!(
+            response_curve("log")
+                .unwrap_err()
+                .contains("linear, srgb or gamma:G")
+        );
+        assert!(defocus_sigma_px("-1").is_err());
+    }
 }

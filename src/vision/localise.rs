@@ -135,6 +135,14 @@ impl Localiser {
         &self.site
     }
 
+    /// The pose the search window is centred on.
+    fn reference(&self, prior: SearchPrior) -> Pose {
+        match prior {
+            SearchPrior::Handoff => self.site.handoff_pose,
+            SearchPrior::Near(pose) => pose,
+        }
+    }
+
     /// Searches the frame, expanding the window up to `max_expansions` times.
     pub fn locate(
         &self,
@@ -144,10 +152,7 @@ impl Localiser {
         scratch: &mut SearchScratch,
         scan: &mut CoarseScan,
     ) -> Outcome {
-        let reference = match prior {
-            SearchPrior::Handoff => self.site.handoff_pose,
-            SearchPrior::Near(pose) => pose,
-        };
+        let reference = self.reference(prior);
         let mut rect = self.window_about(reference);
         let mut outcome = Err(NotFound::NoCandidate {
             best: None,
@@ -156,37 +161,12 @@ impl Localiser {
         for expansions in 0..=self.config.max_expansions {
             let candidates = self.candidates(views, frame, rect, scratch, scan);
             outcome = self.best_pair(views, scan, &candidates, reference, expansions);
-
             if outcome.is_ok() {
                 break;
             }
             rect = rect.grown(self.tile_m);
         }
         outcome
-    }
-
-    /// Every refined candidate of the first search window, best ZNCC first, before any gate:
-    /// what the diagnosis shows and the thresholds are measured on.
-    pub fn survey(
-        &self,
-        views: &MatchViews,
-        frame: &image::GrayImage,
-        prior: SearchPrior,
-        scratch: &mut SearchScratch,
-        scan: &mut CoarseScan,
-    ) -> Vec<Match> {
-        let reference = match prior {
-            SearchPrior::Handoff => self.site.handoff_pose,
-            SearchPrior::Near(pose) => pose,
-        };
-        let rect = self.window_about(reference);
-        let mut matches: Vec<Match> = self
-            .candidates(views, frame, rect, scratch, scan)
-            .into_iter()
-            .map(|c| c.matched)
-            .collect();
-        matches.sort_by(|a, b| b.zncc.total_cmp(&a.zncc));
-        matches
     }
 
     /// The window: the bounding box of both fiducials over a grid of poses in the prior's box.

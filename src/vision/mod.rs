@@ -73,18 +73,6 @@ impl Vision {
         Ok(self.locate_checked(frame, prior))
     }
 
-    /// Every refined candidate of the first search window, best first, before any gate.
-    pub fn survey(
-        &mut self,
-        frame: &GrayImage,
-        prior: SearchPrior,
-    ) -> Result<Vec<search::Match>, VisionError> {
-        self.check_frame(frame)?;
-        Ok(self
-            .localiser
-            .survey(&self.views, frame, prior, &mut self.scratch, &mut self.scan))
-    }
-
     fn locate_checked(&mut self, frame: &GrayImage, prior: SearchPrior) -> Outcome {
         self.localiser
             .locate(&self.views, frame, prior, &mut self.scratch, &mut self.scan)

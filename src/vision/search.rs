@@ -384,14 +384,7 @@ impl MatchViews {
         }
         let mut best: Option<(usize, usize, usize, f32)> = None;
         for (index, template) in self.defocused_templates.iter().enumerate() {
-            score_map(
-                template,
-                &scratch.bank_view,
-                side,
-                side,
-                &mut scratch.score,
-                &mut scratch.bank_map,
-            );
+            bank_score(template, side, scratch);
             let peak = scratch.bank_map.best_in(0, 0, side, side)?;
             if peak.2 > best.map_or(sharp_zncc, |b| b.3) {
                 best = Some((index, peak.0, peak.1, peak.2));
@@ -400,15 +393,7 @@ impl MatchViews {
         let (winner, best_col, best_row, zncc) = best?;
         if winner + 1 < self.defocused_templates.len() {
             // The map left in the scratch is the last template's, not the winner's.
-            let template = &self.defocused_templates[winner];
-            score_map(
-                template,
-                &scratch.bank_view,
-                side,
-                side,
-                &mut scratch.score,
-                &mut scratch.bank_map,
-            );
+            bank_score(&self.defocused_templates[winner], side, scratch);
         }
         Some((col0, row0, best_col, best_row, zncc))
     }
@@ -417,6 +402,18 @@ impl MatchViews {
     pub fn fine_template_side_px(&self) -> usize {
         self.fine_template.side_px()
     }
+}
+
+/// Scores the `side x side` blocks about a sharp peak (`scratch.bank_view`) into `bank_map`.
+fn bank_score(template: &Template, side: usize, scratch: &mut SearchScratch) {
+    score_map(
+        template,
+        &scratch.bank_view,
+        side,
+        side,
+        &mut scratch.score,
+        &mut scratch.bank_map,
+    );
 }
 
 /// The median of `values` (of every [`MEDIAN_SAMPLE_STRIDE`]-th: neighbouring blocks overlap
