@@ -78,6 +78,16 @@ fn defocus_up_to_1_5_px_still_localises() {
 }
 
 #[test]
+fn the_strongest_curve_with_the_softest_lens_still_localises() {
+    // The pair that lowers the print's modulation most, the floor's reason to be where it is.
+    assert_found_everywhere("gamma 0.4 + 1.5 px", |scene| Scene {
+        response: ResponseCurve::Gamma(0.4),
+        defocus_sigma_px: 1.5,
+        ..scene
+    });
+}
+
+#[test]
 fn mjpeg_q60_with_vignetting_still_localises() {
     assert_found_everywhere("JPEG q60 + vignetting", |scene| Scene {
         jpeg_quality: Some(60),

@@ -18,10 +18,10 @@ pub struct DetectConfig {
     /// chair is not-found rather than a wrong pose.
     pub accept_min_zncc: f64,
     /// A match's modulation (block sigma / mean) must reach this fraction of the printed design's
-    /// (1.4): printed black on gray is deeply modulated in any light, sunlit asphalt is not. A
-    /// response curve that lifts the dark tones lowers the print's modulation, so this is only a
-    /// floor (measured on fiducials: >= 0.82 linear, >= 0.18 at gamma 0.4 with 1.5 px defocus;
-    /// sunlit asphalt <= 0.14); the relative tests below do the real work.
+    /// (1.88, so 0.15): printed black on gray is deeply modulated in any light, sunlit asphalt is
+    /// not. A response curve that lifts the dark tones lowers the print's modulation, so this is
+    /// only a floor between the two (measured on fiducials: >= 0.82 linear, >= 0.18 at gamma 0.4
+    /// with 1.5 px defocus; sunlit asphalt <= 0.14); the relative tests below do the real work.
     pub min_modulation_fraction: f64,
     /// A candidate's coarse peak must beat everything else in its region by this ZNCC: a
     /// competitor close by is most often the real fiducial the candidate is a piece of
@@ -50,7 +50,7 @@ impl Default for DetectConfig {
         Self {
             coarse_candidate_min_zncc: 0.45,
             accept_min_zncc: 0.70,
-            min_modulation_fraction: 0.10,
+            min_modulation_fraction: 0.08,
             pair_distance_tolerance_m: 0.03,
             min_margin: 0.03,
             min_contrast_ratio: 1.5,
