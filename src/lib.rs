@@ -3,6 +3,7 @@
 //! The data path, photon to wheel command, is described in ARCHITECTURE.md.
 
 pub mod calib;
+pub mod calibrate;
 pub mod camera;
 pub mod cli;
 pub mod control;

@@ -5,8 +5,10 @@
 //! names the file and the field and no malformed calibration ever reaches the vision code.
 
 mod sanity;
+mod write;
 
 pub use sanity::check_geometry;
+pub use write::{camera_json, replace_with_backup, timestamp};
 
 use crate::geometry::Pose;
 use nalgebra::{Matrix3, Vector3};

@@ -2,7 +2,7 @@
 //! whose lookup-table warp removes perspective and lens distortion (PAPER_NOTES, "Virtual camera
 //! warp").
 
-mod model;
+pub mod model;
 mod warp;
 
 pub use model::CameraModel;

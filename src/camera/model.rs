@@ -10,6 +10,34 @@ const UNDISTORT_TOLERANCE: f64 = 1e-13;
 /// Upper bound on Newton iterations; the nominal lens needs at most 6 at the image corners.
 const UNDISTORT_MAX_ITERATIONS: usize = 30;
 
+/// Lens distortion `[k1, k2, p1, p2, k3]` of a normalised point (eqs. 4-5, with OpenCV's k3 r^6
+/// term): `pd = (1 + k1 r^2 + k2 r^4 + k3 r^6) pn + dp`,
+/// `dp = (2 p1 x y + p2 (r^2 + 2 x^2), p1 (r^2 + 2 y^2) + 2 p2 x y)`.
+pub fn distort_normalised(dist: &[f64; 5], normalised: Vector2<f64>) -> Vector2<f64> {
+    let [k1, k2, p1, p2, k3] = *dist;
+    let (x, y) = (normalised.x, normalised.y);
+    let r2 = x * x + y * y;
+    let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+    Vector2::new(
+        x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+        y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
+    )
+}
+
+/// Jacobian of [`distort_normalised`] with respect to the normalised point (symmetric).
+pub fn distort_normalised_jacobian(dist: &[f64; 5], normalised: Vector2<f64>) -> Matrix2<f64> {
+    let [k1, k2, p1, p2, k3] = *dist;
+    let (x, y) = (normalised.x, normalised.y);
+    let r2 = x * x + y * y;
+    let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+    // d(radial)/d(r2)
+    let radial_slope = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2);
+    let dxd_dx = radial + 2.0 * x * x * radial_slope + 2.0 * p1 * y + 6.0 * p2 * x;
+    let cross = 2.0 * x * y * radial_slope + 2.0 * p1 * x + 2.0 * p2 * y;
+    let dyd_dy = radial + 2.0 * y * y * radial_slope + 6.0 * p1 * y + 2.0 * p2 * x;
+    Matrix2::new(dxd_dx, cross, cross, dyd_dy)
+}
+
 /// The calibrated real camera.
 #[derive(Debug, Clone)]
 pub struct CameraModel {
@@ -49,33 +77,13 @@ impl CameraModel {
         self.centre_in_world
     }
 
-    /// Lens distortion of a normalised point (eqs. 4-5, with OpenCV's k3 r^6 term):
-    /// `pd = (1 + k1 r^2 + k2 r^4 + k3 r^6) pn + dp`,
-    /// `dp = (2 p1 x y + p2 (r^2 + 2 x^2), p1 (r^2 + 2 y^2) + 2 p2 x y)`.
+    /// Lens distortion of a normalised point ([`distort_normalised`]).
     pub fn distort(&self, normalised: Vector2<f64>) -> Vector2<f64> {
-        let [k1, k2, p1, p2, k3] = self.dist;
-        let (x, y) = (normalised.x, normalised.y);
-        let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-        Vector2::new(
-            x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
-            y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
-        )
+        distort_normalised(&self.dist, normalised)
     }
 
-    /// Jacobian of [`Self::distort`] with respect to the normalised point.
     fn distort_jacobian(&self, normalised: Vector2<f64>) -> Matrix2<f64> {
-        let [k1, k2, p1, p2, k3] = self.dist;
-        let (x, y) = (normalised.x, normalised.y);
-        let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-        // d(radial)/d(r2)
-        let radial_slope = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2);
-        let dxd_dx = radial + 2.0 * x * x * radial_slope + 2.0 * p1 * y + 6.0 * p2 * x;
-        let dxd_dy = 2.0 * x * y * radial_slope + 2.0 * p1 * x + 2.0 * p2 * y;
-        let dyd_dx = 2.0 * x * y * radial_slope + 2.0 * p1 * x + 2.0 * p2 * y;
-        let dyd_dy = radial + 2.0 * y * y * radial_slope + 6.0 * p1 * y + 2.0 * p2 * x;
-        Matrix2::new(dxd_dx, dxd_dy, dyd_dx, dyd_dy)
+        distort_normalised_jacobian(&self.dist, normalised)
     }
 
     /// Inverts [`Self::distort`] by Newton's method started at the distorted point.

@@ -7,6 +7,7 @@
 
 mod bench;
 mod bounds;
+mod calibrate;
 mod cameras;
 mod emulate;
 mod montecarlo;
@@ -51,6 +52,8 @@ enum Command {
     Montecarlo(montecarlo::MonteCarloArgs),
     /// Closed-loop dockings with vision in the loop on the simulated site.
     Simulate(simulate::SimulateArgs),
+    /// Commission a camera: intrinsics from photos of a board, extrinsics from marked points.
+    Calibrate(calibrate::CalibrateArgs),
     /// Emulate the chair's firmware on a serial port (protocol in docs/protocol.md).
     EmulateChair(emulate::EmulatorArgs),
     /// Emulate the lift controller on a serial port (protocol in docs/protocol.md).
@@ -111,6 +114,7 @@ pub fn run() -> ExitCode {
         Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::Montecarlo(args)) => montecarlo::run(&args),
         Some(Command::Simulate(args)) => simulate::run(&args),
+        Some(Command::Calibrate(args)) => calibrate::run(&args),
         Some(Command::EmulateChair(args)) => emulate::chair(&args),
         Some(Command::EmulateLift(args)) => emulate::lift(&args),
         Some(Command::Cameras(args)) => cameras::run(&args),

@@ -6,6 +6,7 @@
 //! any ground look-alikes — are ray cast again, 3 x 3 samples a pixel (antialiased, and spread
 //! over the exposure for motion blur); light, shade, optics and sensor then apply to the frame.
 
+pub mod board;
 mod chair;
 mod ground;
 mod scene;

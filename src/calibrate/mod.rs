@@ -1,0 +1,52 @@
+//! Commissioning a camera (the technician's work, PAPER_NOTES "Calibration"): detecting a
+//! calibration board in photos, intrinsic calibration (Zhang's start, Levenberg-Marquardt over
+//! everything), the extrinsics from marked points of known world position (the paper's Fig. 8),
+//! and how well the captured views cover what the lens model needs.
+//!
+//! Nothing here reads or writes files; `cli::calibrate` and the technician's screen do.
+
+mod chessboard;
+mod circles;
+mod coverage;
+mod extrinsics;
+mod grid;
+mod intrinsics;
+pub mod lens;
+mod target;
+mod zhang;
+
+pub use coverage::{Coverage, ViewShape, coverage_of, view_shape};
+pub use extrinsics::{ExtrinsicSolution, MarkedPoint, PointReport, solve_extrinsics};
+pub use grid::TargetMiss;
+pub use intrinsics::{IntrinsicSolution, MIN_VIEWS, calibrate_intrinsics};
+pub use lens::{INTRINSIC_NAMES, Intrinsics};
+pub use target::{TargetKind, TargetSpec};
+
+use image::GrayImage;
+
+/// Errors of the calibration solvers.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CalibrateError {
+    /// Fewer usable views than the solver needs.
+    #[error("{found} usable views; calibration needs at least {needed}")]
+    TooFewViews { found: usize, needed: usize },
+    /// Fewer marked points than a pose needs.
+    #[error("{found} marked points; the camera's pose needs at least {needed}")]
+    TooFewPoints { found: usize, needed: usize },
+    /// The data do not determine the solution (all views alike, points on a line).
+    #[error("the data do not determine the calibration: {0}")]
+    Degenerate(&'static str),
+    /// The refinement ended on non-finite values.
+    #[error("the least-squares refinement diverged")]
+    Diverged,
+}
+
+/// Finds the board in a photo: its features' pixels in OpenCV's order.
+pub fn detect_target(image: &GrayImage, spec: &TargetSpec) -> Result<Vec<[f64; 2]>, TargetMiss> {
+    match spec.kind {
+        TargetKind::Chessboard => chessboard::detect_chessboard(image, spec),
+        TargetKind::Circles | TargetKind::AsymmetricCircles => {
+            circles::detect_circle_grid(image, spec)
+        }
+    }
+}
