@@ -116,7 +116,7 @@ fn solve(
         .iter()
         .map(|p| Vector3::new(p[0], p[1], 0.0))
         .collect();
-    let every = |k: usize| k % COARSE_STRIDE == 0;
+    let every = |k: usize| k.is_multiple_of(COARSE_STRIDE);
     let coarse = Bundle {
         object: decimated(&object, every),
         views: views.iter().map(|v| decimated(v, every)).collect(),
