@@ -7,7 +7,7 @@ use atrs::calib::Calibration;
 use atrs::control::{Command, DockingState};
 use atrs::engine::{DriveMode, EngineSetup, Pacing, Telemetry};
 use atrs::sites::simulated_engine;
-use atrs::ui::DockApp;
+use atrs::ui::{DockApp, Screen};
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
 use std::sync::Arc;
@@ -25,9 +25,10 @@ fn harness_of_size(size: [f32; 2]) -> Harness<'static, DockApp> {
         ..simulated_engine(&calib)
     };
     let engine = setup.start(&calib, Arc::new(|| {})).unwrap();
-    let mut harness = Harness::builder()
-        .with_size(size)
-        .build_ui_state(|ui, app: &mut DockApp| app.show(ui), DockApp::new(engine));
+    let mut harness = Harness::builder().with_size(size).build_ui_state(
+        |ui, app: &mut DockApp| app.show(ui),
+        DockApp::new(engine, &calib),
+    );
     wait_for(&mut harness, "the first telemetry", |_| true);
     harness
 }
@@ -139,4 +140,75 @@ fn a_watchdog_stop_is_told_in_words_on_the_status_line_and_in_the_recent_events(
             .is_some(),
         "and the recent events list it"
     );
+}
+
+#[test]
+fn the_technician_captures_views_of_the_simulated_board_and_calibrates_the_true_lens() {
+    let mut harness = harness();
+    harness.get_by_label("Calibration").click();
+    harness.step();
+    assert_eq!(harness.state().screen(), Screen::Calibration);
+    assert!(
+        harness
+            .get_by_label("Calibrate")
+            .accesskit_node()
+            .is_disabled(),
+        "Calibrate waits for enough views"
+    );
+    assert!(
+        harness
+            .query_by_label("Capture at least 3 views first")
+            .is_some()
+    );
+    let mut moves = 0;
+    while harness.state().captured_views() < 12 {
+        moves += 1;
+        assert!(moves < 40, "the board was found in too few poses");
+        let capture = harness.get_by_label("Capture view");
+        if !capture.accesskit_node().is_disabled() {
+            capture.click();
+        }
+        harness.step();
+        harness.get_by_label("Move board").click();
+        harness.step();
+    }
+    assert!(harness.query_by_label("Captured views: 12").is_some());
+    assert!(harness.query_by_label_contains("Across (X):").is_some());
+    harness.get_by_label("Calibrate").click();
+    harness.step();
+    harness.step();
+    let true_fx = Calibration::nominal().unwrap().camera.fx;
+    let fx_line = harness
+        .query_by_label_contains("fx = ")
+        .expect("the result is shown as text")
+        .accesskit_node()
+        .value()
+        .or_else(|| {
+            harness
+                .query_by_label_contains("fx = ")?
+                .accesskit_node()
+                .label()
+        })
+        .unwrap_or_default();
+    let fx: f64 = fx_line
+        .trim_start_matches("fx = ")
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((fx / true_fx - 1.0).abs() < 0.002, "{fx_line}");
+    assert!(harness.query_by_label_contains("View 1: RMS").is_some());
+    // A tap removes a view (scrolled to, as a finger would); the solution is then stale until
+    // Calibrate is pressed again.
+    harness.get_by_label("Remove view 1").scroll_to_me();
+    harness.run_steps(3);
+    harness.get_by_label("Remove view 1").click();
+    // One frame takes the tap, the next draws without the view.
+    harness.run_steps(2);
+
+    assert_eq!(harness.state().captured_views(), 11);
+    assert!(harness.query_by_label_contains("fx = ").is_none());
+    // STOP stays on every screen.
+    assert!(harness.query_by_label("STOP").is_some());
 }

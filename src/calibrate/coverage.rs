@@ -62,6 +62,27 @@ pub fn view_shape(corners: [[f64; 2]; 4], width_px: u32, height_px: u32) -> View
     }
 }
 
+/// The shape of a view of `spec`'s board from its features' pixels in OpenCV's order.
+pub fn board_view_shape(
+    spec: &super::TargetSpec,
+    pixels: &[[f64; 2]],
+    width_px: u32,
+    height_px: u32,
+) -> ViewShape {
+    let corner = |row: usize, col: usize| pixels[row * spec.cols + col];
+    let (last_row, last_col) = (spec.rows - 1, spec.cols - 1);
+    view_shape(
+        [
+            corner(0, 0),
+            corner(0, last_col),
+            corner(last_row, last_col),
+            corner(last_row, 0),
+        ],
+        width_px,
+        height_px,
+    )
+}
+
 /// Coverage of the views: each measure's spread (max - min) over the full spread, at most 1.
 pub fn coverage_of(views: &[ViewShape]) -> Coverage {
     let spread = |value: fn(&ViewShape) -> f64, full: f64| {

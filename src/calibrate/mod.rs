@@ -12,14 +12,16 @@ mod extrinsics;
 mod grid;
 mod intrinsics;
 pub mod lens;
+mod session;
 mod target;
 mod zhang;
 
-pub use coverage::{Coverage, ViewShape, coverage_of, view_shape};
+pub use coverage::{Coverage, ViewShape, board_view_shape, coverage_of, view_shape};
 pub use extrinsics::{ExtrinsicSolution, MarkedPoint, PointReport, solve_extrinsics};
 pub use grid::TargetMiss;
 pub use intrinsics::{IntrinsicSolution, MIN_VIEWS, calibrate_intrinsics};
 pub use lens::{INTRINSIC_NAMES, Intrinsics};
+pub use session::{CapturedView, IntrinsicSession};
 pub use target::{TargetKind, TargetSpec};
 
 use image::GrayImage;

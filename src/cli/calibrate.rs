@@ -5,7 +5,7 @@
 use crate::calib::{CameraCalib, camera_json, read_limited, replace_with_backup};
 use crate::calibrate::{
     ExtrinsicSolution, INTRINSIC_NAMES, IntrinsicSolution, Intrinsics, MarkedPoint, TargetSpec,
-    calibrate_intrinsics, coverage_of, detect_target, solve_extrinsics, view_shape,
+    board_view_shape, calibrate_intrinsics, coverage_of, detect_target, solve_extrinsics,
 };
 use crate::io::image_file::{MAX_IMAGE_FILE_BYTES, decode_gray};
 use anyhow::{Context, bail};
@@ -157,12 +157,7 @@ fn intrinsics_document(
         .map(|d| match &d.found {
             Err(reason) => json!({"image": d.name, "found": false, "reason": reason}),
             Ok(pixels) => {
-                let corner = |row: usize, col: usize| pixels[row * spec.cols + col];
-                shapes.push(view_shape(
-                    [corner(0, 0), corner(0, spec.cols - 1), corner(spec.rows - 1, spec.cols - 1), corner(spec.rows - 1, 0)],
-                    lens.width_px,
-                    lens.height_px,
-                ));
+                shapes.push(board_view_shape(spec, pixels, lens.width_px, lens.height_px));
                 match used.next().copied().flatten() {
                     Some(rms) => json!({"image": d.name, "found": true, "rms_px": rms}),
                     None => json!({"image": d.name, "found": true, "used": false,

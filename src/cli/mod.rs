@@ -74,10 +74,22 @@ pub struct AppArgs {
     /// serial links over pseudo-terminals to the chair and lift emulators).
     #[arg(long, value_enum, default_value_t = SiteLinks::Simulated, conflicts_with = "hardware")]
     links: SiteLinks,
+    /// The screen the app opens on.
+    #[arg(long, value_enum, default_value_t = StartScreen::Dashboard)]
+    screen: StartScreen,
     /// Run on the vehicle's hardware described by this file (e.g. calib/hardware.json) instead
     /// of the simulated site. The camera needs a build with `--features v4l`.
     #[arg(long)]
     hardware: Option<PathBuf>,
+}
+
+/// `atrs app --screen`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum StartScreen {
+    /// The driver's dashboard.
+    Dashboard,
+    /// The technician's calibration screen.
+    Calibration,
 }
 
 /// Arguments shared by the commands that read a calibration.
@@ -104,6 +116,7 @@ pub fn run() -> ExitCode {
                 calib: PathBuf::from("calib"),
             },
             dock: false,
+            screen: StartScreen::Dashboard,
             links: SiteLinks::Simulated,
             hardware: None,
         }),
@@ -133,7 +146,11 @@ fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
         (None, SiteLinks::Serial) => Site::Emulated,
     };
     let setup = engine_setup(&calib, &site).context("the engine's site did not start")?;
-    crate::ui::run(&calib, setup, args.dock)
+    let screen = match args.screen {
+        StartScreen::Dashboard => crate::ui::Screen::Dashboard,
+        StartScreen::Calibration => crate::ui::Screen::Calibration,
+    };
+    crate::ui::run(&calib, setup, args.dock, screen)
         .map_err(|e| anyhow::anyhow!("the app could not start: {e}"))?;
     Ok(ExitCode::SUCCESS)
 }

@@ -1,6 +1,7 @@
 //! The simulated site: the rendered camera, the chair, the RF link and the lift behind the
 //! engine's traits, plus the Monte Carlo studies.
 
+pub mod board_bench;
 pub mod camera;
 pub mod chair_emulator;
 pub mod dock;

@@ -2,10 +2,10 @@
 //! the interlock's reason), the joystick in manual mode, the simulation controls, and the status
 //! line with STOP always visible at the bottom.
 
-use super::DockApp;
 use super::joystick::joystick;
 use super::theme::{self, BIG_BUTTON, STOP_BUTTON};
 use super::view::ViewChoice;
+use super::{DockApp, Screen};
 use crate::control::{ChairLimits, Command};
 use crate::engine::links::{LiftCommand, LiftPosition};
 use crate::engine::{DriveMode, EngineCommand, Refusal, SimCommand, Telemetry};
@@ -67,7 +67,16 @@ impl DockApp {
     pub(super) fn top_bar(&mut self, ui: &mut Ui) {
         ui.horizontal(|ui| {
             ui.heading("ATRS Dock");
-            let _ = ui.selectable_label(true, "Dashboard");
+            for (screen, label) in [
+                (Screen::Dashboard, "Dashboard"),
+                (Screen::Calibration, "Calibration"),
+            ] {
+                let tab = egui::Button::selectable(self.screen == screen, label)
+                    .min_size(egui::Vec2::new(0.0, theme::TOUCH_TARGET_PX));
+                if ui.add(tab).clicked() {
+                    self.screen = screen;
+                }
+            }
             ui.separator();
             let Some(t) = &self.telemetry else { return };
             ui.label(format!("Mode: {}", mode_name(t.mode)));

@@ -2,13 +2,16 @@
 //! modules (the dashboard today; the technician's calibration and the field diagnosis screens
 //! slot in beside it); the engine runs on its own thread and is reached only through its handle.
 
+mod calibration;
 mod dashboard;
 mod joystick;
 mod theme;
 mod view;
 
 use crate::calib::Calibration;
+use crate::calibrate::Intrinsics;
 use crate::engine::{DriveMode, EngineCommand, EngineEvent, EngineHandle, EngineSetup, Telemetry};
+use calibration::CalibrationScreen;
 use std::collections::VecDeque;
 use std::sync::Arc;
 use view::{LiveView, ViewChoice};
@@ -20,8 +23,22 @@ const TRAVELLED_STEP_M: f64 = 0.01;
 /// Engine events (refusals, stops, retries) listed on the dashboard.
 const RECENT_EVENTS: usize = 3;
 
+/// The screens of the navigation bar.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Screen {
+    /// The driver's.
+    Dashboard,
+    /// The technician's.
+    Calibration,
+}
+
 /// The app: the engine's handle and what the screens show.
 pub struct DockApp {
+    screen: Screen,
+    /// The camera's lens as calibrated (the simulated site's true lens).
+    lens: Intrinsics,
+    /// Made when the technician first opens it (it photographs the board).
+    calibration: Option<CalibrationScreen>,
     engine: EngineHandle,
     telemetry: Option<Telemetry>,
     travelled: Vec<[f64; 2]>,
@@ -35,8 +52,11 @@ pub struct DockApp {
 }
 
 impl DockApp {
-    pub fn new(engine: EngineHandle) -> Self {
+    pub fn new(engine: EngineHandle, calib: &Calibration) -> Self {
         Self {
+            screen: Screen::Dashboard,
+            lens: Intrinsics::of_camera(&calib.camera),
+            calibration: None,
             engine,
             telemetry: None,
             travelled: Vec::new(),
@@ -47,6 +67,18 @@ impl DockApp {
             link_dropped: false,
             themed: false,
         }
+    }
+
+    /// The screen shown.
+    pub fn screen(&self) -> Screen {
+        self.screen
+    }
+
+    /// The calibration screen's views captured so far (0 before it was opened).
+    pub fn captured_views(&self) -> usize {
+        self.calibration
+            .as_ref()
+            .map_or(0, |c| c.session().views().len())
     }
 
     /// The newest telemetry shown.
@@ -97,6 +129,13 @@ impl DockApp {
         self.receive();
         egui::Panel::top("navigation").show(ui, |ui| self.top_bar(ui));
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
+        if self.screen == Screen::Calibration {
+            let lens = self.lens;
+            self.calibration
+                .get_or_insert_with(|| CalibrationScreen::new(&lens))
+                .show(ui);
+            return;
+        }
         egui::Panel::right("controls")
             .exact_size(theme::CONTROLS_WIDTH)
             .show(ui, |ui| {
@@ -132,8 +171,8 @@ impl eframe::App for DockApp {
     }
 }
 
-/// Runs the app until its window closes; `dock` starts docking at once.
-pub fn run(calib: &Calibration, setup: EngineSetup, dock: bool) -> eframe::Result {
+/// Runs the app until its window closes, on `screen`; `dock` starts docking at once.
+pub fn run(calib: &Calibration, setup: EngineSetup, dock: bool, screen: Screen) -> eframe::Result {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("ATRS Dock")
@@ -149,7 +188,8 @@ pub fn run(calib: &Calibration, setup: EngineSetup, dock: bool) -> eframe::Resul
         Box::new(move |cc| {
             let ctx = cc.egui_ctx.clone();
             let handle = setup.start(&calib, Arc::new(move || ctx.request_repaint()))?;
-            let mut app = DockApp::new(handle);
+            let mut app = DockApp::new(handle, &calib);
+            app.screen = screen;
             if dock {
                 app.send(EngineCommand::SetMode(DriveMode::Dock));
             }

@@ -1,0 +1,67 @@
+//! The simulated site's calibration board: what the technician's screen photographs when there
+//! is no camera. "Move board" puts it at another random pose in view; each photo has the
+//! imperfections of a real one (uneven light, slight defocus, a gamma response, sensor noise).
+
+use crate::calibrate::{Intrinsics, TargetSpec};
+use crate::camera::CameraModel;
+use crate::sim::render::ResponseCurve;
+use crate::sim::render::board::{BoardShot, random_board_pose, render_board};
+use image::GrayImage;
+
+/// The board the simulated site shows: OpenCV's 4 x 11 asymmetric circle grid, 20 mm.
+pub const SIMULATED_BOARD: TargetSpec = TargetSpec {
+    kind: crate::calibrate::TargetKind::AsymmetricCircles,
+    cols: 4,
+    rows: 11,
+    spacing_m: 0.02,
+};
+
+/// A board in front of the simulated camera.
+pub struct BoardBench {
+    camera: CameraModel,
+    spec: TargetSpec,
+    moves: u64,
+    photo: GrayImage,
+}
+
+impl BoardBench {
+    /// The board at its first pose, seen through `lens` (the simulated camera's true lens).
+    pub fn new(lens: &Intrinsics, spec: TargetSpec) -> Self {
+        let camera = lens.camera_model();
+        let photo = GrayImage::new(lens.width_px, lens.height_px);
+        let mut bench = Self {
+            camera,
+            spec,
+            moves: 0,
+            photo,
+        };
+        bench.photograph();
+        bench
+    }
+
+    pub fn spec(&self) -> &TargetSpec {
+        &self.spec
+    }
+
+    /// Moves the board to the next random pose and photographs it.
+    pub fn move_board(&mut self) {
+        self.moves += 1;
+        self.photograph();
+    }
+
+    pub fn photo(&self) -> &GrayImage {
+        &self.photo
+    }
+
+    fn photograph(&mut self) {
+        if let Some(pose) = random_board_pose(&self.camera, &self.spec, self.moves) {
+            let shot = BoardShot {
+                light_gradient: 0.4,
+                defocus_sigma_px: 0.6,
+                response: ResponseCurve::Gamma(0.7),
+                ..BoardShot::plain(pose, self.moves)
+            };
+            self.photo = render_board(&self.camera, &self.spec, &shot);
+        }
+    }
+}
