@@ -277,3 +277,59 @@ fn an_engine_overrun_stops_the_chair() {
         telemetry.safe_stop
     );
 }
+
+/// The nominal calibration with the focal lengths changed by `factor` (a recalibrated camera).
+fn recalibrated(factor: f64) -> Calibration {
+    let mut calib = Calibration::nominal().unwrap();
+    calib.camera.fx *= factor;
+    calib.camera.fy *= factor;
+    calib
+}
+
+#[test]
+fn a_new_calibration_is_refused_while_docking_and_taken_once_stopped() {
+    let (mut engine, _) = engine_with(|_| {});
+    let nominal_id = engine.step().telemetry.calibration_id;
+    assert_eq!(nominal_id, Calibration::nominal().unwrap().camera.id());
+    let new = recalibrated(1.001);
+    dock_for(&mut engine, 5);
+    engine.use_calibration(&new);
+    let telemetry = engine.step().telemetry;
+    assert_eq!(
+        telemetry.refusal,
+        Some(Refusal::new(
+            Action::Calibration,
+            RefusalReason::ChairMoving
+        ))
+    );
+    assert_eq!(
+        telemetry.calibration_id, nominal_id,
+        "the docking keeps its camera model"
+    );
+    engine.handle(EngineCommand::Stop);
+    engine.use_calibration(&new);
+    let telemetry = engine.step().telemetry;
+    assert_eq!(telemetry.calibration_id, new.camera.id());
+    assert_ne!(telemetry.calibration_id, nominal_id);
+}
+
+#[test]
+fn the_engine_thread_takes_a_calibration_offered_through_its_handle() {
+    let (engine, _) = engine_with(|_| {});
+    let handle = spawn(
+        engine,
+        Pacing::AsFastAsPossible,
+        1.0 / 15.0,
+        Arc::new(|| {}),
+    )
+    .unwrap();
+    let new = recalibrated(0.999);
+    let id = new.camera.id();
+    assert!(handle.use_calibration(new));
+    let taken = (0..300).any(|_| {
+        handle
+            .next_telemetry(Duration::from_secs(30))
+            .is_some_and(|t| t.calibration_id == id)
+    });
+    assert!(taken, "the engine reports the new calibration's id");
+}

@@ -3,13 +3,14 @@
 // Test code: a broken set-up should panic with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use atrs::calib::Calibration;
+use atrs::calib::{Calibration, CameraCalib};
 use atrs::control::{Command, DockingState};
 use atrs::engine::{DriveMode, EngineSetup, Pacing, Telemetry};
 use atrs::sites::simulated_engine;
 use atrs::ui::{DockApp, Screen};
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -19,16 +20,24 @@ fn harness() -> Harness<'static, DockApp> {
 
 /// The app in a window of `size` points, on the simulated site, after its first telemetry.
 fn harness_of_size(size: [f32; 2]) -> Harness<'static, DockApp> {
+    harness_saving_into(size, None)
+}
+
+/// [`harness_of_size`] whose calibration screen saves into `dir`.
+fn harness_saving_into(size: [f32; 2], dir: Option<PathBuf>) -> Harness<'static, DockApp> {
     let calib = Calibration::nominal().unwrap();
     let setup = EngineSetup {
         pacing: Pacing::AsFastAsPossible,
         ..simulated_engine(&calib)
     };
     let engine = setup.start(&calib, Arc::new(|| {})).unwrap();
-    let mut harness = Harness::builder().with_size(size).build_ui_state(
-        |ui, app: &mut DockApp| app.show(ui),
-        DockApp::new(engine, &calib),
-    );
+    let app = match dir {
+        Some(dir) => DockApp::new(engine, &calib).with_calibration_dir(dir),
+        None => DockApp::new(engine, &calib),
+    };
+    let mut harness = Harness::builder()
+        .with_size(size)
+        .build_ui_state(|ui, app: &mut DockApp| app.show(ui), app);
     wait_for(&mut harness, "the first telemetry", |_| true);
     harness
 }
@@ -143,8 +152,17 @@ fn a_watchdog_stop_is_told_in_words_on_the_status_line_and_in_the_recent_events(
 }
 
 #[test]
-fn the_technician_captures_views_of_the_simulated_board_and_calibrates_the_true_lens() {
-    let mut harness = harness();
+fn the_technician_calibrates_the_simulated_camera_saves_and_the_engine_uses_it() {
+    let dir = std::env::temp_dir().join(format!("atrs-ui-calibration-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for file in ["camera.json", "site.json"] {
+        std::fs::copy(
+            format!("{}/calib/{file}", env!("CARGO_MANIFEST_DIR")),
+            dir.join(file),
+        )
+        .unwrap();
+    }
+    let mut harness = harness_saving_into([1280.0, 800.0], Some(dir.clone()));
     harness.get_by_label("Calibration").click();
     harness.step();
     assert_eq!(harness.state().screen(), Screen::Calibration);
@@ -199,6 +217,34 @@ fn the_technician_captures_views_of_the_simulated_board_and_calibrates_the_true_
         .unwrap();
     assert!((fx / true_fx - 1.0).abs() < 0.002, "{fx_line}");
     assert!(harness.query_by_label_contains("View 1: RMS").is_some());
+    // Save: camera.json rewritten (the old one backed up), and the engine takes it.
+    let nominal_id = Calibration::nominal().unwrap().camera.id();
+    harness.get_by_label("Save").scroll_to_me();
+    harness.run_steps(3);
+    harness.get_by_label("Save").click();
+    harness.run_steps(2);
+    let saved_id = CameraCalib::load(&dir.join("camera.json")).unwrap().id();
+    assert_ne!(saved_id, nominal_id);
+    wait_for(&mut harness, "the engine on the new calibration", |t| {
+        t.calibration_id == saved_id
+    });
+    harness.step();
+    assert!(
+        harness
+            .query_by_label(&format!("Calibration {saved_id:08x}"))
+            .is_some(),
+        "the top bar shows its id"
+    );
+    // Revert puts the old file back, and the engine returns to it.
+    harness.get_by_label("Revert").click();
+    harness.run_steps(2);
+    assert_eq!(
+        CameraCalib::load(&dir.join("camera.json")).unwrap().id(),
+        nominal_id
+    );
+    wait_for(&mut harness, "the engine on the old calibration", |t| {
+        t.calibration_id == nominal_id
+    });
     // A tap removes a view (scrolled to, as a finger would); the solution is then stale until
     // Calibrate is pressed again.
     harness.get_by_label("Remove view 1").scroll_to_me();
@@ -211,4 +257,5 @@ fn the_technician_captures_views_of_the_simulated_board_and_calibrates_the_true_
     assert!(harness.query_by_label_contains("fx = ").is_none());
     // STOP stays on every screen.
     assert!(harness.query_by_label("STOP").is_some());
+    std::fs::remove_dir_all(&dir).unwrap();
 }

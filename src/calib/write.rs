@@ -28,6 +28,14 @@ pub fn camera_json(calib: &CameraCalib) -> String {
     text
 }
 
+impl CameraCalib {
+    /// A short id of the calibration: the CRC-32 of its [`camera_json`] (so the same values give
+    /// the same id however the file was formatted). The dashboard shows it in hex.
+    pub fn id(&self) -> u32 {
+        crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(camera_json(self).as_bytes())
+    }
+}
+
 /// `YYYYMMDD-HHMMSS` (UTC) of a moment, for backup names that sort by time.
 pub fn timestamp(now: SystemTime) -> String {
     let seconds = now.duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs());
@@ -99,6 +107,22 @@ mod tests {
             timestamp(UNIX_EPOCH + Duration::from_secs(951_782_400)),
             "20000229-000000"
         );
+    }
+
+    #[test]
+    fn a_calibration_of_arbitrary_values_reads_back_bit_for_bit_with_the_same_id() {
+        let mut calib = crate::calib::Calibration::nominal().unwrap().camera;
+        calib.fx = 560.059_314_159_265_3;
+        calib.cy = 383.424_512_345_678_9;
+        calib.dist[1] = 0.090_213_456_789_012_34;
+        let rotation =
+            nalgebra::Rotation3::new(nalgebra::Vector3::new(0.312_345_678_9, -1.1, 0.77));
+        calib.camera_from_world_rotation = *rotation.matrix();
+        let path = std::env::temp_dir().join(format!("atrs-roundtrip-{}.json", std::process::id()));
+        let text = camera_json(&calib);
+        let read = CameraCalib::parse(&path, text.as_bytes()).unwrap();
+        assert_eq!(read, calib);
+        assert_eq!(read.id(), calib.id());
     }
 
     #[test]

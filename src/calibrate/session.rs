@@ -3,8 +3,9 @@
 //! nothing of screens.
 
 use super::coverage::{Coverage, ViewShape, board_view_shape, coverage_of};
+use super::extrinsics::{MarkedPoint, solve_extrinsics};
 use super::intrinsics::{IntrinsicSolution, calibrate_intrinsics};
-use super::{CalibrateError, TargetSpec};
+use super::{CalibrateError, Intrinsics, TargetSpec};
 
 /// One captured view: the board's features in OpenCV's order and the view's shape.
 #[derive(Debug, Clone)]
@@ -70,6 +71,33 @@ impl IntrinsicSession {
         Ok(self.solution.insert(solution))
     }
 
+    /// How well `lens` fits the captured views: the RMS reprojection error over all their
+    /// points, each view's board pose fitted to it (so that the calibration in use and a new
+    /// one are judged on the same photos). `None` without views or if a view cannot be fitted.
+    pub fn rms_with(&self, lens: &Intrinsics) -> Option<f64> {
+        let object = self.spec.object_points_m();
+        let mut squared = 0.0;
+        let mut points = 0;
+        for view in &self.views {
+            let marked: Vec<MarkedPoint> = object
+                .iter()
+                .zip(&view.pixels)
+                .map(|(board, pixel)| MarkedPoint {
+                    world_m: [board[0], board[1], 0.0],
+                    pixel: *pixel,
+                })
+                .collect();
+            let fit = solve_extrinsics(lens, &marked).ok()?;
+            squared += fit
+                .points
+                .iter()
+                .map(|p| p.error_px * p.error_px)
+                .sum::<f64>();
+            points += fit.points.len();
+        }
+        (points > 0).then(|| (squared / points as f64).sqrt())
+    }
+
     /// The solution for the views as they are now (`None` before Calibrate or after a change).
     pub fn solution(&self) -> Option<&IntrinsicSolution> {
         self.solution.as_ref()
@@ -79,6 +107,30 @@ impl IntrinsicSession {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_true_lens_fits_captured_views_better_than_a_wrong_one() {
+        use crate::sim::board_bench::{BoardBench, SIMULATED_BOARD};
+        let truth = Intrinsics::of_camera(&crate::calib::Calibration::nominal().unwrap().camera);
+        let mut bench = BoardBench::new(&truth, SIMULATED_BOARD);
+        let mut session = IntrinsicSession::new(SIMULATED_BOARD, truth.width_px, truth.height_px);
+        while session.views().len() < 3 {
+            if let Ok(pixels) = super::super::detect_target(bench.photo(), &SIMULATED_BOARD) {
+                session.capture(pixels);
+            }
+            bench.move_board();
+        }
+        let wrong = Intrinsics {
+            fx: truth.fx * 1.02,
+            ..truth
+        };
+        let (right_px, wrong_px) = (
+            session.rms_with(&truth).unwrap(),
+            session.rms_with(&wrong).unwrap(),
+        );
+        assert!(right_px < 0.1, "{right_px}");
+        assert!(wrong_px > 3.0 * right_px, "{wrong_px} against {right_px}");
+    }
 
     #[test]
     fn capturing_or_removing_a_view_makes_the_solution_stale() {

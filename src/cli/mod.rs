@@ -150,7 +150,7 @@ fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
         StartScreen::Dashboard => crate::ui::Screen::Dashboard,
         StartScreen::Calibration => crate::ui::Screen::Calibration,
     };
-    crate::ui::run(&calib, setup, args.dock, screen)
+    crate::ui::run(&calib, args.calib.calib.clone(), setup, args.dock, screen)
         .map_err(|e| anyhow::anyhow!("the app could not start: {e}"))?;
     Ok(ExitCode::SUCCESS)
 }

@@ -6,7 +6,7 @@
 
 use super::interlocks::{InterlockInputs, lift_refusal, mode_refusal};
 use super::links::{ChairCommand, ChairLink, Clock, FrameSource, LiftLink, StepTimer};
-use super::messages::{DriveMode, EngineCommand, EngineEvent, Overruns, SimCommand};
+use super::messages::{DriveMode, EngineCommand, EngineEvent, LatestSlot, Overruns, SimCommand};
 use super::reasons::{Action, Refusal, RefusalReason, StopReason};
 use super::retries::{Retries, RetryConfig};
 use crate::calib::Calibration;
@@ -124,6 +124,10 @@ pub struct Engine {
     /// Events since the last [`Engine::take_events`].
     pub(super) events: Vec<EngineEvent>,
     pub(super) views_sequence: u64,
+    /// The id of the camera calibration the vision was built from.
+    pub(super) calibration_id: u32,
+    /// Where the UI offers a new calibration ([`EngineCommand::UseCalibration`]).
+    pub(super) offered_calibration: Arc<LatestSlot<Calibration>>,
 }
 
 impl Engine {
@@ -161,6 +165,8 @@ impl Engine {
             overruns: Overruns::default(),
             events: Vec::new(),
             views_sequence: 0,
+            calibration_id: calib.camera.id(),
+            offered_calibration: Arc::new(LatestSlot::new()),
         };
         if let Err(error) = engine.outside.chair.send(ChairCommand {
             command: Command::STOP,
@@ -223,12 +229,43 @@ impl Engine {
                 }
             },
             EngineCommand::Sim(command) => self.simulate(command),
+            EngineCommand::UseCalibration => {
+                if let Some(calib) = self.offered_calibration.latest() {
+                    self.use_calibration(&calib);
+                }
+            }
             EngineCommand::Shutdown => {
                 self.stop_now(None);
                 return false;
             }
         }
         true
+    }
+
+    /// Rebuilds the vision from `calib` (a technician's new calibration), only while the chair
+    /// is stopped: a docking never changes its camera model half way.
+    pub fn use_calibration(&mut self, calib: &Calibration) {
+        if self.mode != DriveMode::Stopped {
+            self.refuse(Refusal::new(
+                Action::Calibration,
+                RefusalReason::ChairMoving,
+            ));
+            return;
+        }
+        let views = Arc::new(MatchViews::new(calib, ViewConfig::default()));
+        let vision = Vision::with_views(views, calib, DetectConfig::default());
+        self.overview = self
+            .config
+            .make_views
+            .then(|| WarpLut::build(&vision.views().camera, overview_grid(&vision, &self.config)));
+        self.tracker = Tracker::new(vision, TrackConfig::default());
+        self.calibration_id = calib.camera.id();
+        log::info!("now using calibration {:08x}", self.calibration_id);
+    }
+
+    /// The slot through which a new calibration is offered (the engine's handle writes it).
+    pub fn calibration_slot(&self) -> Arc<LatestSlot<Calibration>> {
+        self.offered_calibration.clone()
     }
 
     fn simulate(&mut self, command: SimCommand) {

@@ -52,6 +52,9 @@ pub enum EngineCommand {
     Stop,
     Lift(LiftCommand),
     Sim(SimCommand),
+    /// Use the calibration offered through [`crate::engine::EngineHandle::use_calibration`]
+    /// (refused unless the chair is stopped: the vision is rebuilt from it).
+    UseCalibration,
     /// End the engine thread (after stopping the chair).
     Shutdown,
 }
@@ -112,6 +115,8 @@ pub struct Telemetry {
     pub lux_klux: Option<f64>,
     /// Every button's interlock: `None` allowed, else why not.
     pub permissions: crate::engine::interlocks::Permissions,
+    /// The id of the camera calibration in use ([`crate::calib::CameraCalib::id`]).
+    pub calibration_id: u32,
 }
 
 /// What happened that the UI must hear about even if it misses a telemetry message.

@@ -150,6 +150,8 @@ pub enum Action {
     Lift(LiftCommand),
     /// A simulation control.
     Simulation,
+    /// Switching to another calibration.
+    Calibration,
 }
 
 impl fmt::Display for Action {
@@ -158,6 +160,7 @@ impl fmt::Display for Action {
             Self::Mode(mode) => write!(f, "{mode:?}"),
             Self::Lift(command) => write!(f, "Lift {}", lift_verb(*command)),
             Self::Simulation => write!(f, "Simulation"),
+            Self::Calibration => write!(f, "Calibration"),
         }
     }
 }

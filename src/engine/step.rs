@@ -273,6 +273,7 @@ impl Engine {
             .and_then(FrameReport::confirmed_localisation)
             .map(|f| f.pose);
         let telemetry = Telemetry {
+            calibration_id: self.calibration_id,
             time_s: self.outside.clock.now_s(),
             mode: self.mode,
             docking: self.supervisor.state(),

@@ -63,6 +63,7 @@ pub struct EngineHandle {
     telemetry: Receiver<Telemetry>,
     events: Receiver<EngineEvent>,
     views: Arc<LatestSlot<Views>>,
+    calibration: Arc<LatestSlot<Calibration>>,
     thread: Option<JoinHandle<()>>,
 }
 
@@ -73,6 +74,13 @@ impl EngineHandle {
             Ok(()) => true,
             Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => false,
         }
+    }
+
+    /// Offers the engine a new calibration (the technician saved one); it takes it when the
+    /// chair is stopped and says so in its telemetry's `calibration_id`, or refuses.
+    pub fn use_calibration(&self, calib: Calibration) -> bool {
+        self.calibration.put(calib);
+        self.send(EngineCommand::UseCalibration)
     }
 
     /// The newest telemetry, if there is any the UI has not taken yet.
@@ -150,6 +158,7 @@ pub fn spawn(
     let (events, events_rx) = NewestWins::bounded(EVENT_QUEUE);
     let views = Arc::new(LatestSlot::new());
     let source = engine.take_source(Box::new(OnCaptureThread));
+    let calibration = engine.calibration_slot();
     let capture = Capture::spawn(source, pacing, period_s)?;
     let outlets = Outlets {
         telemetry,
@@ -165,6 +174,7 @@ pub fn spawn(
         telemetry: telemetry_rx,
         events: events_rx,
         views,
+        calibration,
         thread: Some(thread),
     })
 }

@@ -3,10 +3,15 @@
 //! their errors (each removable), coverage bars saying which views are still missing,
 //! Calibrate, and the results with their uncertainties, all in words as well as bars.
 //!
+//! Save writes camera.json (the old file backed up, the extrinsics kept) and hands the new
+//! calibration to the engine; a calibration that fits the captured views worse than the one in
+//! use says so and needs a second press. Revert puts the backed-up file back.
+//!
 //! On the simulated site the photo comes from the site's calibration board, which "Move board"
 //! puts at another pose.
 
 use super::theme::{BIG_BUTTON, FOUND, TOUCH_TARGET_PX};
+use crate::calib::{Calibration, camera_json, check_geometry, replace_with_backup};
 use crate::calibrate::{
     INTRINSIC_NAMES, IntrinsicSession, Intrinsics, MIN_VIEWS, TargetMiss, detect_target,
 };
@@ -14,6 +19,8 @@ use crate::sim::board_bench::{BoardBench, SIMULATED_BOARD};
 use egui::{
     Button, Color32, ColorImage, ProgressBar, RichText, Stroke, TextureHandle, TextureOptions, Ui,
 };
+use std::path::PathBuf;
+use std::time::SystemTime;
 
 /// Width of the screen's controls panel, points.
 const CONTROLS_WIDTH: f32 = 470.0;
@@ -34,11 +41,20 @@ pub struct CalibrationScreen {
     texture: Option<TextureHandle>,
     photo_is_new: bool,
     message: Option<String>,
+    /// The calibration in use, and the folder its camera.json lives in (none: Save disabled).
+    current: Calibration,
+    dir: Option<PathBuf>,
+    /// The backup the last Save made (what Revert restores).
+    backup: Option<PathBuf>,
+    /// Save was pressed once for a calibration worse than the current one.
+    confirm_worse: bool,
 }
 
 impl CalibrationScreen {
-    /// The screen for a camera of `lens` (on the simulated site, the site's true lens).
-    pub fn new(lens: &Intrinsics) -> Self {
+    /// The screen for the calibration in use, saved in `dir`; the simulated board is seen
+    /// through `true_lens` (the simulated site's).
+    pub fn new(current: &Calibration, dir: Option<PathBuf>, true_lens: &Intrinsics) -> Self {
+        let lens = true_lens;
         let bench = BoardBench::new(lens, SIMULATED_BOARD);
         let detection = detect_target(bench.photo(), bench.spec());
         Self {
@@ -48,6 +64,10 @@ impl CalibrationScreen {
             texture: None,
             photo_is_new: true,
             message: None,
+            current: current.clone(),
+            dir,
+            backup: None,
+            confirm_worse: false,
         }
     }
 
@@ -61,19 +81,24 @@ impl CalibrationScreen {
         self.photo_is_new = true;
     }
 
-    /// Draws the screen: controls on the right, the photo in what is left.
-    pub fn show(&mut self, ui: &mut Ui) {
-        egui::Panel::right("calibration controls")
+    /// Draws the screen: controls on the right, the photo in what is left. Returns a
+    /// calibration for the engine to use (after Save or Revert).
+    pub fn show(&mut self, ui: &mut Ui) -> Option<Calibration> {
+        let to_use = egui::Panel::right("calibration controls")
             .exact_size(CONTROLS_WIDTH)
             .show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
-            });
+                egui::ScrollArea::vertical()
+                    .show(ui, |ui| self.controls(ui))
+                    .inner
+            })
+            .inner;
         egui::Frame::new()
             .inner_margin(8.0)
             .show(ui, |ui| self.photo(ui));
+        to_use
     }
 
-    fn controls(&mut self, ui: &mut Ui) {
+    fn controls(&mut self, ui: &mut Ui) -> Option<Calibration> {
         ui.heading("Camera intrinsics");
         let spec = self.session.spec;
         ui.label(format!("Board: {spec}"));
@@ -107,9 +132,117 @@ impl CalibrationScreen {
         ui.separator();
         self.calibrate_button(ui);
         self.results(ui);
+        let to_use = self.save_controls(ui);
         ui.separator();
         // Last, as it grows with every capture.
         self.views_list(ui);
+        to_use
+    }
+
+    /// Save (with its warning for a worse calibration) and Revert.
+    fn save_controls(&mut self, ui: &mut Ui) -> Option<Calibration> {
+        let mut to_use = None;
+        ui.label(format!(
+            "In use: calibration {:08x}",
+            self.current.camera.id()
+        ));
+        let refusal = match (&self.dir, self.session.solution()) {
+            (None, _) => Some("No calibration folder to save into"),
+            (_, None) => Some("Calibrate first"),
+            _ => None,
+        };
+        ui.horizontal_top(|ui| {
+            let label = if self.confirm_worse {
+                "Save anyway"
+            } else {
+                "Save"
+            };
+            let save = ui.add_enabled(refusal.is_none(), Button::new(label).min_size(BIG_BUTTON));
+            if save.clicked() {
+                to_use = self.save();
+            }
+            let revert = ui.add_enabled(
+                self.backup.is_some(),
+                Button::new("Revert").min_size(BIG_BUTTON),
+            );
+            if revert.clicked() {
+                to_use = self.revert();
+            }
+        });
+        if let Some(refusal) = refusal {
+            ui.label(RichText::new(refusal).small());
+        }
+        to_use
+    }
+
+    /// Writes the new intrinsics (the extrinsics kept) after the checks; the calibration to use.
+    fn save(&mut self) -> Option<Calibration> {
+        let (dir, solution) = (self.dir.clone()?, self.session.solution()?);
+        let camera = &self.current.camera;
+        let new_camera = solution.lens.with_pose(
+            camera.camera_from_world_rotation,
+            camera.camera_from_world_translation,
+        );
+        let path = dir.join("camera.json");
+        let new = match check_geometry(new_camera, self.current.site.clone(), &path) {
+            Ok(new) => new,
+            Err(error) => {
+                self.message = Some(format!("Not saved: {error}"));
+                return None;
+            }
+        };
+        let old_rms = self.session.rms_with(&Intrinsics::of_camera(camera));
+        let new_rms = self.session.rms_with(&solution.lens);
+        if let (Some(old), Some(new), false) = (old_rms, new_rms, self.confirm_worse)
+            && new > old
+        {
+            self.message = Some(format!(
+                "The new calibration fits these views worse than the one in use \
+                 ({new:.3} px against {old:.3} px). Press Save anyway to keep it."
+            ));
+            self.confirm_worse = true;
+            return None;
+        }
+        self.confirm_worse = false;
+        match replace_with_backup(&path, &camera_json(&new.camera), SystemTime::now()) {
+            Ok(backup) => {
+                self.backup = backup;
+                self.message = Some(format!(
+                    "Saved calibration {:08x} to {}",
+                    new.camera.id(),
+                    path.display()
+                ));
+                self.current = new.clone();
+                Some(new)
+            }
+            Err(error) => {
+                self.message = Some(format!("Not saved: {error}"));
+                None
+            }
+        }
+    }
+
+    /// Puts the last backup back as camera.json; the calibration to use.
+    fn revert(&mut self) -> Option<Calibration> {
+        let (dir, backup) = (self.dir.clone()?, self.backup.take()?);
+        let restored = std::fs::copy(&backup, dir.join("camera.json"))
+            .map_err(|e| e.to_string())
+            .and_then(|_| Calibration::load(&dir).map_err(|e| e.to_string()));
+        match restored {
+            Ok(calib) => {
+                self.message = Some(format!(
+                    "Restored calibration {:08x} from {}",
+                    calib.camera.id(),
+                    backup.display()
+                ));
+                self.current = calib.clone();
+                Some(calib)
+            }
+            Err(error) => {
+                self.message = Some(format!("Not restored: {error}"));
+                None
+            }
+        }
     }
 
     fn views_list(&mut self, ui: &mut Ui) {

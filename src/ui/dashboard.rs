@@ -92,6 +92,8 @@ impl DockApp {
                     "open"
                 }
             ));
+            ui.separator();
+            ui.label(format!("Calibration {:08x}", t.calibration_id));
         });
     }
 

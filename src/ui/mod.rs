@@ -35,8 +35,10 @@ pub enum Screen {
 /// The app: the engine's handle and what the screens show.
 pub struct DockApp {
     screen: Screen,
-    /// The camera's lens as calibrated (the simulated site's true lens).
-    lens: Intrinsics,
+    /// The calibration the app started with: on the simulated site, the site's truth.
+    calib: Calibration,
+    /// The folder whose camera.json the calibration screen saves (none: it cannot save).
+    calib_dir: Option<std::path::PathBuf>,
     /// Made when the technician first opens it (it photographs the board).
     calibration: Option<CalibrationScreen>,
     engine: EngineHandle,
@@ -55,7 +57,8 @@ impl DockApp {
     pub fn new(engine: EngineHandle, calib: &Calibration) -> Self {
         Self {
             screen: Screen::Dashboard,
-            lens: Intrinsics::of_camera(&calib.camera),
+            calib: calib.clone(),
+            calib_dir: None,
             calibration: None,
             engine,
             telemetry: None,
@@ -67,6 +70,12 @@ impl DockApp {
             link_dropped: false,
             themed: false,
         }
+    }
+
+    /// Lets the calibration screen save into `dir` (the `--calib` folder the app started from).
+    pub fn with_calibration_dir(mut self, dir: std::path::PathBuf) -> Self {
+        self.calib_dir = Some(dir);
+        self
     }
 
     /// The screen shown.
@@ -130,10 +139,15 @@ impl DockApp {
         egui::Panel::top("navigation").show(ui, |ui| self.top_bar(ui));
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
         if self.screen == Screen::Calibration {
-            let lens = self.lens;
-            self.calibration
-                .get_or_insert_with(|| CalibrationScreen::new(&lens))
-                .show(ui);
+            let (calib, dir) = (&self.calib, &self.calib_dir);
+            let screen = self.calibration.get_or_insert_with(|| {
+                CalibrationScreen::new(calib, dir.clone(), &Intrinsics::of_camera(&calib.camera))
+            });
+            if let Some(new) = screen.show(ui)
+                && !self.engine.use_calibration(new)
+            {
+                log::warn!("the engine did not take the new calibration");
+            }
             return;
         }
         egui::Panel::right("controls")
@@ -172,7 +186,13 @@ impl eframe::App for DockApp {
 }
 
 /// Runs the app until its window closes, on `screen`; `dock` starts docking at once.
-pub fn run(calib: &Calibration, setup: EngineSetup, dock: bool, screen: Screen) -> eframe::Result {
+pub fn run(
+    calib: &Calibration,
+    calib_dir: std::path::PathBuf,
+    setup: EngineSetup,
+    dock: bool,
+    screen: Screen,
+) -> eframe::Result {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("ATRS Dock")
@@ -188,7 +208,7 @@ pub fn run(calib: &Calibration, setup: EngineSetup, dock: bool, screen: Screen) 
         Box::new(move |cc| {
             let ctx = cc.egui_ctx.clone();
             let handle = setup.start(&calib, Arc::new(move || ctx.request_repaint()))?;
-            let mut app = DockApp::new(handle, &calib);
+            let mut app = DockApp::new(handle, &calib).with_calibration_dir(calib_dir);
             app.screen = screen;
             if dock {
                 app.send(EngineCommand::SetMode(DriveMode::Dock));
