@@ -57,6 +57,15 @@ pub fn engine_setup(calib: &Calibration, site: &Site) -> Result<EngineSetup, Sit
     }
 }
 
+/// The simulated site's calibration board, seen through the site's camera (its true lens).
+pub fn simulated_board_camera(calib: &Calibration) -> Box<dyn crate::calibrate::BoardCamera> {
+    let lens = crate::calibrate::Intrinsics::of_camera(&calib.camera);
+    Box::new(crate::sim::board_bench::BoardBench::new(
+        &lens,
+        crate::sim::board_bench::SIMULATED_BOARD,
+    ))
+}
+
 /// The simulated site, whole frames (the app shows them), at 15 Hz of wall-clock time.
 pub fn simulated_engine(calib: &Calibration) -> EngineSetup {
     let site = SiteConfig {

@@ -6,7 +6,7 @@
 use atrs::calib::{Calibration, CameraCalib};
 use atrs::control::{Command, DockingState};
 use atrs::engine::{DriveMode, EngineSetup, Pacing, Telemetry};
-use atrs::sites::simulated_engine;
+use atrs::sites::{simulated_board_camera, simulated_engine};
 use atrs::ui::{DockApp, Screen};
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
@@ -31,9 +31,10 @@ fn harness_saving_into(size: [f32; 2], dir: Option<PathBuf>) -> Harness<'static,
         ..simulated_engine(&calib)
     };
     let engine = setup.start(&calib, Arc::new(|| {})).unwrap();
+    let app = DockApp::new(engine, &calib).with_board_camera(simulated_board_camera(&calib));
     let app = match dir {
-        Some(dir) => DockApp::new(engine, &calib).with_calibration_dir(dir),
-        None => DockApp::new(engine, &calib),
+        Some(dir) => app.with_calibration_dir(dir),
+        None => app,
     };
     let mut harness = Harness::builder()
         .with_size(size)
@@ -233,7 +234,7 @@ fn the_technician_calibrates_the_simulated_camera_saves_and_the_engine_uses_it()
         harness
             .query_by_label(&format!("Calibration {saved_id:08x}"))
             .is_some(),
-        "the top bar shows its id"
+        "the status bar shows its id"
     );
     // Revert puts the old file back, and the engine returns to it.
     harness.get_by_label("Revert").click();

@@ -26,6 +26,18 @@ pub use target::{TargetKind, TargetSpec};
 
 use image::GrayImage;
 
+/// Where the calibration screen's photos of the board come from: the simulated site's board
+/// (`sim::board_bench`) or, on a vehicle, its camera.
+pub trait BoardCamera: Send {
+    /// The newest photo.
+    fn photo(&self) -> &GrayImage;
+    /// The board it shows.
+    fn target(&self) -> TargetSpec;
+    /// Puts the board somewhere else, where the site can (the simulated site can; a vehicle's
+    /// technician moves the real board by hand): false if it cannot.
+    fn move_board(&mut self) -> bool;
+}
+
 /// Errors of the calibration solvers.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CalibrateError {

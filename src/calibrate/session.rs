@@ -110,6 +110,7 @@ mod tests {
 
     #[test]
     fn the_true_lens_fits_captured_views_better_than_a_wrong_one() {
+        use crate::calibrate::BoardCamera;
         use crate::sim::board_bench::{BoardBench, SIMULATED_BOARD};
         let truth = Intrinsics::of_camera(&crate::calib::Calibration::nominal().unwrap().camera);
         let mut bench = BoardBench::new(&truth, SIMULATED_BOARD);

@@ -150,7 +150,17 @@ fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
         StartScreen::Dashboard => crate::ui::Screen::Dashboard,
         StartScreen::Calibration => crate::ui::Screen::Calibration,
     };
-    crate::ui::run(&calib, args.calib.calib.clone(), setup, args.dock, screen)
+    let board_camera = match site {
+        Site::Vehicle(_) => None,
+        Site::Simulated | Site::Emulated => Some(crate::sites::simulated_board_camera(&calib)),
+    };
+    let start = crate::ui::AppStart {
+        calib_dir: args.calib.calib.clone(),
+        dock: args.dock,
+        screen,
+        board_camera,
+    };
+    crate::ui::run(&calib, setup, start)
         .map_err(|e| anyhow::anyhow!("the app could not start: {e}"))?;
     Ok(ExitCode::SUCCESS)
 }

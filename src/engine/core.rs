@@ -104,6 +104,10 @@ impl EngineConfig {
     }
 }
 
+/// The overhead view reaches this far past the docked axle (+x), metres: the docked chair's
+/// front and the lift platform's far edge.
+const OVERVIEW_REACH_PAST_DOCK_M: f64 = 0.8;
+
 /// The docking engine.
 pub struct Engine {
     pub(super) config: EngineConfig,
@@ -350,9 +354,14 @@ impl Engine {
 /// The overhead view's grid: the fine matching view's extent at the configured scale.
 fn overview_grid(vision: &Vision, config: &EngineConfig) -> PlaneGrid {
     let fine = vision.views().fine_grid();
+    let far = fine.world_of(fine.width_px as f64, fine.height_px as f64);
     PlaneGrid::covering(
-        [fine.origin_x_m, fine.origin_y_m],
-        fine.world_of(fine.width_px as f64, fine.height_px as f64),
+        [fine.origin_x_m.min(far[0]), fine.origin_y_m.min(far[1])],
+        // On to the platform's far end, so that a docked chair shows whole.
+        [
+            far[0].max(fine.origin_x_m).max(OVERVIEW_REACH_PAST_DOCK_M),
+            far[1].max(fine.origin_y_m),
+        ],
         config.overview_metres_per_px,
         fine.plane_z_m,
     )

@@ -2,6 +2,7 @@
 //! driver (and for a screen reader, which reads the same text).
 
 use crate::control::DockingState;
+use crate::engine::links::{LiftPosition, LiftStatus};
 use crate::engine::messages::DriveMode;
 use crate::engine::reasons::StopReason;
 use crate::geometry::Pose;
@@ -12,15 +13,15 @@ pub fn status_line(
     docking: DockingState,
     estimate: Option<Pose>,
     safe_stop: Option<&StopReason>,
-    lock_engaged: bool,
+    lift: &LiftStatus,
 ) -> String {
     if let Some(why) = safe_stop {
         return why.to_string();
     }
     let distance = |pose: &Pose| (-pose.x_m).max(0.0);
     match (mode, docking, estimate) {
-        (_, DockingState::Docked, _) if lock_engaged => {
-            "Docked and locked: the lift may be raised".into()
+        (_, DockingState::Docked, _) if lift.lock_engaged => {
+            docked_and_locked(lift.position).into()
         }
         (_, DockingState::Docked, _) => "Docked, but the lock has not engaged".into(),
         (_, DockingState::Undocked, _) => "Undocked at the handoff site".into(),
@@ -52,6 +53,21 @@ pub fn status_line(
     }
 }
 
+/// What moves (or may move next) once the chair is docked and locked on the lift.
+fn docked_and_locked(lift: LiftPosition) -> &'static str {
+    match lift {
+        LiftPosition::AtGround => "Docked and locked: the lift may be raised",
+        LiftPosition::Raising => "The lift is rising with the chair locked on it",
+        LiftPosition::AtFloor => "Lift at the vehicle floor with the chair: it may be stowed",
+        LiftPosition::Stowing => "The lift is stowing the chair into the vehicle",
+        LiftPosition::Stowed => "The chair is stowed in the vehicle",
+        LiftPosition::Lowering => "The lift is lowering with the chair locked on it",
+        LiftPosition::Deploying => "The lift is deploying with the chair locked on it",
+        LiftPosition::Halted => "Docked and locked, but the lift has halted",
+        LiftPosition::Unknown => "Docked and locked, but the lift is not reporting",
+    }
+}
+
 fn capitalised(text: &str) -> String {
     let mut chars = text.chars();
     chars.next().map_or_else(String::new, |first| {
@@ -63,6 +79,36 @@ fn capitalised(text: &str) -> String {
 mod tests {
     use super::*;
 
+    fn lift(position: LiftPosition, lock_engaged: bool) -> LiftStatus {
+        LiftStatus {
+            position,
+            height_fraction: 0.0,
+            lock_engaged,
+        }
+    }
+
+    #[test]
+    fn once_docked_the_status_says_what_the_lift_is_doing() {
+        let docked = |position| {
+            status_line(
+                DriveMode::Stopped,
+                DockingState::Docked,
+                None,
+                None,
+                &lift(position, true),
+            )
+        };
+        assert_eq!(
+            docked(LiftPosition::AtGround),
+            "Docked and locked: the lift may be raised"
+        );
+        assert_eq!(
+            docked(LiftPosition::Raising),
+            "The lift is rising with the chair locked on it"
+        );
+        assert!(docked(LiftPosition::AtFloor).contains("may be stowed"));
+    }
+
     #[test]
     fn docking_and_loss_read_as_the_driver_expects() {
         let pose = Pose::new(-1.72, 0.0, 0.0);
@@ -72,7 +118,7 @@ mod tests {
                 DockingState::PathFollowing,
                 Some(pose),
                 None,
-                false
+                &lift(LiftPosition::AtGround, false)
             ),
             "Chair found 1.72 m behind the lift, docking"
         );
@@ -82,12 +128,18 @@ mod tests {
                 DockingState::PathFollowing,
                 None,
                 None,
-                false
+                &lift(LiftPosition::AtGround, false)
             ),
             "Fiducials lost: chair stopped"
         );
         assert_eq!(
-            status_line(DriveMode::Stopped, DockingState::Docked, None, None, true),
+            status_line(
+                DriveMode::Stopped,
+                DockingState::Docked,
+                None,
+                None,
+                &lift(LiftPosition::AtGround, true)
+            ),
             "Docked and locked: the lift may be raised"
         );
         assert_eq!(
@@ -96,7 +148,7 @@ mod tests {
                 DockingState::Idle,
                 None,
                 Some(&StopReason::ChairLinkSilent { silent_s: 0.6 }),
-                false
+                &lift(LiftPosition::AtGround, false)
             ),
             "Chair link silent for 0.6 s: chair stopped"
         );

@@ -304,7 +304,7 @@ impl Engine {
                 self.supervisor.state(),
                 estimate,
                 self.safe_stop.as_ref(),
-                inputs.lift.lock_engaged,
+                &inputs.lift,
             ),
             lux_klux: self.outside.site.as_ref().map(|s| s.lux_klux()),
             permissions: Permissions::evaluate(&inputs),

@@ -2,7 +2,7 @@
 //! is no camera. "Move board" puts it at another random pose in view; each photo has the
 //! imperfections of a real one (uneven light, slight defocus, a gamma response, sensor noise).
 
-use crate::calibrate::{Intrinsics, TargetSpec};
+use crate::calibrate::{BoardCamera, Intrinsics, TargetSpec};
 use crate::camera::CameraModel;
 use crate::sim::render::ResponseCurve;
 use crate::sim::render::board::{BoardShot, random_board_pose, render_board};
@@ -39,20 +39,7 @@ impl BoardBench {
         bench
     }
 
-    pub fn spec(&self) -> &TargetSpec {
-        &self.spec
-    }
-
-    /// Moves the board to the next random pose and photographs it.
-    pub fn move_board(&mut self) {
-        self.moves += 1;
-        self.photograph();
-    }
-
-    pub fn photo(&self) -> &GrayImage {
-        &self.photo
-    }
-
+    /// Photographs the board where it is.
     fn photograph(&mut self) {
         if let Some(pose) = random_board_pose(&self.camera, &self.spec, self.moves) {
             let shot = BoardShot {
@@ -63,5 +50,22 @@ impl BoardBench {
             };
             self.photo = render_board(&self.camera, &self.spec, &shot);
         }
+    }
+}
+
+impl BoardCamera for BoardBench {
+    fn photo(&self) -> &GrayImage {
+        &self.photo
+    }
+
+    fn target(&self) -> TargetSpec {
+        self.spec
+    }
+
+    /// Moves the board to the next random pose and photographs it.
+    fn move_board(&mut self) -> bool {
+        self.moves += 1;
+        self.photograph();
+        true
     }
 }

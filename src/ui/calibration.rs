@@ -13,9 +13,9 @@
 use super::theme::{BIG_BUTTON, FOUND, TOUCH_TARGET_PX};
 use crate::calib::{Calibration, camera_json, check_geometry, replace_with_backup};
 use crate::calibrate::{
-    INTRINSIC_NAMES, IntrinsicSession, Intrinsics, MIN_VIEWS, TargetMiss, detect_target,
+    BoardCamera, INTRINSIC_NAMES, IntrinsicSession, Intrinsics, MIN_VIEWS, TargetMiss,
+    detect_target,
 };
-use crate::sim::board_bench::{BoardBench, SIMULATED_BOARD};
 use egui::{
     Button, Color32, ColorImage, ProgressBar, RichText, Stroke, TextureHandle, TextureOptions, Ui,
 };
@@ -35,7 +35,7 @@ const FEATURE_MARK_RADIUS: f32 = 4.0;
 
 /// The screen's state: the board, the session, the photo's texture.
 pub struct CalibrationScreen {
-    bench: BoardBench,
+    bench: Box<dyn BoardCamera>,
     session: IntrinsicSession,
     detection: Result<Vec<[f64; 2]>, TargetMiss>,
     texture: Option<TextureHandle>,
@@ -51,14 +51,13 @@ pub struct CalibrationScreen {
 }
 
 impl CalibrationScreen {
-    /// The screen for the calibration in use, saved in `dir`; the simulated board is seen
-    /// through `true_lens` (the simulated site's).
-    pub fn new(current: &Calibration, dir: Option<PathBuf>, true_lens: &Intrinsics) -> Self {
-        let lens = true_lens;
-        let bench = BoardBench::new(lens, SIMULATED_BOARD);
-        let detection = detect_target(bench.photo(), bench.spec());
+    /// The screen for the calibration in use, saved in `dir`, on photos from `bench`.
+    pub fn new(current: &Calibration, dir: Option<PathBuf>, bench: Box<dyn BoardCamera>) -> Self {
+        let target = bench.target();
+        let detection = detect_target(bench.photo(), &target);
+        let (width, height) = bench.photo().dimensions();
         Self {
-            session: IntrinsicSession::new(*bench.spec(), lens.width_px, lens.height_px),
+            session: IntrinsicSession::new(target, width, height),
             bench,
             detection,
             texture: None,
@@ -76,8 +75,10 @@ impl CalibrationScreen {
     }
 
     fn move_board(&mut self) {
-        self.bench.move_board();
-        self.detection = detect_target(self.bench.photo(), self.bench.spec());
+        if !self.bench.move_board() {
+            self.message = Some("Move the board by hand, then capture the view".to_owned());
+        }
+        self.detection = detect_target(self.bench.photo(), &self.bench.target());
         self.photo_is_new = true;
     }
 

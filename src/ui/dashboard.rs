@@ -9,29 +9,47 @@ use super::{DockApp, Screen};
 use crate::control::{ChairLimits, Command};
 use crate::engine::links::{LiftCommand, LiftPosition};
 use crate::engine::{DriveMode, EngineCommand, Refusal, SimCommand, Telemetry};
-use egui::{Button, RichText, Ui};
+use egui::{Button, ProgressBar, RichText, Ui};
 
 /// Step commands of the switch-access driving buttons: speed (m/s) and turn rate (rad/s).
 const STEP_SPEED_MPS: f64 = 0.15;
 const STEP_TURN_RADPS: f64 = 0.2;
+/// Width of the docking progress bar, points.
+const PROGRESS_WIDTH: f32 = 460.0;
 /// Range of the simulated light slider, kilolux.
 const LIGHT_RANGE_KLUX: std::ops::RangeInclusive<f64> = 0.5..=100.0;
 
-/// A big button, disabled with its reason shown as text beneath it (touchscreens have no hover).
-fn guarded_button(ui: &mut Ui, label: &str, refusal: Option<&Refusal>) -> bool {
-    ui.set_max_width(BIG_BUTTON.x);
+/// A big button: disabled (its reason, for screen readers, on the button too) when refused,
+/// shown selected when it is the active one. Reasons are shown as text by [`refusal_lines`].
+fn big_button(ui: &mut Ui, label: &str, refusal: Option<&Refusal>, active: bool) -> bool {
     let response = ui.add_enabled(
         refusal.is_none(),
-        Button::new(RichText::new(label).strong()).min_size(BIG_BUTTON),
+        Button::new(RichText::new(label).strong())
+            .selected(active)
+            .min_size(BIG_BUTTON),
     );
     match refusal {
         Some(refusal) => {
-            let reason = refusal.to_string();
-            response.on_disabled_hover_text(&reason);
-            ui.label(RichText::new(reason).small());
+            response.on_disabled_hover_text(refusal.to_string());
             false
         }
         None => response.clicked(),
+    }
+}
+
+/// The refusals of a group of buttons as lines of text: one line for the group when every
+/// button is refused for the same reason (touchscreens have no hover, so each reason is shown,
+/// but once), otherwise one line a refused button.
+pub(super) fn refusal_lines(group: &str, refusals: &[Option<&Refusal>]) -> Vec<String> {
+    let first = refusals.first().copied().flatten();
+    let shared = first.filter(|f| {
+        refusals
+            .iter()
+            .all(|r| r.is_some_and(|r| r.reason == f.reason))
+    });
+    match shared {
+        Some(refusal) if refusals.len() > 1 => vec![format!("{group}: {}", refusal.reason)],
+        _ => refusals.iter().flatten().map(ToString::to_string).collect(),
     }
 }
 
@@ -56,16 +74,36 @@ impl DockApp {
                     .as_ref()
                     .map_or("Starting the engine…", |t| t.status.as_str());
                 ui.label(RichText::new(status).size(28.0).strong());
+                if let Some(progress) = self.progress {
+                    let verb = if progress.mode == DriveMode::Dock {
+                        "docking"
+                    } else {
+                        "undocking"
+                    };
+                    let text = format!("{:.2} m to go, {verb}", progress.to_go_m);
+                    ui.add(
+                        ProgressBar::new(progress.done())
+                            .text(text)
+                            .desired_width(PROGRESS_WIDTH),
+                    );
+                }
                 if let Some(refusal) = self.telemetry.as_ref().and_then(|t| t.refusal.as_ref()) {
                     ui.label(RichText::new(format!("Refused: {refusal}")).size(22.0));
                 }
             });
+            if let Some(t) = &self.telemetry {
+                // The calibration in use, on every screen (the technician checks it after Save).
+                ui.with_layout(egui::Layout::right_to_left(egui::Align::Min), |ui| {
+                    ui.label(format!("Calibration {:08x}", t.calibration_id));
+                });
+            }
         });
     }
 
     /// The top bar: navigation, mode, link and lift health in words.
     pub(super) fn top_bar(&mut self, ui: &mut Ui) {
-        ui.horizontal(|ui| {
+        // Wrapped, so that nothing is cut at the right edge on a narrow screen.
+        ui.horizontal_wrapped(|ui| {
             ui.heading("ATRS Dock");
             for (screen, label) in [
                 (Screen::Dashboard, "Dashboard"),
@@ -92,8 +130,6 @@ impl DockApp {
                     "open"
                 }
             ));
-            ui.separator();
-            ui.label(format!("Calibration {:08x}", t.calibration_id));
         });
     }
 
@@ -104,19 +140,25 @@ impl DockApp {
             return;
         };
         ui.heading("Drive");
-        ui.horizontal_top(|ui| {
-            for (label, mode, refusal) in [
-                ("Manual", DriveMode::Manual, &t.permissions.manual),
-                ("Dock", DriveMode::Dock, &t.permissions.dock),
-                ("Undock", DriveMode::Undock, &t.permissions.undock),
-            ] {
-                ui.vertical(|ui| {
-                    if guarded_button(ui, label, refusal.as_ref()) {
-                        self.send(EngineCommand::SetMode(mode));
-                    }
-                });
+        let drive = [
+            ("Manual", DriveMode::Manual, t.permissions.manual.as_ref()),
+            ("Dock", DriveMode::Dock, t.permissions.dock.as_ref()),
+            ("Undock", DriveMode::Undock, t.permissions.undock.as_ref()),
+        ];
+        ui.horizontal(|ui| {
+            for (label, mode, refusal) in drive {
+                if big_button(ui, label, refusal, t.mode == mode) {
+                    self.send(EngineCommand::SetMode(mode));
+                }
             }
         });
+        if let Some((label, _, _)) = drive.iter().find(|(_, mode, _)| *mode == t.mode) {
+            ui.label(RichText::new(format!("On now: {label}")).strong());
+        }
+        let refusals: Vec<Option<&Refusal>> = drive.iter().map(|(_, _, r)| *r).collect();
+        for line in refusal_lines("Drive", &refusals) {
+            ui.label(RichText::new(line).small());
+        }
         if t.mode == DriveMode::Manual {
             self.manual_controls(ui);
         }
@@ -124,22 +166,23 @@ impl DockApp {
         ui.heading("Lift");
         let lift = &t.permissions;
         let buttons = [
-            ("Deploy lift", LiftCommand::Deploy, &lift.deploy),
-            ("Raise lift", LiftCommand::Raise, &lift.raise),
-            ("Lower lift", LiftCommand::Lower, &lift.lower),
-            ("Stow lift", LiftCommand::Stow, &lift.stow),
+            ("Deploy lift", LiftCommand::Deploy, lift.deploy.as_ref()),
+            ("Raise lift", LiftCommand::Raise, lift.raise.as_ref()),
+            ("Lower lift", LiftCommand::Lower, lift.lower.as_ref()),
+            ("Stow lift", LiftCommand::Stow, lift.stow.as_ref()),
         ];
         for row in buttons.chunks(2) {
-            ui.horizontal_top(|ui| {
+            ui.horizontal(|ui| {
                 for (label, command, refusal) in row {
-                    ui.vertical(|ui| {
-                        ui.set_max_width(2.0 * BIG_BUTTON.x);
-                        if guarded_button(ui, label, refusal.as_ref()) {
-                            self.send(EngineCommand::Lift(*command));
-                        }
-                    });
+                    if big_button(ui, label, *refusal, false) {
+                        self.send(EngineCommand::Lift(*command));
+                    }
                 }
             });
+        }
+        let refusals: Vec<Option<&Refusal>> = buttons.iter().map(|(_, _, r)| *r).collect();
+        for line in refusal_lines("Lift", &refusals) {
+            ui.label(RichText::new(line).small());
         }
         ui.separator();
         ui.heading("Chair");
@@ -290,5 +333,41 @@ fn pose_text(what: &str, pose: Option<&crate::geometry::Pose>) -> String {
             p.theta_rad.to_degrees()
         ),
         None => format!("{what}: not found"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::reasons::{Action, RefusalReason};
+
+    #[test]
+    fn a_reason_shared_by_the_whole_group_is_said_once() {
+        let moving = |command| Refusal::new(Action::Lift(command), RefusalReason::ChairMoving);
+        let all = [moving(LiftCommand::Deploy), moving(LiftCommand::Raise)];
+        let lines = refusal_lines("Lift", &[Some(&all[0]), Some(&all[1])]);
+        assert_eq!(
+            lines,
+            vec!["Lift: the chair is moving: stop it first".to_owned()]
+        );
+    }
+
+    #[test]
+    fn different_reasons_are_each_said_with_their_button() {
+        let raise = Refusal::new(
+            Action::Lift(LiftCommand::Raise),
+            RefusalReason::NotDockedAndLocked,
+        );
+        let stow = Refusal::new(
+            Action::Lift(LiftCommand::Stow),
+            RefusalReason::LiftNotAtFloor,
+        );
+        let lines = refusal_lines("Lift", &[None, Some(&raise), Some(&stow)]);
+        assert_eq!(lines.len(), 2);
+        assert_eq!(
+            lines[0],
+            "Lift raise: the chair is not docked and locked on the lift"
+        );
+        assert_eq!(refusal_lines("Lift", &[None, None]), Vec::<String>::new());
     }
 }

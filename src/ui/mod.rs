@@ -9,7 +9,7 @@ mod theme;
 mod view;
 
 use crate::calib::Calibration;
-use crate::calibrate::Intrinsics;
+use crate::calibrate::BoardCamera;
 use crate::engine::{DriveMode, EngineCommand, EngineEvent, EngineHandle, EngineSetup, Telemetry};
 use calibration::CalibrationScreen;
 use std::collections::VecDeque;
@@ -22,6 +22,22 @@ const TRAVELLED_POINTS: usize = 3000;
 const TRAVELLED_STEP_M: f64 = 0.01;
 /// Engine events (refusals, stops, retries) listed on the dashboard.
 const RECENT_EVENTS: usize = 3;
+
+/// How far a docking or undocking has to go.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Progress {
+    mode: DriveMode,
+    /// Distance to go when the chair was first seen in this mode, metres.
+    start_m: f64,
+    to_go_m: f64,
+}
+
+impl Progress {
+    /// The share done, 0 to 1.
+    fn done(&self) -> f32 {
+        (1.0 - self.to_go_m / self.start_m.max(f64::EPSILON)).clamp(0.0, 1.0) as f32
+    }
+}
 
 /// The screens of the navigation bar.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,9 +57,12 @@ pub struct DockApp {
     calib_dir: Option<std::path::PathBuf>,
     /// Made when the technician first opens it (it photographs the board).
     calibration: Option<CalibrationScreen>,
+    /// What the calibration screen photographs, until it is made.
+    board_camera: Option<Box<dyn BoardCamera>>,
     engine: EngineHandle,
     telemetry: Option<Telemetry>,
     travelled: Vec<[f64; 2]>,
+    progress: Option<Progress>,
     /// The newest engine events, in words, oldest first.
     recent_events: VecDeque<String>,
     view: LiveView,
@@ -60,9 +79,11 @@ impl DockApp {
             calib: calib.clone(),
             calib_dir: None,
             calibration: None,
+            board_camera: None,
             engine,
             telemetry: None,
             travelled: Vec::new(),
+            progress: None,
             recent_events: VecDeque::new(),
             view: LiveView::default(),
             view_choice: ViewChoice::Overhead,
@@ -75,6 +96,12 @@ impl DockApp {
     /// Lets the calibration screen save into `dir` (the `--calib` folder the app started from).
     pub fn with_calibration_dir(mut self, dir: std::path::PathBuf) -> Self {
         self.calib_dir = Some(dir);
+        self
+    }
+
+    /// Gives the calibration screen its photos of the board.
+    pub fn with_board_camera(mut self, camera: Box<dyn BoardCamera>) -> Self {
+        self.board_camera = Some(camera);
         self
     }
 
@@ -125,8 +152,34 @@ impl DockApp {
                     self.travelled.push([pose.x_m, pose.y_m]);
                 }
             }
+            self.update_progress(&telemetry);
             self.telemetry = Some(telemetry);
         }
+    }
+
+    /// Along x to the dock (Dock) or back to the handoff pose (Undock), from where the chair was
+    /// first seen in that mode.
+    fn update_progress(&mut self, telemetry: &Telemetry) {
+        let target_x_m = match telemetry.mode {
+            DriveMode::Dock => 0.0,
+            DriveMode::Undock => self.calib.site.handoff_pose.x_m,
+            DriveMode::Manual | DriveMode::Stopped => {
+                self.progress = None;
+                return;
+            }
+        };
+        let Some(pose) = telemetry.estimate else {
+            return;
+        };
+        let to_go_m = (target_x_m - pose.x_m).abs();
+        self.progress = match self.progress {
+            Some(p) if p.mode == telemetry.mode => Some(Progress { to_go_m, ..p }),
+            _ => Some(Progress {
+                mode: telemetry.mode,
+                start_m: to_go_m,
+                to_go_m,
+            }),
+        };
     }
 
     /// Draws the app into `ui` (eframe's `App::ui` and the UI tests both call this).
@@ -139,10 +192,16 @@ impl DockApp {
         egui::Panel::top("navigation").show(ui, |ui| self.top_bar(ui));
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
         if self.screen == Screen::Calibration {
-            let (calib, dir) = (&self.calib, &self.calib_dir);
-            let screen = self.calibration.get_or_insert_with(|| {
-                CalibrationScreen::new(calib, dir.clone(), &Intrinsics::of_camera(&calib.camera))
-            });
+            if self.calibration.is_none()
+                && let Some(camera) = self.board_camera.take()
+            {
+                let dir = self.calib_dir.clone();
+                self.calibration = Some(CalibrationScreen::new(&self.calib, dir, camera));
+            }
+            let Some(screen) = self.calibration.as_mut() else {
+                ui.label("No camera for the calibration board on this site yet.");
+                return;
+            };
             if let Some(new) = screen.show(ui)
                 && !self.engine.use_calibration(new)
             {
@@ -185,14 +244,19 @@ impl eframe::App for DockApp {
     }
 }
 
-/// Runs the app until its window closes, on `screen`; `dock` starts docking at once.
-pub fn run(
-    calib: &Calibration,
-    calib_dir: std::path::PathBuf,
-    setup: EngineSetup,
-    dock: bool,
-    screen: Screen,
-) -> eframe::Result {
+/// How the app starts, besides its calibration and engine.
+pub struct AppStart {
+    /// The folder the calibration was read from (the calibration screen saves into it).
+    pub calib_dir: std::path::PathBuf,
+    /// Start docking at once.
+    pub dock: bool,
+    pub screen: Screen,
+    /// What the calibration screen photographs (the simulated site's board), if anything.
+    pub board_camera: Option<Box<dyn BoardCamera>>,
+}
+
+/// Runs the app until its window closes.
+pub fn run(calib: &Calibration, setup: EngineSetup, start: AppStart) -> eframe::Result {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("ATRS Dock")
@@ -208,9 +272,10 @@ pub fn run(
         Box::new(move |cc| {
             let ctx = cc.egui_ctx.clone();
             let handle = setup.start(&calib, Arc::new(move || ctx.request_repaint()))?;
-            let mut app = DockApp::new(handle, &calib).with_calibration_dir(calib_dir);
-            app.screen = screen;
-            if dock {
+            let mut app = DockApp::new(handle, &calib).with_calibration_dir(start.calib_dir);
+            app.screen = start.screen;
+            app.board_camera = start.board_camera;
+            if start.dock {
                 app.send(EngineCommand::SetMode(DriveMode::Dock));
             }
             Ok(Box::new(app))

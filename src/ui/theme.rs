@@ -22,6 +22,8 @@ pub fn apply(ctx: &egui::Context) {
     let mut visuals = Visuals::light();
     visuals.override_text_color = Some(Color32::BLACK);
     visuals.panel_fill = Color32::WHITE;
+    // The unfilled part of progress and coverage bars, visible against the white panels.
+    visuals.extreme_bg_color = Color32::from_gray(220);
     visuals.window_fill = Color32::WHITE;
     visuals.widgets.inactive.bg_stroke = Stroke::new(2.0, Color32::BLACK);
     visuals.widgets.hovered.bg_stroke = Stroke::new(3.0, Color32::BLACK);

@@ -67,7 +67,11 @@ impl LiveView {
         let scale = (ui.available_width() / size.x)
             .min(ui.available_height() / size.y)
             .max(0.1);
-        let (rect, _) = ui.allocate_exact_size(size * scale, Sense::hover());
+        // Centred across the panel (the overhead view is taller than wide).
+        let shown = size * scale;
+        let left = ((ui.available_width() - shown.x) / 2.0).max(0.0);
+        let rect = Rect::from_min_size(ui.cursor().min + Vec2::new(left, 0.0), shown);
+        ui.allocate_rect(rect, Sense::hover());
         let painter = ui.painter_at(rect);
         painter.image(
             texture.id(),
