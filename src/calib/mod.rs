@@ -4,9 +4,11 @@
 //! Files are parsed into raw serde structs and then validated field by field, so that every error
 //! names the file and the field and no malformed calibration ever reaches the vision code.
 
+mod landmarks;
 mod sanity;
 mod write;
 
+pub use landmarks::Landmark;
 pub use sanity::check_geometry;
 pub use write::{camera_json, replace_with_backup, timestamp};
 
@@ -114,6 +116,8 @@ pub struct SiteCalib {
     /// Half-widths of the handoff box in x (m), y (m) and theta (rad).
     pub handoff_tolerance: [f64; 3],
     pub dock_tolerance: DockTolerance,
+    /// Points of known world position for the extrinsic calibration (may be none).
+    pub landmarks: Vec<Landmark>,
 }
 
 impl SiteCalib {
@@ -180,6 +184,8 @@ struct RawSite {
     handoff_pose: Vec<f64>,
     handoff_tolerance: Vec<f64>,
     dock_tolerance: DockTolerance,
+    #[serde(default)]
+    landmarks: Vec<landmarks::RawLandmark>,
 }
 
 /// Reads a file of at most `max_bytes` (a device or a huge file is refused, not read on).
@@ -424,7 +430,9 @@ impl SiteCalib {
             raw.dock_tolerance.theta_rad,
             f64::MIN_POSITIVE..=std::f64::consts::FRAC_PI_2,
         )?;
+        let landmarks = landmarks::parse_landmarks(&check, raw.landmarks)?;
         Ok(Self {
+            landmarks,
             fiducial_height_m: raw.fiducial_height_m,
             fiducials_chair_m: fiducials,
             fiducial_rings: raw.fiducial_rings,

@@ -20,8 +20,21 @@ pub(super) fn light_factor(shadow: Option<ShadowEdge>, xy: [f64; 2]) -> f32 {
     (1.0 - (1.0 - edge.shade_fraction) * blend) as f32
 }
 
-/// Albedo of the static site: the vehicle's bumper, the lift platform with its rails, asphalt.
-pub(super) fn site_albedo(x: f64, y: f64) -> f32 {
+/// Albedo of a painted ground mark (white road paint).
+const PAINT_ALBEDO: f32 = 0.8;
+
+/// A square painted on the ground: its centre (x, y) and half its side, metres.
+pub(super) type PaintedMark = ([f64; 2], f64);
+
+/// Albedo of the static site: the vehicle's bumper, the lift platform with its rails, the
+/// painted marks, asphalt.
+pub(super) fn site_albedo(marks: &[PaintedMark], x: f64, y: f64) -> f32 {
+    if marks
+        .iter()
+        .any(|(c, half)| (x - c[0]).abs() <= *half && (y - c[1]).abs() <= *half)
+    {
+        return PAINT_ALBEDO;
+    }
     if x > PLATFORM_X_RANGE_M[1] {
         return 0.06;
     }

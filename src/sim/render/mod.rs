@@ -16,7 +16,7 @@ use crate::calib::{Calibration, Ring};
 use crate::camera::CameraModel;
 use crate::geometry::Pose;
 use chair::{ChairModel, ring_albedo};
-use ground::{light_factor, site_albedo};
+use ground::{PaintedMark, light_factor, site_albedo};
 
 /// Whether [`Renderer::shade`] computes the ground's albedo or only recognises it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,6 +76,8 @@ pub struct Renderer {
     ground_xy: Vec<[f32; 2]>,
     /// cos^4 of each pixel's angle from the optical axis.
     cos4: Vec<f32>,
+    /// The site's painted ground marks (landmarks with a painted square).
+    marks: Vec<PaintedMark>,
 }
 
 /// A rectangle of pixels `[u0, u1) x [v0, v1)`.
@@ -139,6 +141,12 @@ impl Renderer {
             background: Vec::new(),
             ground_xy,
             cos4,
+            marks: calib
+                .site
+                .landmarks
+                .iter()
+                .filter_map(|l| l.painted_side_m.map(|side| ([l.world_m[0], l.world_m[1]], side / 2.0)))
+                .collect(),
         };
         renderer.background = renderer.render_background();
         renderer
@@ -259,7 +267,7 @@ impl Renderer {
                             centre[0] + du * (right[0] - centre[0]) + dv * (down[0] - centre[0]);
                         let y =
                             centre[1] + du * (right[1] - centre[1]) + dv * (down[1] - centre[1]);
-                        site_albedo(f64::from(x), f64::from(y))
+                        site_albedo(&self.marks, f64::from(x), f64::from(y))
                     })
                     .sum();
                 sum / (SAMPLES_PER_SIDE * SAMPLES_PER_SIDE) as f32
@@ -481,13 +489,13 @@ impl Renderer {
             let radius = (hit.x - ring.xy_m[0]).hypot(hit.y - ring.xy_m[1]) / ring.scale;
             let zone = radius <= RING_ZONE_PER_RADIUS * self.rings[0].radius_m;
             zone.then(|| {
-                ring_albedo(&self.rings, radius).unwrap_or_else(|| site_albedo(hit.x, hit.y))
+                ring_albedo(&self.rings, radius).unwrap_or_else(|| site_albedo(&self.marks, hit.x, hit.y))
             })
         });
         let (albedo, surface) = match (near_ring, ground) {
             (Some(albedo), _) => (albedo, Surface::Ring),
             (None, Ground::Classify) => return (0.0, Surface::Ground),
-            (None, Ground::Shade) => (site_albedo(hit.x, hit.y), Surface::Ground),
+            (None, Ground::Shade) => (site_albedo(&self.marks, hit.x, hit.y), Surface::Ground),
         };
         (albedo * light_factor(scene.shadow, [hit.x, hit.y]), surface)
     }
