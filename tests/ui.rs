@@ -258,5 +258,92 @@ fn the_technician_calibrates_the_simulated_camera_saves_and_the_engine_uses_it()
     assert!(harness.query_by_label_contains("fx = ").is_none());
     // STOP stays on every screen.
     assert!(harness.query_by_label("STOP").is_some());
+    mark_landmarks_solve_and_save(&mut harness, &dir);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Taps the screen at `pos` (a finger: press and release there).
+fn tap_at(harness: &mut Harness<'static, DockApp>, pos: egui::Pos2) {
+    harness.hover_at(pos);
+    for pressed in [true, false] {
+        harness.event(egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+    }
+    harness.run_steps(2);
+}
+
+/// The camera-pose step: each landmark of site.json tapped in the frame, placed in the loupe,
+/// named; Solve; Save; the engine on the new file.
+fn mark_landmarks_solve_and_save(harness: &mut Harness<'static, DockApp>, dir: &std::path::Path) {
+    let calib = Calibration::nominal().unwrap();
+    let camera = atrs::camera::CameraModel::new(&calib.camera);
+    harness.get_by_label("Camera pose").scroll_to_me();
+    harness.run_steps(3);
+    harness.get_by_label("Camera pose").click();
+    harness.run_steps(3);
+    assert!(
+        harness
+            .query_by_label("Mark at least 4 landmarks (0 so far)")
+            .is_some()
+    );
+    for landmark in &calib.site.landmarks {
+        let truth = camera
+            .project(nalgebra::Vector3::from(landmark.world_m))
+            .unwrap();
+        let frame = harness.get_by_label("Camera frame: tap a landmark").rect();
+        let scale = frame.width() / camera.width_px as f32;
+        let on_screen = |p: [f64; 2]| {
+            frame.min + egui::Vec2::new((p[0] as f32 + 0.5) * scale, (p[1] as f32 + 0.5) * scale)
+        };
+        tap_at(harness, on_screen(truth));
+        // The loupe magnifies 8 times about the tap: a tap there places the mark to 1/8 px.
+        let loupe = harness
+            .get_by_label("Loupe: tap to place the mark exactly")
+            .rect();
+        let tapped = (on_screen(truth) - frame.min) / scale - egui::Vec2::splat(0.5);
+        let correction = egui::Vec2::new(truth[0] as f32 - tapped.x, truth[1] as f32 - tapped.y);
+        tap_at(harness, loupe.center() + correction * 8.0);
+        let button = format!("Mark {}", landmark.name);
+        harness.get_by_label(&button).scroll_to_me();
+        harness.run_steps(3);
+        harness.get_by_label(&button).click();
+        harness.run_steps(2);
+    }
+    harness.get_by_label("Solve").scroll_to_me();
+    harness.run_steps(3);
+    harness.get_by_label("Solve").click();
+    harness.run_steps(3);
+    assert!(
+        harness.query_by_label_contains("8 of 8 points").is_some(),
+        "every landmark agrees"
+    );
+    let position = harness
+        .query_by_label_contains("Camera at (")
+        .expect("the pose is said in words");
+    let text = position
+        .accesskit_node()
+        .value()
+        .or_else(|| position.accesskit_node().label())
+        .unwrap_or_default();
+    let numbers: Vec<f64> = text
+        .trim_start_matches("Camera at (")
+        .trim_end_matches(") m")
+        .split(", ")
+        .map(|n| n.parse().unwrap())
+        .collect();
+    let truth = camera.centre_in_world();
+    let offset_m = (nalgebra::Vector3::from_vec(numbers) - truth).norm();
+    assert!(offset_m < 0.01, "{text}: {offset_m:.4} m from the truth");
+    harness.get_by_label("Save").scroll_to_me();
+    harness.run_steps(3);
+    harness.get_by_label("Save").click();
+    harness.run_steps(2);
+    let saved_id = CameraCalib::load(&dir.join("camera.json")).unwrap().id();
+    wait_for(harness, "the engine on the new pose", |t| {
+        t.calibration_id == saved_id
+    });
 }

@@ -33,16 +33,25 @@ pub(super) struct RawLandmark {
 
 /// Checks the landmarks: a name each (1 to 80 characters, no two alike) and a world position
 /// on the site.
-pub(super) fn parse_landmarks(check: &Checker, raw: Vec<RawLandmark>) -> Result<Vec<Landmark>, CalibError> {
+pub(super) fn parse_landmarks(
+    check: &Checker,
+    raw: Vec<RawLandmark>,
+) -> Result<Vec<Landmark>, CalibError> {
     const FIELD: &str = "landmarks";
     if raw.len() > MAX_LANDMARKS {
-        return Err(check.fail(FIELD, format!("holds {} landmarks (at most {MAX_LANDMARKS})", raw.len())));
+        return Err(check.fail(
+            FIELD,
+            format!("holds {} landmarks (at most {MAX_LANDMARKS})", raw.len()),
+        ));
     }
     let mut landmarks: Vec<Landmark> = Vec::with_capacity(raw.len());
     for (k, landmark) in raw.into_iter().enumerate() {
         let name = landmark.name.trim().to_owned();
         if name.is_empty() || name.chars().count() > MAX_NAME_CHARS {
-            return Err(check.fail(FIELD, format!("entry {k} needs a name of 1 to {MAX_NAME_CHARS} characters")));
+            return Err(check.fail(
+                FIELD,
+                format!("entry {k} needs a name of 1 to {MAX_NAME_CHARS} characters"),
+            ));
         }
         if landmarks.iter().any(|l| l.name == name) {
             return Err(check.fail(FIELD, format!("names `{name}` twice")));
@@ -51,7 +60,10 @@ pub(super) fn parse_landmarks(check: &Checker, raw: Vec<RawLandmark>) -> Result<
         if let Some(far) = world_m.iter().find(|v| v.abs() > limits::CAMERA_DISTANCE_M) {
             return Err(check.fail(
                 FIELD,
-                format!("puts `{name}` at {far} m, off the site (at most {} m)", limits::CAMERA_DISTANCE_M),
+                format!(
+                    "puts `{name}` at {far} m, off the site (at most {} m)",
+                    limits::CAMERA_DISTANCE_M
+                ),
             ));
         }
         if let Some(side) = landmark.painted_side_m {

@@ -10,8 +10,11 @@
 //! On the simulated site the photo comes from the site's calibration board, which "Move board"
 //! puts at another pose.
 
+mod pose;
+mod save;
+
 use super::theme::{BIG_BUTTON, FOUND, TOUCH_TARGET_PX};
-use crate::calib::{Calibration, camera_json, check_geometry, replace_with_backup};
+use crate::calib::Calibration;
 use crate::calibrate::{
     BoardCamera, INTRINSIC_NAMES, IntrinsicSession, Intrinsics, MIN_VIEWS, TargetMiss,
     detect_target,
@@ -19,8 +22,8 @@ use crate::calibrate::{
 use egui::{
     Button, Color32, ColorImage, ProgressBar, RichText, Stroke, TextureHandle, TextureOptions, Ui,
 };
+use pose::PoseStep;
 use std::path::PathBuf;
-use std::time::SystemTime;
 
 /// Width of the screen's controls panel, points.
 const CONTROLS_WIDTH: f32 = 470.0;
@@ -32,6 +35,15 @@ const DISTORTION_PICTURE: egui::Vec2 = egui::Vec2::new(176.0, 132.0);
 const DISTORTION_GRID_LINES: usize = 9;
 /// Radius of a detected feature's mark on the photo, points.
 const FEATURE_MARK_RADIUS: f32 = 4.0;
+
+/// The screen's two steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Step {
+    /// Intrinsics from photos of a board.
+    Intrinsics,
+    /// The camera's pose from marked landmarks.
+    Pose,
+}
 
 /// The screen's state: the board, the session, the photo's texture.
 pub struct CalibrationScreen {
@@ -48,6 +60,8 @@ pub struct CalibrationScreen {
     backup: Option<PathBuf>,
     /// Save was pressed once for a calibration worse than the current one.
     confirm_worse: bool,
+    step: Step,
+    pose: PoseStep,
 }
 
 impl CalibrationScreen {
@@ -67,6 +81,8 @@ impl CalibrationScreen {
             dir,
             backup: None,
             confirm_worse: false,
+            step: Step::Intrinsics,
+            pose: PoseStep::new(current.site.landmarks.clone()),
         }
     }
 
@@ -82,21 +98,61 @@ impl CalibrationScreen {
         self.photo_is_new = true;
     }
 
-    /// Draws the screen: controls on the right, the photo in what is left. Returns a
-    /// calibration for the engine to use (after Save or Revert).
-    pub fn show(&mut self, ui: &mut Ui) -> Option<Calibration> {
+    /// Draws the screen: controls on the right, the photo (or, for the pose, the camera's
+    /// newest frame) in what is left. Returns a calibration for the engine to use (after Save or
+    /// Revert).
+    pub fn show(
+        &mut self,
+        ui: &mut Ui,
+        newest_frame: Option<&image::GrayImage>,
+    ) -> Option<Calibration> {
         let to_use = egui::Panel::right("calibration controls")
             .exact_size(CONTROLS_WIDTH)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical()
-                    .show(ui, |ui| self.controls(ui))
+                    .show(ui, |ui| {
+                        self.step_tabs(ui);
+                        match self.step {
+                            Step::Intrinsics => self.controls(ui),
+                            Step::Pose => self.pose_controls(ui),
+                        }
+                    })
                     .inner
             })
             .inner;
         egui::Frame::new()
             .inner_margin(8.0)
-            .show(ui, |ui| self.photo(ui));
+            .show(ui, |ui| match self.step {
+                Step::Intrinsics => self.photo(ui),
+                Step::Pose => self.pose.frame_view(ui, newest_frame),
+            });
         to_use
+    }
+
+    fn step_tabs(&mut self, ui: &mut Ui) {
+        ui.horizontal(|ui| {
+            for (step, label) in [
+                (Step::Intrinsics, "Intrinsics"),
+                (Step::Pose, "Camera pose"),
+            ] {
+                let tab = Button::new(label)
+                    .selected(self.step == step)
+                    .min_size(egui::Vec2::new(0.0, TOUCH_TARGET_PX));
+                if ui.add(tab).clicked() && self.step != step {
+                    self.step = step;
+                    self.confirm_worse = false;
+                    self.message = None;
+                }
+            }
+        });
+        ui.separator();
+    }
+
+    fn pose_controls(&mut self, ui: &mut Ui) -> Option<Calibration> {
+        let lens = Intrinsics::of_camera(&self.current.camera);
+        self.pose.controls(ui, &lens);
+        ui.separator();
+        self.save_controls(ui)
     }
 
     fn controls(&mut self, ui: &mut Ui) -> Option<Calibration> {
@@ -138,112 +194,6 @@ impl CalibrationScreen {
         // Last, as it grows with every capture.
         self.views_list(ui);
         to_use
-    }
-
-    /// Save (with its warning for a worse calibration) and Revert.
-    fn save_controls(&mut self, ui: &mut Ui) -> Option<Calibration> {
-        let mut to_use = None;
-        ui.label(format!(
-            "In use: calibration {:08x}",
-            self.current.camera.id()
-        ));
-        let refusal = match (&self.dir, self.session.solution()) {
-            (None, _) => Some("No calibration folder to save into"),
-            (_, None) => Some("Calibrate first"),
-            _ => None,
-        };
-        ui.horizontal_top(|ui| {
-            let label = if self.confirm_worse {
-                "Save anyway"
-            } else {
-                "Save"
-            };
-            let save = ui.add_enabled(refusal.is_none(), Button::new(label).min_size(BIG_BUTTON));
-            if save.clicked() {
-                to_use = self.save();
-            }
-            let revert = ui.add_enabled(
-                self.backup.is_some(),
-                Button::new("Revert").min_size(BIG_BUTTON),
-            );
-            if revert.clicked() {
-                to_use = self.revert();
-            }
-        });
-        if let Some(refusal) = refusal {
-            ui.label(RichText::new(refusal).small());
-        }
-        to_use
-    }
-
-    /// Writes the new intrinsics (the extrinsics kept) after the checks; the calibration to use.
-    fn save(&mut self) -> Option<Calibration> {
-        let (dir, solution) = (self.dir.clone()?, self.session.solution()?);
-        let camera = &self.current.camera;
-        let new_camera = solution.lens.with_pose(
-            camera.camera_from_world_rotation,
-            camera.camera_from_world_translation,
-        );
-        let path = dir.join("camera.json");
-        let new = match check_geometry(new_camera, self.current.site.clone(), &path) {
-            Ok(new) => new,
-            Err(error) => {
-                self.message = Some(format!("Not saved: {error}"));
-                return None;
-            }
-        };
-        let old_rms = self.session.rms_with(&Intrinsics::of_camera(camera));
-        let new_rms = self.session.rms_with(&solution.lens);
-        if let (Some(old), Some(new), false) = (old_rms, new_rms, self.confirm_worse)
-            && new > old
-        {
-            self.message = Some(format!(
-                "The new calibration fits these views worse than the one in use \
-                 ({new:.3} px against {old:.3} px). Press Save anyway to keep it."
-            ));
-            self.confirm_worse = true;
-            return None;
-        }
-        self.confirm_worse = false;
-        match replace_with_backup(&path, &camera_json(&new.camera), SystemTime::now()) {
-            Ok(backup) => {
-                self.backup = backup;
-                self.message = Some(format!(
-                    "Saved calibration {:08x} to {}",
-                    new.camera.id(),
-                    path.display()
-                ));
-                self.current = new.clone();
-                Some(new)
-            }
-            Err(error) => {
-                self.message = Some(format!("Not saved: {error}"));
-                None
-            }
-        }
-    }
-
-    /// Puts the last backup back as camera.json; the calibration to use.
-    fn revert(&mut self) -> Option<Calibration> {
-        let (dir, backup) = (self.dir.clone()?, self.backup.take()?);
-        let restored = std::fs::copy(&backup, dir.join("camera.json"))
-            .map_err(|e| e.to_string())
-            .and_then(|_| Calibration::load(&dir).map_err(|e| e.to_string()));
-        match restored {
-            Ok(calib) => {
-                self.message = Some(format!(
-                    "Restored calibration {:08x} from {}",
-                    calib.camera.id(),
-                    backup.display()
-                ));
-                self.current = calib.clone();
-                Some(calib)
-            }
-            Err(error) => {
-                self.message = Some(format!("Not restored: {error}"));
-                None
-            }
-        }
     }
 
     fn views_list(&mut self, ui: &mut Ui) {

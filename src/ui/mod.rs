@@ -202,7 +202,8 @@ impl DockApp {
                 ui.label("No camera for the calibration board on this site yet.");
                 return;
             };
-            if let Some(new) = screen.show(ui)
+            let views = self.engine.views();
+            if let Some(new) = screen.show(ui, views.as_ref().map(|v| v.raw.as_ref()))
                 && !self.engine.use_calibration(new)
             {
                 log::warn!("the engine did not take the new calibration");

@@ -145,7 +145,10 @@ impl Renderer {
                 .site
                 .landmarks
                 .iter()
-                .filter_map(|l| l.painted_side_m.map(|side| ([l.world_m[0], l.world_m[1]], side / 2.0)))
+                .filter_map(|l| {
+                    l.painted_side_m
+                        .map(|side| ([l.world_m[0], l.world_m[1]], side / 2.0))
+                })
                 .collect(),
         };
         renderer.background = renderer.render_background();
@@ -489,7 +492,8 @@ impl Renderer {
             let radius = (hit.x - ring.xy_m[0]).hypot(hit.y - ring.xy_m[1]) / ring.scale;
             let zone = radius <= RING_ZONE_PER_RADIUS * self.rings[0].radius_m;
             zone.then(|| {
-                ring_albedo(&self.rings, radius).unwrap_or_else(|| site_albedo(&self.marks, hit.x, hit.y))
+                ring_albedo(&self.rings, radius)
+                    .unwrap_or_else(|| site_albedo(&self.marks, hit.x, hit.y))
             })
         });
         let (albedo, surface) = match (near_ring, ground) {
