@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Takes docs/dashboard.png (the app under Xvfb, mid-docking on the simulated site) and
-# docs/calibration.png (the technician's screen after 12 captured views and Calibrate).
+# docs/calibration.png (the technician's screen after 12 captured views and Calibrate) and
+# docs/calibration_pose.png (its camera-pose step after marking 8 landmarks and Solve).
 # Needs (Debian): xvfb imagemagick xdotool libxcursor1 libxi6 libxkbcommon-x11-0 libegl1 libgl1-mesa-dri
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -32,3 +33,30 @@ DISPLAY=$display xdotool mousemove 880 472 click 1
 sleep 1.5
 DISPLAY=$display import -window root docs/calibration.png
 echo "wrote docs/calibration.png"
+kill $app
+DISPLAY=$display ./target/release/atrs app --screen calibration >/dev/null 2>&1 &
+app=$!
+sleep 4
+# The camera-pose step: each landmark of calib/site.json tapped where the nominal camera sees
+# it (the frame shown at 0.7754 screen points a pixel from (8, 61)), then named; Solve.
+DISPLAY=$display xdotool mousemove 1007 80 click 1
+sleep 1
+landmarks="628.7,556.1,251 394.2,556.2,309 610.8,556.8,367 412.1,556.8,425 832.8,417.8,483 190.2,417.8,541 755.4,289.6,599 267.6,289.6,657"
+for landmark in $landmarks; do
+    IFS=, read -r u v button_y <<<"$landmark"
+    x=$(python3 -c "print(round(8 + ($u + 0.5) * 0.7754))")
+    y=$(python3 -c "print(round(61 + ($v + 0.5) * 0.7754))")
+    DISPLAY=$display xdotool mousemove "$x" "$y" click 1
+    sleep 0.5
+    DISPLAY=$display xdotool mousemove 900 "$button_y" click 1
+    sleep 0.5
+done
+DISPLAY=$display xdotool mousemove 1000 500
+for _ in 1 2 3 4 5 6; do DISPLAY=$display xdotool click 5; sleep 0.1; done
+DISPLAY=$display xdotool mousemove 880 514 click 1
+sleep 1
+DISPLAY=$display xdotool mousemove 1000 500
+for _ in 1 2 3 4 5 6 7 8; do DISPLAY=$display xdotool click 5; sleep 0.1; done
+sleep 0.5
+DISPLAY=$display import -window root docs/calibration_pose.png
+echo "wrote docs/calibration_pose.png"

@@ -95,7 +95,7 @@ impl LiveView {
 
 /// A display-only contrast stretch: the 1st..99th percentile of gray levels to the full range,
 /// so that the view stays readable from dusk to bright sun (vision uses the raw frame).
-fn stretched(gray: &[u8]) -> Vec<u8> {
+pub(super) fn stretched(gray: &[u8]) -> Vec<u8> {
     let mut histogram = [0usize; 256];
     for value in gray {
         histogram[usize::from(*value)] += 1;

@@ -82,9 +82,6 @@ impl PoseStep {
             return;
         }
         ui.label("Tap a landmark in the frame, place it in the loupe, then say which it is.");
-        if let (Some(pending), Some(texture)) = (self.pending, &self.texture) {
-            self.loupe(ui, texture.id(), pending);
-        }
         let mut picked = None;
         for (k, landmark) in self.landmarks.iter().enumerate() {
             ui.horizontal(|ui| {
@@ -191,20 +188,36 @@ impl PoseStep {
         }
     }
 
-    /// The frame magnified about the pending tap; a tap inside moves the mark (to a fraction of
-    /// a pixel: each screen point is 1/8 px).
-    fn loupe(&mut self, ui: &mut Ui, texture: egui::TextureId, pending: [f64; 2]) {
-        let Some(frame) = &self.frame else { return };
+    /// The frame magnified about the pending tap, over the frame's top corner away from it; a
+    /// tap inside moves the mark (each screen point of it is 1/8 px).
+    fn loupe(
+        &mut self,
+        ui: &mut Ui,
+        frame_rect: Rect,
+        tap_on_screen: Pos2,
+        texture: egui::TextureId,
+    ) {
+        let (Some(frame), Some(pending)) = (&self.frame, self.pending) else {
+            return;
+        };
         let (w, h) = (frame.width() as f32, frame.height() as f32);
-        let (response, painter) = ui.allocate_painter(Vec2::splat(LOUPE_SIDE), Sense::click());
+        let rect = loupe_rect(frame_rect, tap_on_screen);
+        let response = ui.interact(rect, egui::Id::unique("calibration loupe"), Sense::click());
         let half_px = LOUPE_SIDE / LOUPE_ZOOM / 2.0;
         let centre = [pending[0] as f32 + 0.5, pending[1] as f32 + 0.5];
         let uv = Rect::from_min_max(
             egui::pos2((centre[0] - half_px) / w, (centre[1] - half_px) / h),
             egui::pos2((centre[0] + half_px) / w, (centre[1] + half_px) / h),
         );
-        painter.image(texture, response.rect, uv, Color32::WHITE);
-        let mid = response.rect.center();
+        let painter = ui.painter_at(rect);
+        painter.image(texture, rect, uv, Color32::WHITE);
+        painter.rect_stroke(
+            rect,
+            0.0,
+            Stroke::new(3.0, Color32::BLACK),
+            egui::StrokeKind::Inside,
+        );
+        let mid = rect.center();
         let cross = Stroke::new(1.5, SEARCH);
         painter.line_segment([mid - Vec2::X * 12.0, mid + Vec2::X * 12.0], cross);
         painter.line_segment([mid - Vec2::Y * 12.0, mid + Vec2::Y * 12.0], cross);
@@ -237,7 +250,8 @@ impl PoseStep {
             self.frame = Some(newest.clone());
             let image = ColorImage::from_gray(
                 [newest.width() as usize, newest.height() as usize],
-                newest.as_raw(),
+                // The dashboard's display stretch: dark frames stay markable (marks use pixels).
+                &super::super::view::stretched(newest.as_raw()),
             );
             match &mut self.texture {
                 Some(texture) => texture.set(image, TextureOptions::LINEAR),
@@ -265,16 +279,23 @@ impl PoseStep {
         let to_screen = |p: [f64; 2]| {
             origin + Vec2::new((p[0] as f32 + 0.5) * scale, (p[1] as f32 + 0.5) * scale)
         };
+        let shown_loupe = self
+            .pending
+            .map(|p| loupe_rect(response.rect, to_screen(p)));
         if let Some(tap) = response
             .interact_pointer_pos()
             .or(response.hover_pos())
-            .filter(|_| response.clicked())
+            .filter(|tap| response.clicked() && !shown_loupe.is_some_and(|r| r.contains(*tap)))
         {
             let pixel = (tap - origin) / scale - Vec2::splat(0.5);
             self.pending = Some([f64::from(pixel.x), f64::from(pixel.y)]);
         }
         let painter = ui.painter_at(response.rect);
         self.draw_marks(&painter, &to_screen);
+        if let Some(pending) = self.pending {
+            let texture = texture.id();
+            self.loupe(ui, response.rect, to_screen(pending), texture);
+        }
     }
 
     /// Marks (circles), the pending tap (a cross) and, once solved, the reprojections (squares)
@@ -312,4 +333,15 @@ impl PoseStep {
             );
         }
     }
+}
+
+/// Where the loupe goes: the frame's top corner on the other side from the tap, so that it never
+/// hides what is being marked.
+fn loupe_rect(frame_rect: Rect, tap_on_screen: Pos2) -> Rect {
+    let corner = if tap_on_screen.x < frame_rect.center().x {
+        frame_rect.right_top() - Vec2::X * LOUPE_SIDE
+    } else {
+        frame_rect.left_top()
+    };
+    Rect::from_min_size(corner, Vec2::splat(LOUPE_SIDE))
 }
