@@ -25,13 +25,28 @@ fn harness_of_size(size: [f32; 2]) -> Harness<'static, DockApp> {
 
 /// [`harness_of_size`] whose calibration screen saves into `dir`.
 fn harness_saving_into(size: [f32; 2], dir: Option<PathBuf>) -> Harness<'static, DockApp> {
+    harness_with(size, dir, true)
+}
+
+/// The app on the simulated site; its calibration screen photographs the simulated board, or,
+/// without `simulated_board`, the engine's own frames (as on a vehicle).
+fn harness_with(
+    size: [f32; 2],
+    dir: Option<PathBuf>,
+    simulated_board: bool,
+) -> Harness<'static, DockApp> {
     let calib = Calibration::nominal().unwrap();
     let setup = EngineSetup {
         pacing: Pacing::AsFastAsPossible,
         ..simulated_engine(&calib)
     };
     let engine = setup.start(&calib, Arc::new(|| {})).unwrap();
-    let app = DockApp::new(engine, &calib).with_board_camera(simulated_board_camera(&calib));
+    let app = DockApp::new(engine, &calib);
+    let app = if simulated_board {
+        app.with_board_camera(simulated_board_camera(&calib))
+    } else {
+        app
+    };
     let app = match dir {
         Some(dir) => app.with_calibration_dir(dir),
         None => app,
@@ -346,4 +361,39 @@ fn mark_landmarks_solve_and_save(harness: &mut Harness<'static, DockApp>, dir: &
     wait_for(harness, "the engine on the new pose", |t| {
         t.calibration_id == saved_id
     });
+}
+
+#[test]
+fn without_a_simulated_board_the_calibration_screen_shows_the_live_camera() {
+    let mut harness = harness_with([1280.0, 800.0], None, false);
+    harness.get_by_label("Calibration").click();
+    // The site's frames hold no board: once a few have been looked at, the screen says so.
+    for _ in 0..200 {
+        harness.step();
+        if harness
+            .query_by_label_contains("Board not found:")
+            .is_some()
+        {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(
+        harness
+            .query_by_label_contains("Board not found:")
+            .is_some()
+    );
+    assert!(
+        harness
+            .get_by_label("Capture view")
+            .accesskit_node()
+            .is_disabled()
+    );
+    harness.get_by_label("Move board").click();
+    harness.run_steps(2);
+    assert!(
+        harness
+            .query_by_label("Move the board by hand, then capture the view")
+            .is_some()
+    );
 }

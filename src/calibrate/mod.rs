@@ -22,7 +22,7 @@ pub use grid::TargetMiss;
 pub use intrinsics::{IntrinsicSolution, MIN_VIEWS, calibrate_intrinsics};
 pub use lens::{INTRINSIC_NAMES, Intrinsics};
 pub use session::{CapturedView, IntrinsicSession};
-pub use target::{TargetKind, TargetSpec};
+pub use target::{DEFAULT_BOARD, TargetKind, TargetSpec};
 
 use image::GrayImage;
 
@@ -36,6 +36,46 @@ pub trait BoardCamera: Send {
     /// Puts the board somewhere else, where the site can (the simulated site can; a vehicle's
     /// technician moves the real board by hand): false if it cannot.
     fn move_board(&mut self) -> bool;
+    /// Offers the camera's newest frame; true if it is now the photo (a live camera), false if
+    /// this source makes its own photos (the simulated board).
+    fn offer_frame(&mut self, _frame: &GrayImage) -> bool {
+        false
+    }
+}
+
+/// The board photographed by the vehicle's own camera: the newest frame the engine published.
+pub struct CameraFrames {
+    target: TargetSpec,
+    photo: GrayImage,
+}
+
+impl CameraFrames {
+    /// Frames of `width_px` x `height_px` showing `target`; blank until the first frame.
+    pub fn new(target: TargetSpec, width_px: u32, height_px: u32) -> Self {
+        Self {
+            target,
+            photo: GrayImage::new(width_px, height_px),
+        }
+    }
+}
+
+impl BoardCamera for CameraFrames {
+    fn photo(&self) -> &GrayImage {
+        &self.photo
+    }
+
+    fn target(&self) -> TargetSpec {
+        self.target
+    }
+
+    fn move_board(&mut self) -> bool {
+        false
+    }
+
+    fn offer_frame(&mut self, frame: &GrayImage) -> bool {
+        self.photo.clone_from(frame);
+        true
+    }
 }
 
 /// Errors of the calibration solvers.

@@ -134,6 +134,17 @@ mod tests {
     }
 
     #[test]
+    fn a_live_camera_takes_each_offered_frame_as_its_photo_and_cannot_move_the_board() {
+        use crate::calibrate::{BoardCamera, CameraFrames, DEFAULT_BOARD};
+        let mut camera = CameraFrames::new(DEFAULT_BOARD, 4, 3);
+        let frame = image::GrayImage::from_pixel(4, 3, image::Luma([77]));
+        assert!(camera.offer_frame(&frame));
+        assert_eq!(camera.photo(), &frame);
+        assert!(!camera.move_board());
+        assert_eq!(camera.target(), DEFAULT_BOARD);
+    }
+
+    #[test]
     fn capturing_or_removing_a_view_makes_the_solution_stale() {
         let spec = TargetSpec::parse("circles:3x3:0.1").unwrap();
         let mut session = IntrinsicSession::new(spec, 640, 480);

@@ -10,6 +10,15 @@ const FEATURES_PER_SIDE: std::ops::RangeInclusive<usize> = 2..=64;
 /// Square side, circle pitch or grid size, metres.
 const SPACING_M: std::ops::RangeInclusive<f64> = 0.001..=1.0;
 
+/// The board the technician's screen expects: OpenCV's 4 x 11 asymmetric circle grid, 20 mm
+/// (the simulated site shows it too).
+pub const DEFAULT_BOARD: TargetSpec = TargetSpec {
+    kind: TargetKind::AsymmetricCircles,
+    cols: 4,
+    rows: 11,
+    spacing_m: 0.02,
+};
+
 /// What is printed on the board.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TargetKind {

@@ -8,13 +8,8 @@ use crate::sim::render::ResponseCurve;
 use crate::sim::render::board::{BoardShot, random_board_pose, render_board};
 use image::GrayImage;
 
-/// The board the simulated site shows: OpenCV's 4 x 11 asymmetric circle grid, 20 mm.
-pub const SIMULATED_BOARD: TargetSpec = TargetSpec {
-    kind: crate::calibrate::TargetKind::AsymmetricCircles,
-    cols: 4,
-    rows: 11,
-    spacing_m: 0.02,
-};
+/// The board the simulated site shows: the screen's default.
+pub const SIMULATED_BOARD: TargetSpec = crate::calibrate::DEFAULT_BOARD;
 
 /// A board in front of the simulated camera.
 pub struct BoardBench {

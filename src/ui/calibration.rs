@@ -25,6 +25,9 @@ use egui::{
 use pose::PoseStep;
 use std::path::PathBuf;
 
+/// On a live camera the board is looked for in one frame of this many (5 Hz of the 15 Hz
+/// camera: detection takes ~10 ms of the UI thread's time).
+const LIVE_FRAMES_PER_DETECTION: u32 = 3;
 /// Width of the screen's controls panel, points.
 const CONTROLS_WIDTH: f32 = 470.0;
 /// Height of a coverage bar (not a touch target), points.
@@ -52,6 +55,8 @@ pub struct CalibrationScreen {
     detection: Result<Vec<[f64; 2]>, TargetMiss>,
     texture: Option<TextureHandle>,
     photo_is_new: bool,
+    /// Live frames offered since the last detection (detection runs on every few).
+    frames_since_detection: u32,
     message: Option<String>,
     /// The calibration in use, and the folder its camera.json lives in (none: Save disabled).
     current: Calibration,
@@ -76,6 +81,7 @@ impl CalibrationScreen {
             detection,
             texture: None,
             photo_is_new: true,
+            frames_since_detection: 0,
             message: None,
             current: current.clone(),
             dir,
@@ -106,6 +112,11 @@ impl CalibrationScreen {
         ui: &mut Ui,
         newest_frame: Option<&image::GrayImage>,
     ) -> Option<Calibration> {
+        if self.step == Step::Intrinsics
+            && let Some(frame) = newest_frame
+        {
+            self.take_live_frame(frame);
+        }
         let to_use = egui::Panel::right("calibration controls")
             .exact_size(CONTROLS_WIDTH)
             .show(ui, |ui| {
@@ -127,6 +138,19 @@ impl CalibrationScreen {
                 Step::Pose => self.pose.frame_view(ui, newest_frame),
             });
         to_use
+    }
+
+    /// A live camera's newest frame becomes the photo; the board is looked for in every few.
+    fn take_live_frame(&mut self, frame: &image::GrayImage) {
+        if !self.bench.offer_frame(frame) {
+            return;
+        }
+        self.photo_is_new = true;
+        self.frames_since_detection += 1;
+        if self.frames_since_detection >= LIVE_FRAMES_PER_DETECTION {
+            self.frames_since_detection = 0;
+            self.detection = detect_target(self.bench.photo(), &self.bench.target());
+        }
     }
 
     fn step_tabs(&mut self, ui: &mut Ui) {

@@ -9,7 +9,7 @@ mod theme;
 mod view;
 
 use crate::calib::Calibration;
-use crate::calibrate::BoardCamera;
+use crate::calibrate::{BoardCamera, CameraFrames, DEFAULT_BOARD};
 use crate::engine::{DriveMode, EngineCommand, EngineEvent, EngineHandle, EngineSetup, Telemetry};
 use calibration::CalibrationScreen;
 use std::collections::VecDeque;
@@ -192,16 +192,18 @@ impl DockApp {
         egui::Panel::top("navigation").show(ui, |ui| self.top_bar(ui));
         egui::Panel::bottom("status").show(ui, |ui| self.status_bar(ui));
         if self.screen == Screen::Calibration {
-            if self.calibration.is_none()
-                && let Some(camera) = self.board_camera.take()
-            {
-                let dir = self.calib_dir.clone();
-                self.calibration = Some(CalibrationScreen::new(&self.calib, dir, camera));
-            }
-            let Some(screen) = self.calibration.as_mut() else {
-                ui.label("No camera for the calibration board on this site yet.");
-                return;
-            };
+            let (calib, dir, board_camera) = (&self.calib, &self.calib_dir, &mut self.board_camera);
+            let screen = self.calibration.get_or_insert_with(|| {
+                // Without the simulated board, the vehicle's own camera photographs the board.
+                let camera = board_camera.take().unwrap_or_else(|| {
+                    Box::new(CameraFrames::new(
+                        DEFAULT_BOARD,
+                        calib.camera.image_width,
+                        calib.camera.image_height,
+                    ))
+                });
+                CalibrationScreen::new(calib, dir.clone(), camera)
+            });
             let views = self.engine.views();
             if let Some(new) = screen.show(ui, views.as_ref().map(|v| v.raw.as_ref()))
                 && !self.engine.use_calibration(new)
