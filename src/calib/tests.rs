@@ -230,3 +230,61 @@ fn a_file_that_never_ends_is_not_read_on() {
     let error = CameraCalib::load(Path::new("/dev/zero")).unwrap_err();
     assert!(error.to_string().contains("larger than"), "{error}");
 }
+
+fn nominal_site() -> serde_json::Value {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/site.json");
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn a_site_file_without_landmarks_stays_valid() {
+    let mut site = nominal_site();
+    site.as_object_mut().unwrap().remove("landmarks");
+    let parsed = SiteCalib::load(&write_temp("site.json", &site.to_string())).unwrap();
+    assert!(parsed.landmarks.is_empty());
+    assert_eq!(
+        SiteCalib::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/site.json"))
+            .unwrap()
+            .landmarks
+            .len(),
+        8
+    );
+}
+
+#[test]
+fn bad_landmarks_are_refused_naming_the_field() {
+    for (change, expected) in [
+        (
+            serde_json::json!({"name": "", "world_m": [0.0, 0.0, 0.0]}),
+            "name of 1 to 80",
+        ),
+        (
+            serde_json::json!({"name": "a", "world_m": [0.0, 0.0]}),
+            "landmarks",
+        ),
+        (
+            serde_json::json!({"name": "a", "world_m": [99.0, 0.0, 0.0]}),
+            "off the site",
+        ),
+        (
+            serde_json::json!({"name": "a", "world_m": [0.0, 0.0, 0.0], "painted_side_m": 5.0}),
+            "landmarks",
+        ),
+    ] {
+        let mut site = nominal_site();
+        site["landmarks"] = serde_json::json!([change]);
+        let message = SiteCalib::load(&write_temp("site.json", &site.to_string()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            message.contains("site.json") && message.contains(expected),
+            "{message}"
+        );
+    }
+    let mut site = nominal_site();
+    site["landmarks"] = serde_json::json!([{"name": "a", "world_m": [0, 0, 0]}, {"name": "a", "world_m": [1, 0, 0]}]);
+    let message = SiteCalib::load(&write_temp("site.json", &site.to_string()))
+        .unwrap_err()
+        .to_string();
+    assert!(message.contains("twice"), "{message}");
+}
