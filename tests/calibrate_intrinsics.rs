@@ -270,3 +270,65 @@ fn atrs_calibrate_intrinsics_prints_the_contract_json_and_writes_camera_json_wit
     assert_eq!(backups, 1);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn bad_input_to_atrs_calibrate_is_refused_with_the_file_or_flag_named() {
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_atrs"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let missing = run(&[
+        "calibrate",
+        "intrinsics",
+        "--target",
+        "acircles:4x11:0.02",
+        "/nonexistent/board.png",
+    ]);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("/nonexistent/board.png"));
+    let bad_target = run(&[
+        "calibrate",
+        "intrinsics",
+        "--target",
+        "hexagons:4x4:0.02",
+        "x.png",
+    ]);
+    assert!(!bad_target.status.success());
+    assert!(String::from_utf8_lossy(&bad_target.stderr).contains("unknown target kind"));
+    let write_without_dir = run(&[
+        "calibrate",
+        "intrinsics",
+        "--target",
+        "circles:4x4:0.02",
+        "--write",
+        "x.png",
+    ]);
+    assert!(!write_without_dir.status.success());
+    assert!(String::from_utf8_lossy(&write_without_dir.stderr).contains("--calib"));
+    // Photos that never show the board: too few views, said with the count.
+    let dir = std::env::temp_dir().join(format!("atrs-calibrate-blank-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let blank = dir.join("blank.png");
+    GrayImage::from_pixel(64, 48, image::Luma([90]))
+        .save(&blank)
+        .unwrap();
+    let blank = blank.to_str().unwrap();
+    let none = run(&[
+        "calibrate",
+        "intrinsics",
+        "--target",
+        "circles:4x4:0.02",
+        blank,
+        blank,
+        blank,
+    ]);
+    let stderr = String::from_utf8_lossy(&none.stderr);
+    assert!(!none.status.success());
+    assert!(
+        stderr.contains("0 of 3 photos show the whole board"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
