@@ -231,6 +231,15 @@ fn a_file_that_never_ends_is_not_read_on() {
     assert!(error.to_string().contains("larger than"), "{error}");
 }
 
+/// `site.json` in a folder of its own for `test` (tests run in parallel).
+fn write_site(test: &str, site: &serde_json::Value) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("atrs-calib-{}-{test}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("site.json");
+    std::fs::write(&path, site.to_string()).unwrap();
+    path
+}
+
 fn nominal_site() -> serde_json::Value {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/site.json");
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
@@ -240,7 +249,7 @@ fn nominal_site() -> serde_json::Value {
 fn a_site_file_without_landmarks_stays_valid() {
     let mut site = nominal_site();
     site.as_object_mut().unwrap().remove("landmarks");
-    let parsed = SiteCalib::load(&write_temp("site.json", &site.to_string())).unwrap();
+    let parsed = SiteCalib::load(&write_site("no-landmarks", &site)).unwrap();
     assert!(parsed.landmarks.is_empty());
     assert_eq!(
         SiteCalib::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/site.json"))
@@ -273,7 +282,7 @@ fn bad_landmarks_are_refused_naming_the_field() {
     ] {
         let mut site = nominal_site();
         site["landmarks"] = serde_json::json!([change]);
-        let message = SiteCalib::load(&write_temp("site.json", &site.to_string()))
+        let message = SiteCalib::load(&write_site("bad-landmark", &site))
             .unwrap_err()
             .to_string();
         assert!(
@@ -283,7 +292,7 @@ fn bad_landmarks_are_refused_naming_the_field() {
     }
     let mut site = nominal_site();
     site["landmarks"] = serde_json::json!([{"name": "a", "world_m": [0, 0, 0]}, {"name": "a", "world_m": [1, 0, 0]}]);
-    let message = SiteCalib::load(&write_temp("site.json", &site.to_string()))
+    let message = SiteCalib::load(&write_site("twice", &site))
         .unwrap_err()
         .to_string();
     assert!(message.contains("twice"), "{message}");
