@@ -368,14 +368,14 @@ fn without_a_simulated_board_the_calibration_screen_shows_the_live_camera() {
     let mut harness = harness_with([1280.0, 800.0], None, false);
     harness.get_by_label("Calibration").click();
     // The site's frames hold no board: once a few have been looked at, the screen says so.
-    for _ in 0..200 {
-        harness.step();
-        if harness
+    // (A deadline, not a speed budget: the engine's frames arrive on its own thread.)
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while Instant::now() < deadline
+        && harness
             .query_by_label_contains("Board not found:")
-            .is_some()
-        {
-            break;
-        }
+            .is_none()
+    {
+        harness.step();
         std::thread::sleep(Duration::from_millis(5));
     }
     assert!(

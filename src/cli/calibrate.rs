@@ -2,6 +2,7 @@
 //! in, intrinsics out; marked points in, the camera's pose out; `--write` puts the result into
 //! the calibration's camera.json after backing the old file up.
 
+use super::output::file_name;
 use crate::calib::{CameraCalib, camera_json, read_limited, replace_with_backup};
 use crate::calibrate::{
     ExtrinsicSolution, INTRINSIC_NAMES, IntrinsicSolution, Intrinsics, MarkedPoint, TargetSpec,
@@ -76,13 +77,6 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<ExitCode> {
 struct Detection {
     name: String,
     found: Result<Vec<[f64; 2]>, String>,
-}
-
-fn file_name(path: &Path) -> String {
-    path.file_name().map_or_else(
-        || path.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    )
 }
 
 fn intrinsics(args: &IntrinsicsArgs) -> anyhow::Result<ExitCode> {
@@ -331,9 +325,15 @@ fn extrinsics_document(points: &[MarkedPoint], solution: &ExtrinsicSolution) -> 
 }
 
 fn print_extrinsics(document: &Value) {
+    let position: Vec<String> = document["camera_position_m"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|c| format!("{:.3}", c.as_f64().unwrap_or(f64::NAN)))
+        .collect();
     println!(
-        "camera at {} m, RMS {:.3} px over {} points",
-        document["camera_position_m"],
+        "camera at ({}) m, RMS {:.3} px over {} points",
+        position.join(", "),
         document["rms_px"].as_f64().unwrap_or(f64::NAN),
         document["inliers"]
     );

@@ -39,3 +39,11 @@ impl<'a> FrameLine<'a> {
         }
     }
 }
+
+/// A file's name for the JSON lines (the whole path if it has none).
+pub fn file_name(path: &std::path::Path) -> String {
+    path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
+}

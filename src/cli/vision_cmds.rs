@@ -1,7 +1,7 @@
 //! `atrs locate` and `atrs track`.
 
 use super::CalibArg;
-use super::output::FrameLine;
+use super::output::{FrameLine, file_name};
 use crate::geometry::Pose;
 use crate::vision::{SearchPrior, TrackConfig, Tracker, Vision};
 use anyhow::Context;
@@ -35,13 +35,6 @@ pub struct TrackArgs {
 /// Reads an image as 8-bit gray and checks its size against the calibration.
 pub fn read_frame(path: &Path, width: u32, height: u32) -> anyhow::Result<GrayImage> {
     Ok(crate::io::image_file::read_gray(path, width, height)?)
-}
-
-fn file_name(path: &Path) -> String {
-    path.file_name().map_or_else(
-        || path.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    )
 }
 
 fn emit(line: &FrameLine) -> anyhow::Result<()> {
