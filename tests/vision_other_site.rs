@@ -32,6 +32,7 @@ fn another_ring_design_and_spacing_are_localised_from_site_json_alone() {
         camera: CameraCalib::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/camera.json"))
             .unwrap(),
         site: SiteCalib::load(&dir.join("site.json")).unwrap(),
+        drift_reference: None,
     };
     let renderer = Renderer::new(&calib);
     let mut vision = Vision::new(&calib);

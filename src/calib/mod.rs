@@ -4,11 +4,17 @@
 //! Files are parsed into raw serde structs and then validated field by field, so that every error
 //! names the file and the field and no malformed calibration ever reaches the vision code.
 
+mod checker;
+mod fixed_parts;
 mod landmarks;
+mod reference;
 mod sanity;
 mod write;
 
+pub(crate) use checker::Checker;
+pub use fixed_parts::FixedPart;
 pub use landmarks::Landmark;
+pub use reference::{DriftReference, REFERENCE_JSON, REFERENCE_PNG, ReferencePatch};
 pub use sanity::check_geometry;
 pub use write::{camera_json, replace_with_backup, timestamp};
 
@@ -118,6 +124,8 @@ pub struct SiteCalib {
     pub dock_tolerance: DockTolerance,
     /// Points of known world position for the extrinsic calibration (may be none).
     pub landmarks: Vec<Landmark>,
+    /// Surfaces fixed to the vehicle, for the drift check (the nominal platform if unlisted).
+    pub fixed_parts: Vec<FixedPart>,
 }
 
 impl SiteCalib {
@@ -133,11 +141,13 @@ impl SiteCalib {
     }
 }
 
-/// Both files of a calibration directory.
+/// The files of a calibration directory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Calibration {
     pub camera: CameraCalib,
     pub site: SiteCalib,
+    /// The drift check's reference view, when the folder has one (`atrs calibrate reference`).
+    pub drift_reference: Option<std::sync::Arc<DriftReference>>,
 }
 
 impl Calibration {
@@ -148,7 +158,10 @@ impl Calibration {
         let camera_path = dir.join("camera.json");
         let camera = CameraCalib::load(&camera_path)?;
         let site = SiteCalib::load(&dir.join("site.json"))?;
-        check_geometry(camera, site, &camera_path)
+        let size_px = [camera.image_width, camera.image_height];
+        let mut calib = check_geometry(camera, site, &camera_path)?;
+        calib.drift_reference = DriftReference::load(dir, size_px)?.map(std::sync::Arc::new);
+        Ok(calib)
     }
 
     /// The nominal calibration committed in the repository's `calib/` directory.
@@ -186,6 +199,8 @@ struct RawSite {
     dock_tolerance: DockTolerance,
     #[serde(default)]
     landmarks: Vec<landmarks::RawLandmark>,
+    #[serde(default)]
+    fixed_parts: Option<Vec<fixed_parts::RawFixedPart>>,
 }
 
 /// Reads a file of at most `max_bytes` (a device or a huge file is refused, not read on).
@@ -223,71 +238,6 @@ pub(crate) fn parse_json<T: for<'de> Deserialize<'de>>(
         path: path.to_path_buf(),
         cause,
     })
-}
-
-/// Builds `CalibError::Invalid` for `field` of the file at `path`.
-pub(crate) struct Checker<'a> {
-    pub(crate) path: &'a Path,
-}
-
-impl Checker<'_> {
-    pub(crate) fn fail(&self, field: &'static str, problem: impl Into<String>) -> CalibError {
-        CalibError::Invalid {
-            path: self.path.to_path_buf(),
-            field,
-            problem: problem.into(),
-        }
-    }
-
-    pub(crate) fn finite(&self, field: &'static str, values: &[f64]) -> Result<(), CalibError> {
-        match values.iter().all(|v| v.is_finite()) {
-            true => Ok(()),
-            false => Err(self.fail(field, "must hold finite numbers")),
-        }
-    }
-
-    pub(crate) fn positive(&self, field: &'static str, value: f64) -> Result<(), CalibError> {
-        self.finite(field, &[value])?;
-        match value > 0.0 {
-            true => Ok(()),
-            false => Err(self.fail(field, format!("must be positive, got {value}"))),
-        }
-    }
-
-    /// `value` finite and within `range` (the field's documented range).
-    pub(crate) fn within(
-        &self,
-        field: &'static str,
-        value: f64,
-        range: std::ops::RangeInclusive<f64>,
-    ) -> Result<(), CalibError> {
-        self.finite(field, &[value])?;
-        match range.contains(&value) {
-            true => Ok(()),
-            false => Err(self.fail(
-                field,
-                format!(
-                    "is {value}, outside its range {} to {}",
-                    range.start(),
-                    range.end()
-                ),
-            )),
-        }
-    }
-
-    fn array<const N: usize>(
-        &self,
-        field: &'static str,
-        values: &[f64],
-    ) -> Result<[f64; N], CalibError> {
-        self.finite(field, values)?;
-        values.try_into().map_err(|_| {
-            self.fail(
-                field,
-                format!("must have {N} entries, got {}", values.len()),
-            )
-        })
-    }
 }
 
 impl CameraCalib {
@@ -431,8 +381,10 @@ impl SiteCalib {
             f64::MIN_POSITIVE..=std::f64::consts::FRAC_PI_2,
         )?;
         let landmarks = landmarks::parse_landmarks(&check, raw.landmarks)?;
+        let fixed_parts = fixed_parts::parse_fixed_parts(&check, raw.fixed_parts)?;
         Ok(Self {
             landmarks,
+            fixed_parts,
             fiducial_height_m: raw.fiducial_height_m,
             fiducials_chair_m: fiducials,
             fiducial_rings: raw.fiducial_rings,

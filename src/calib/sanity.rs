@@ -26,7 +26,11 @@ pub fn check_geometry(
     site: SiteCalib,
     camera_path: &Path,
 ) -> Result<Calibration, CalibError> {
-    let calib = Calibration { camera, site };
+    let calib = Calibration {
+        camera,
+        site,
+        drift_reference: None,
+    };
     check_calibration(&calib, camera_path)?;
     Ok(calib)
 }

@@ -68,7 +68,7 @@ fn civil_from_days(days: i64) -> (i64, u32, u32) {
 /// `NAME.YYYYMMDD-HHMMSS.bak` beside it. Returns the backup's path.
 pub fn replace_with_backup(
     path: &Path,
-    contents: &str,
+    contents: impl AsRef<[u8]>,
     now: SystemTime,
 ) -> Result<Option<PathBuf>, CalibError> {
     let failed = |cause| CalibError::Read {
@@ -85,7 +85,10 @@ pub fn replace_with_backup(
     } else {
         None
     };
-    let partial = path.with_extension("json.partial");
+    let extension = path
+        .extension()
+        .map_or_else(String::new, |e| e.to_string_lossy().into());
+    let partial = path.with_extension(format!("{extension}.partial"));
     std::fs::write(&partial, contents).map_err(failed)?;
     std::fs::rename(&partial, path).map_err(failed)?;
     Ok(backup)
@@ -132,7 +135,7 @@ mod tests {
         let nominal = crate::calib::Calibration::nominal().unwrap().camera;
         let path = dir.join("camera.json");
         std::fs::write(&path, "old").unwrap();
-        let backup = replace_with_backup(&path, &camera_json(&nominal), UNIX_EPOCH)
+        let backup = replace_with_backup(&path, camera_json(&nominal), UNIX_EPOCH)
             .unwrap()
             .unwrap();
         assert_eq!(std::fs::read_to_string(&backup).unwrap(), "old");

@@ -122,6 +122,32 @@ pub fn site_point(text: &str) -> Result<[f64; 2], String> {
     Ok(point)
 }
 
+/// The largest camera bump a simulation applies: degrees per axis, metres per axis.
+const BUMP_DEG: f64 = 10.0;
+const BUMP_SHIFT_M: f64 = 0.2;
+
+/// A camera bump's rotation, `PITCH,YAW` in degrees (`--bump`).
+pub fn bump_deg(text: &str) -> Result<[f64; 2], String> {
+    let angles = super::parse_numbers::<2>(text)?;
+    match angles.iter().all(|a| a.abs() <= BUMP_DEG) {
+        true => Ok(angles),
+        false => Err(format!(
+            "`{text}`: each angle must be within +-{BUMP_DEG} deg"
+        )),
+    }
+}
+
+/// A camera bump's shift, `X,Y,Z` in metres (`--bump-shift`).
+pub fn bump_shift_m(text: &str) -> Result<[f64; 3], String> {
+    let shift = super::parse_numbers::<3>(text)?;
+    match shift.iter().all(|s| s.abs() <= BUMP_SHIFT_M) {
+        true => Ok(shift),
+        false => Err(format!(
+            "`{text}`: each component must be within +-{BUMP_SHIFT_M} m"
+        )),
+    }
+}
+
 /// A chair pose on the site, `X,Y,THETA` in metres and radians (`--pose`).
 pub fn site_pose(text: &str) -> Result<[f64; 3], String> {
     let pose = super::parse_numbers::<3>(text)?;

@@ -1,4 +1,5 @@
-//! `atrs calibrate intrinsics` and `atrs calibrate extrinsics` (CONTRACT.md): photos of a board
+//! `atrs calibrate intrinsics` and `atrs calibrate extrinsics` (CONTRACT.md; `reference` is in
+//! [`super::drift`]): photos of a board
 //! in, intrinsics out; marked points in, the camera's pose out; `--write` puts the result into
 //! the calibration's camera.json after backing the old file up.
 
@@ -28,6 +29,8 @@ enum CalibrateStep {
     Intrinsics(IntrinsicsArgs),
     /// The camera's pose (extrinsics) from marked image points of known world position.
     Extrinsics(ExtrinsicsArgs),
+    /// Keep, beside the calibration, the reference view the drift check (`atrs check`) needs.
+    Reference(super::drift::ReferenceArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -70,6 +73,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<ExitCode> {
     match &args.step {
         CalibrateStep::Intrinsics(args) => intrinsics(args),
         CalibrateStep::Extrinsics(args) => extrinsics(args),
+        CalibrateStep::Reference(args) => super::drift::reference(args),
     }
 }
 
@@ -222,7 +226,7 @@ fn write_intrinsics(dir: &Path, lens: &Intrinsics) -> anyhow::Result<()> {
 }
 
 fn write_camera(path: &Path, calib: &CameraCalib) -> anyhow::Result<()> {
-    let backup = replace_with_backup(path, &camera_json(calib), SystemTime::now())?;
+    let backup = replace_with_backup(path, camera_json(calib), SystemTime::now())?;
     match backup {
         Some(backup) => eprintln!(
             "wrote {} (the old file is {})",

@@ -9,6 +9,7 @@ mod bench;
 mod bounds;
 mod calibrate;
 mod cameras;
+mod drift;
 mod emulate;
 mod montecarlo;
 mod output;
@@ -52,8 +53,11 @@ enum Command {
     Montecarlo(montecarlo::MonteCarloArgs),
     /// Closed-loop dockings with vision in the loop on the simulated site.
     Simulate(simulate::SimulateArgs),
-    /// Commission a camera: intrinsics from photos of a board, extrinsics from marked points.
+    /// Commission a camera: intrinsics from photos of a board, extrinsics from marked points,
+    /// the drift check's reference view.
     Calibrate(calibrate::CalibrateArgs),
+    /// Whether the camera has moved since it was calibrated: one JSON line per image.
+    Check(drift::CheckArgs),
     /// Emulate the chair's firmware on a serial port (protocol in docs/protocol.md).
     EmulateChair(emulate::EmulatorArgs),
     /// Emulate the lift controller on a serial port (protocol in docs/protocol.md).
@@ -128,6 +132,7 @@ pub fn run() -> ExitCode {
         Some(Command::Montecarlo(args)) => montecarlo::run(&args),
         Some(Command::Simulate(args)) => simulate::run(&args),
         Some(Command::Calibrate(args)) => calibrate::run(&args),
+        Some(Command::Check(args)) => drift::check(&args),
         Some(Command::EmulateChair(args)) => emulate::chair(&args),
         Some(Command::EmulateLift(args)) => emulate::lift(&args),
         Some(Command::Cameras(args)) => cameras::run(&args),

@@ -47,3 +47,12 @@ pub fn file_name(path: &std::path::Path) -> String {
         |n| n.to_string_lossy().into_owned(),
     )
 }
+
+/// Prints one JSON line on stdout and flushes it (a pipe reads each frame as it comes).
+pub fn emit(line: &impl Serialize) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    serde_json::to_writer(&mut stdout, line)?;
+    writeln!(stdout)?;
+    Ok(stdout.flush()?)
+}

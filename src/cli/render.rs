@@ -2,6 +2,7 @@
 
 use super::{CalibArg, bounds};
 use crate::geometry::Pose;
+use crate::sim::bump::CameraBump;
 use crate::sim::render::{
     GroundRing, Motion, Occluder, Renderer, ResponseCurve, Scene, ShadowEdge,
 };
@@ -55,10 +56,23 @@ pub struct RenderArgs {
     /// A ring look-alike on the ground at X,Y.
     #[arg(long, value_parser = bounds::site_point, value_name = "X,Y", allow_hyphen_values = true)]
     ring: Option<[f64; 2]>,
+    /// Render through the camera knocked by PITCH,YAW degrees since it was calibrated (the
+    /// calibration files stay as they are: what the drift check must catch).
+    #[arg(long, value_parser = bounds::bump_deg, value_name = "PITCH,YAW", allow_hyphen_values = true)]
+    bump: Option<[f64; 2]>,
+    /// And its centre moved by X,Y,Z metres (world frame).
+    #[arg(long, value_parser = bounds::bump_shift_m, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    bump_shift: Option<[f64; 3]>,
 }
 
 pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
-    let calib = args.calib.load()?;
+    let mut calib = args.calib.load()?;
+    let [pitch_deg, yaw_deg] = args.bump.unwrap_or_default();
+    let bump = CameraBump {
+        shift_m: args.bump_shift.unwrap_or_default(),
+        ..CameraBump::degrees(pitch_deg, yaw_deg)
+    };
+    calib.camera = bump.applied_to(&calib.camera);
     let renderer = Renderer::new(&calib);
     let chair = match (args.pose, args.no_chair) {
         (_, true) => None,

@@ -1,12 +1,11 @@
 //! `atrs locate` and `atrs track`.
 
 use super::CalibArg;
-use super::output::{FrameLine, file_name};
+use super::output::{FrameLine, emit, file_name};
 use crate::geometry::Pose;
 use crate::vision::{SearchPrior, TrackConfig, Tracker, Vision};
 use anyhow::Context;
 use image::GrayImage;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -35,13 +34,6 @@ pub struct TrackArgs {
 /// Reads an image as 8-bit gray and checks its size against the calibration.
 pub fn read_frame(path: &Path, width: u32, height: u32) -> anyhow::Result<GrayImage> {
     Ok(crate::io::image_file::read_gray(path, width, height)?)
-}
-
-fn emit(line: &FrameLine) -> anyhow::Result<()> {
-    let mut stdout = std::io::stdout().lock();
-    serde_json::to_writer(&mut stdout, line)?;
-    writeln!(stdout)?;
-    Ok(stdout.flush()?)
 }
 
 pub fn locate(args: &LocateArgs) -> anyhow::Result<ExitCode> {

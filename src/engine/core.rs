@@ -4,6 +4,7 @@
 //! run it alike. Every failure ends in a defined safe stop: a zero command to the chair, mode
 //! Stopped and a typed [`StopReason`].
 
+use super::drift_watch::DriftWatch;
 use super::interlocks::{InterlockInputs, lift_refusal, mode_refusal};
 use super::links::{ChairCommand, ChairLink, Clock, FrameSource, LiftLink, StepTimer};
 use super::messages::{DriveMode, EngineCommand, EngineEvent, LatestSlot, Overruns, SimCommand};
@@ -132,6 +133,8 @@ pub struct Engine {
     pub(super) calibration_id: u32,
     /// Where the UI offers a new calibration ([`EngineCommand::UseCalibration`]).
     pub(super) offered_calibration: Arc<LatestSlot<Calibration>>,
+    /// The drift check against the calibration's reference view.
+    pub(super) drift: DriftWatch,
 }
 
 impl Engine {
@@ -153,7 +156,9 @@ impl Engine {
         let overview = config
             .make_views
             .then(|| WarpLut::build(&vision.views().camera, overview_grid(&vision, &config)));
+        let drift = DriftWatch::new(calib, outside.clock.now_s());
         let mut engine = Self {
+            drift,
             tracker: Tracker::new(vision, TrackConfig::default()),
             supervisor: Supervisor::new(config.supervisor),
             retries: Retries::new(config.retries),
@@ -264,6 +269,7 @@ impl Engine {
             .then(|| WarpLut::build(&vision.views().camera, overview_grid(&vision, &self.config)));
         self.tracker = Tracker::new(vision, TrackConfig::default());
         self.calibration_id = calib.camera.id();
+        self.drift = DriftWatch::new(calib, self.outside.clock.now_s());
         log::info!("now using calibration {:08x}", self.calibration_id);
     }
 
@@ -306,6 +312,7 @@ impl Engine {
             DriveMode::Dock => {
                 self.retries.start();
                 self.supervisor.start_docking();
+                self.request_drift_check();
             }
             DriveMode::Undock => {
                 self.retries.start();
@@ -313,6 +320,15 @@ impl Engine {
             }
             DriveMode::Manual => self.supervisor.stop(),
             DriveMode::Stopped => self.hold_supervisor(),
+        }
+    }
+
+    /// Asks for the drift check on the next frame, which must then be whole (headless runs
+    /// otherwise read only the tracker's windows).
+    fn request_drift_check(&mut self) {
+        self.drift.request();
+        if !self.config.make_views {
+            self.outside.source.regions_of_interest(None);
         }
     }
 

@@ -40,6 +40,8 @@ pub enum SimCommand {
     InjectPoseError,
     /// Cut (true) or restore (false) the RF link.
     DropLink(bool),
+    /// Knock the camera by this much since it was calibrated (the default puts it back).
+    BumpCamera(crate::sim::bump::CameraBump),
 }
 
 /// Commands to the engine.
@@ -117,6 +119,8 @@ pub struct Telemetry {
     pub permissions: crate::engine::interlocks::Permissions,
     /// The id of the camera calibration in use ([`crate::calib::CameraCalib::id`]).
     pub calibration_id: u32,
+    /// What the last drift check said.
+    pub drift: crate::engine::DriftState,
 }
 
 /// What happened that the UI must hear about even if it misses a telemetry message.

@@ -4,6 +4,7 @@
 //! asks the UI to repaint, with the frame source on a capture thread of its own.
 
 mod core;
+mod drift_watch;
 pub mod interlocks;
 pub mod links;
 pub mod messages;
@@ -14,6 +15,7 @@ mod step;
 mod thread;
 
 pub use core::{ENGINE_KP, Engine, EngineConfig, Outside, OverrunPolicy, SiteControl};
+pub use drift_watch::{DriftState, IDLE_RECHECK_S};
 pub use messages::{
     DriveMode, EngineCommand, EngineEvent, LatestSlot, NewestWins, Overruns, SimCommand,
     StageTimings, Telemetry, Views,

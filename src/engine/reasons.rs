@@ -205,6 +205,12 @@ pub enum RefusalReason {
     LockedOnRaisedLift,
     #[error("simulation controls do nothing on the vehicle")]
     NotSimulated,
+    /// The drift check found the camera moved since it was calibrated.
+    #[error(
+        "the camera has moved about {drift_px:.0} px since it was calibrated: recalibrate on \
+         the Calibration screen. Manual still works"
+    )]
+    CalibrationDrift { drift_px: f64 },
     /// The lift link or controller answered the command with an error.
     #[error("{0}")]
     Link(LinkError),
@@ -226,6 +232,7 @@ impl Reason for RefusalReason {
             Self::LiftNotLowered => "lift_not_lowered",
             Self::LockedOnRaisedLift => "locked_on_raised_lift",
             Self::NotSimulated => "not_simulated",
+            Self::CalibrationDrift { .. } => "calibration_drift",
             Self::Link(error) => error.code(),
         }
     }

@@ -58,6 +58,7 @@ impl Engine {
             };
             return self.stopped_output(&frame.image, capture_ms, why);
         }
+        self.check_drift(&frame.image);
         let report = match self.tracker.step(&frame.image) {
             Ok(report) => report,
             Err(error) => {
@@ -89,6 +90,23 @@ impl Engine {
             step_ms: (done_s - started_s) * MS_PER_S,
         };
         self.output(Some(&frame.image), Some(report), timings, command)
+    }
+
+    /// Runs the drift check when it is due; a moved camera ends a docking that has just begun.
+    fn check_drift(&mut self, image: &GrayImage) {
+        let idle =
+            self.config.make_views && matches!(self.mode, DriveMode::Stopped | DriveMode::Manual);
+        let now_s = self.outside.clock.now_s();
+        let Some(drift_px) = self.drift.on_frame(image, now_s, idle) else {
+            return;
+        };
+        if self.mode == DriveMode::Dock {
+            self.stop_now(None);
+            self.refuse(Refusal::new(
+                Action::Mode(DriveMode::Dock),
+                RefusalReason::CalibrationDrift { drift_px },
+            ));
+        }
     }
 
     /// Takes in the lift controller's answers: a refused or unanswered command is a refusal.
@@ -274,6 +292,7 @@ impl Engine {
             .map(|f| f.pose);
         let telemetry = Telemetry {
             calibration_id: self.calibration_id,
+            drift: self.drift.state().clone(),
             time_s: self.outside.clock.now_s(),
             mode: self.mode,
             docking: self.supervisor.state(),

@@ -2,7 +2,9 @@
 //! with per-frame sensor noise, either whole frames (the app shows them) or only the regions of
 //! the fiducial plane the tracker will read next (headless runs, several times faster).
 
+use super::bump::CameraBump;
 use super::render::{PixelRect, Renderer, Scene};
+use crate::calib::Calibration;
 use crate::engine::links::LinkError;
 use crate::geometry::Pose;
 use crate::vision::search::WorldRect;
@@ -19,6 +21,8 @@ pub struct SimulatedCamera {
     plane_z_m: f64,
     seed: u64,
     full_frames: bool,
+    /// The bump the renderer's camera has, against the calibration.
+    bump: CameraBump,
 }
 
 impl SimulatedCamera {
@@ -28,7 +32,26 @@ impl SimulatedCamera {
             plane_z_m,
             seed,
             full_frames,
+            bump: CameraBump::default(),
         }
+    }
+
+    pub fn bump(&self) -> CameraBump {
+        self.bump
+    }
+
+    /// Renders through `calib`'s camera knocked by `bump` from now on (the site's static
+    /// image is cast again, a fraction of a second, only when the bump changes).
+    pub fn follow_bump(&mut self, bump: CameraBump, calib: &Calibration) {
+        if bump == self.bump {
+            return;
+        }
+        let bumped = Calibration {
+            camera: bump.applied_to(&calib.camera),
+            ..calib.clone()
+        };
+        self.renderer = Arc::new(Renderer::new(&bumped));
+        self.bump = bump;
     }
 
     /// Frame number `frame` with the chair at `chair_in_world`, reading only `regions` (world

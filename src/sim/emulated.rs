@@ -8,6 +8,7 @@
 //! exercises the protocol, the serial ports, the vehicle links' health and both emulators'
 //! watchdogs and interlocks, at the price of running in real time.
 
+use super::bump::CameraBump;
 use super::camera::SimulatedCamera;
 use super::chair_emulator::{ChairEmulator, EMULATOR_RATE_HZ};
 use super::dock;
@@ -56,6 +57,8 @@ struct Physical {
     rng: SmallRng,
     /// Where the chair was when the last frame was exposed (the truth that frame shows).
     exposed_pose: Pose,
+    /// How far the camera has been knocked since it was calibrated.
+    bump: CameraBump,
 }
 
 type Shared = Arc<Mutex<Physical>>;
@@ -97,6 +100,7 @@ pub fn emulated_site(
         lux_klux: config.lux_klux,
         rng: SmallRng::seed_from_u64(config.seed),
         exposed_pose: config.chair,
+        bump: CameraBump::default(),
     }));
     let running = Arc::new(AtomicBool::new(true));
     let thread = spawn_emulators(physical.clone(), running.clone())?;
@@ -168,11 +172,16 @@ impl FrameSource for EmulatedCamera {
         // A consumer that fell behind gets the next frame a period from now, not a burst.
         self.next_due_s = (self.next_due_s + FRAME_PERIOD_S).max(exposed_s);
         self.frame += 1;
-        let (chair, lux_klux) = {
+        let (chair, lux_klux, bump) = {
             let mut site = lock_state(&self.physical);
             site.exposed_pose = site.chair.pose;
-            (site.chair.pose, site.lux_klux)
+            (site.chair.pose, site.lux_klux, site.bump)
         };
+        if bump != self.camera.bump() {
+            // Cast outside the lock: the emulators keep their real time meanwhile.
+            let calib = lock_state(&self.physical).calib.clone();
+            self.camera.follow_bump(bump, &calib);
+        }
         let image = self
             .camera
             .capture(chair, lux_klux, self.frame, self.regions.as_deref())?;
@@ -202,6 +211,7 @@ impl SiteControl for EmulatedSite {
             lux_klux: &mut physical.lux_klux,
             link_dropped: &mut physical.chair.radio_out,
             lift: &mut physical.lift.lift,
+            bump: &mut physical.bump,
         };
         apply_to_site(command, site, &physical.calib.site, &mut physical.rng);
     }

@@ -2,6 +2,7 @@
 //! engine's traits, plus the Monte Carlo studies.
 
 pub mod board_bench;
+pub mod bump;
 pub mod camera;
 pub mod chair_emulator;
 pub mod dock;

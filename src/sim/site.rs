@@ -2,6 +2,7 @@
 //! actuation noise and its own command watchdog), the RF link (latency, loss, drop-out) and the
 //! lift, all in one world that advances one camera period per captured frame.
 
+use super::bump::CameraBump;
 use super::camera::SimulatedCamera;
 use super::dock;
 use super::lift::SimLift;
@@ -79,6 +80,8 @@ struct World {
     lift: SimLift,
     regions: Option<Vec<WorldRect>>,
     config: SiteConfig,
+    /// How far the camera has been knocked since it was calibrated.
+    bump: CameraBump,
 }
 
 type Shared = Arc<Mutex<World>>;
@@ -161,6 +164,7 @@ pub fn simulated_site(calib: &Calibration, renderer: Arc<Renderer>, config: Site
         lift: SimLift::at_ground(),
         regions: None,
         config,
+        bump: CameraBump::default(),
     }));
     Outside {
         source: Box::new(SimCamera(world.clone())),
@@ -178,6 +182,8 @@ impl FrameSource for SimCamera {
     fn next_frame(&mut self) -> Result<Frame, LinkError> {
         let mut world = lock_state(&self.0);
         world.advance();
+        let world = &mut *world;
+        world.camera.follow_bump(world.bump, &world.calib);
         let image = world.camera.capture(
             world.chair,
             world.lux_klux,
@@ -272,6 +278,7 @@ impl SiteControl for SimSite {
             lux_klux: &mut world.lux_klux,
             link_dropped: &mut world.link_dropped,
             lift: &mut world.lift,
+            bump: &mut world.bump,
         };
         apply_to_site(command, site, &world.calib.site, &mut world.rng);
     }
@@ -291,6 +298,7 @@ pub(crate) struct SiteRefs<'a> {
     pub lux_klux: &'a mut f64,
     pub link_dropped: &'a mut bool,
     pub lift: &'a mut SimLift,
+    pub bump: &'a mut CameraBump,
 }
 
 /// Applies a simulation command (the lock lets go of a chair moved off the dock).
@@ -314,6 +322,7 @@ pub(crate) fn apply_to_site(
             chair.theta_rad += side * turn_rad;
         }
         SimCommand::DropLink(dropped) => *site.link_dropped = dropped,
+        SimCommand::BumpCamera(bump) => *site.bump = bump,
     }
     site.lift.lock_engaged &= chair.x_m >= -LOCK_REACH_M;
 }

@@ -7,8 +7,11 @@ use super::theme::{self, BIG_BUTTON, STOP_BUTTON};
 use super::view::ViewChoice;
 use super::{DockApp, Screen};
 use crate::control::{ChairLimits, Command};
+use crate::drift::DriftVerdict;
+use crate::engine::DriftState::{self, Checked};
 use crate::engine::links::{LiftCommand, LiftPosition};
 use crate::engine::{DriveMode, EngineCommand, Refusal, SimCommand, Telemetry};
+use crate::sim::bump::CameraBump;
 use egui::{Button, ProgressBar, RichText, Ui};
 
 /// Step commands of the switch-access driving buttons: speed (m/s) and turn rate (rad/s).
@@ -18,6 +21,8 @@ const STEP_TURN_RADPS: f64 = 0.2;
 const PROGRESS_WIDTH: f32 = 460.0;
 /// Range of the simulated light slider, kilolux.
 const LIGHT_RANGE_KLUX: std::ops::RangeInclusive<f64> = 0.5..=100.0;
+/// Range of the simulated camera bump slider, degrees of pitch.
+const BUMP_RANGE_DEG: std::ops::RangeInclusive<f64> = 0.2..=3.0;
 
 /// A big button: disabled (its reason, for screen readers, on the button too) when refused,
 /// shown selected when it is the active one. Reasons are shown as text by [`refusal_lines`].
@@ -159,6 +164,7 @@ impl DockApp {
         for line in refusal_lines("Drive", &refusals) {
             ui.label(RichText::new(line).small());
         }
+        ui.label(drift_text(&t.drift, t.time_s));
         if t.mode == DriveMode::Manual {
             self.manual_controls(ui);
         }
@@ -274,6 +280,24 @@ impl DockApp {
                 self.send(EngineCommand::Sim(SimCommand::DropLink(self.link_dropped)));
             }
         });
+        ui.add(egui::Slider::new(&mut self.bump_deg, BUMP_RANGE_DEG).text("Camera bump, degrees"));
+        ui.horizontal_wrapped(|ui| {
+            if ui
+                .add(Button::new("Bump camera").min_size(BIG_BUTTON))
+                .clicked()
+            {
+                let bump = CameraBump::degrees(self.bump_deg, 0.0);
+                self.send(EngineCommand::Sim(SimCommand::BumpCamera(bump)));
+            }
+            if ui
+                .add(Button::new("Camera back in place").min_size(BIG_BUTTON))
+                .clicked()
+            {
+                self.send(EngineCommand::Sim(SimCommand::BumpCamera(
+                    CameraBump::default(),
+                )));
+            }
+        });
     }
 
     /// The view choice and the live view.
@@ -290,6 +314,33 @@ impl DockApp {
             &self.travelled,
             self.view_choice,
         );
+    }
+}
+
+/// The drift check's state in words (the dashboard's "Camera check" line).
+fn drift_text(state: &DriftState, now_s: f64) -> String {
+    let Checked { time_s, report } = state else {
+        return match state {
+            DriftState::NoReference => {
+                "Camera check: no reference view (take one on the Calibration screen)".into()
+            }
+            _ => "Camera check: not yet (it runs when Dock is pressed)".into(),
+        };
+    };
+    let ago = format!("{:.0} s ago", (now_s - time_s).max(0.0));
+    let drift_px = report.drift_px.unwrap_or(0.0);
+    match report.verdict {
+        DriftVerdict::Steady => format!("Camera check: in place ({drift_px:.1} px, {ago})"),
+        DriftVerdict::Drifted => format!(
+            "Camera check: MOVED about {drift_px:.0} px ({ago}): recalibrate on the Calibration \
+             screen"
+        ),
+        DriftVerdict::Unchecked => {
+            format!("Camera check: could not tell ({ago}): lift platform hidden or too dark")
+        }
+        DriftVerdict::StaleReference => "Camera check: the reference view is of an older \
+            calibration: take a new one on the Calibration screen"
+            .into(),
     }
 }
 

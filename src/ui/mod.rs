@@ -69,6 +69,8 @@ pub struct DockApp {
     view_choice: ViewChoice,
     light_klux: f64,
     link_dropped: bool,
+    /// The simulated camera bump the slider sets, degrees of pitch.
+    bump_deg: f64,
     themed: bool,
 }
 
@@ -89,6 +91,7 @@ impl DockApp {
             view_choice: ViewChoice::Overhead,
             light_klux: 30.0,
             link_dropped: false,
+            bump_deg: 1.0,
             themed: false,
         }
     }

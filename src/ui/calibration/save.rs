@@ -103,7 +103,7 @@ impl CalibrationScreen {
             return None;
         }
         self.confirm_worse = false;
-        match replace_with_backup(&path, &camera_json(&new.camera), SystemTime::now()) {
+        match replace_with_backup(&path, camera_json(&new.camera), SystemTime::now()) {
             Ok(backup) => {
                 self.backup = backup;
                 self.message = Some(format!(
