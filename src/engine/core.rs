@@ -25,6 +25,8 @@ pub trait SiteControl: Send {
     fn apply(&mut self, command: SimCommand);
     fn true_pose(&self) -> Option<Pose>;
     fn lux_klux(&self) -> f64;
+    /// How far the simulated camera has been knocked since it was calibrated.
+    fn camera_bump(&self) -> crate::sim::bump::CameraBump;
 }
 
 /// The engine's outside world.

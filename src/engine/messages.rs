@@ -115,6 +115,8 @@ pub struct Telemetry {
     pub status: String,
     /// The simulated light level, when simulating.
     pub lux_klux: Option<f64>,
+    /// How far the simulated camera has been knocked, when simulating.
+    pub camera_bump: Option<crate::sim::bump::CameraBump>,
     /// Every button's interlock: `None` allowed, else why not.
     pub permissions: crate::engine::interlocks::Permissions,
     /// The id of the camera calibration in use ([`crate::calib::CameraCalib::id`]).

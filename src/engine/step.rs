@@ -326,6 +326,7 @@ impl Engine {
                 &inputs.lift,
             ),
             lux_klux: self.outside.site.as_ref().map(|s| s.lux_klux()),
+            camera_bump: self.outside.site.as_ref().map(|s| s.camera_bump()),
             permissions: Permissions::evaluate(&inputs),
         };
         StepOutput {

@@ -224,6 +224,10 @@ impl SiteControl for EmulatedSite {
     fn lux_klux(&self) -> f64 {
         lock_state(&self.physical).lux_klux
     }
+
+    fn camera_bump(&self) -> CameraBump {
+        lock_state(&self.physical).bump
+    }
 }
 
 impl Drop for EmulatedSite {

@@ -290,6 +290,10 @@ impl SiteControl for SimSite {
     fn lux_klux(&self) -> f64 {
         lock_state(&self.0).lux_klux
     }
+
+    fn camera_bump(&self) -> CameraBump {
+        lock_state(&self.0).bump
+    }
 }
 
 /// What simulation commands change, in the simulated or the emulated site.

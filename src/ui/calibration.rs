@@ -7,10 +7,14 @@
 //! calibration to the engine; a calibration that fits the captured views worse than the one in
 //! use says so and needs a second press. Revert puts the backed-up file back.
 //!
+//! Take reference view keeps the engine's newest frame as the drift check's reference for the
+//! calibration in use (a new calibration needs one).
+//!
 //! On the simulated site the photo comes from the site's calibration board, which "Move board"
 //! puts at another pose.
 
 mod pose;
+mod reference;
 mod save;
 
 use super::theme::{BIG_BUTTON, FOUND, TOUCH_TARGET_PX};
@@ -124,8 +128,8 @@ impl CalibrationScreen {
                     .show(ui, |ui| {
                         self.step_tabs(ui);
                         match self.step {
-                            Step::Intrinsics => self.controls(ui),
-                            Step::Pose => self.pose_controls(ui),
+                            Step::Intrinsics => self.controls(ui, newest_frame),
+                            Step::Pose => self.pose_controls(ui, newest_frame),
                         }
                     })
                     .inner
@@ -172,14 +176,22 @@ impl CalibrationScreen {
         ui.separator();
     }
 
-    fn pose_controls(&mut self, ui: &mut Ui) -> Option<Calibration> {
+    fn pose_controls(
+        &mut self,
+        ui: &mut Ui,
+        newest_frame: Option<&image::GrayImage>,
+    ) -> Option<Calibration> {
         let lens = Intrinsics::of_camera(&self.current.camera);
         self.pose.controls(ui, &lens);
         ui.separator();
-        self.save_controls(ui)
+        self.save_controls(ui, newest_frame)
     }
 
-    fn controls(&mut self, ui: &mut Ui) -> Option<Calibration> {
+    fn controls(
+        &mut self,
+        ui: &mut Ui,
+        newest_frame: Option<&image::GrayImage>,
+    ) -> Option<Calibration> {
         ui.heading("Camera intrinsics");
         let spec = self.session.spec;
         ui.label(format!("Board: {spec}"));
@@ -213,7 +225,7 @@ impl CalibrationScreen {
         ui.separator();
         self.calibrate_button(ui);
         self.results(ui);
-        let to_use = self.save_controls(ui);
+        let to_use = self.save_controls(ui, newest_frame);
         ui.separator();
         // Last, as it grows with every capture.
         self.views_list(ui);
@@ -284,9 +296,6 @@ impl CalibrationScreen {
                 }
             });
         });
-        if let Some(message) = &self.message {
-            ui.label(message);
-        }
     }
 
     fn results(&self, ui: &mut Ui) {

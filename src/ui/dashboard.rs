@@ -280,6 +280,14 @@ impl DockApp {
                 self.send(EngineCommand::Sim(SimCommand::DropLink(self.link_dropped)));
             }
         });
+        ui.label(match t.camera_bump {
+            Some(bump) if !bump.is_none() => format!(
+                "Camera knocked {:.1}° (pitch), {:.1}° (yaw) since calibrated",
+                bump.pitch_rad.to_degrees(),
+                bump.yaw_rad.to_degrees()
+            ),
+            _ => "Camera where it was calibrated".to_owned(),
+        });
         ui.add(egui::Slider::new(&mut self.bump_deg, BUMP_RANGE_DEG).text("Camera bump, degrees"));
         ui.horizontal_wrapped(|ui| {
             if ui

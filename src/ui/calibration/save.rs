@@ -11,7 +11,11 @@ use std::time::SystemTime;
 
 impl CalibrationScreen {
     /// Save (with its warning for a worse calibration) and Revert.
-    pub(super) fn save_controls(&mut self, ui: &mut Ui) -> Option<Calibration> {
+    pub(super) fn save_controls(
+        &mut self,
+        ui: &mut Ui,
+        newest_frame: Option<&image::GrayImage>,
+    ) -> Option<Calibration> {
         let mut to_use = None;
         ui.label(format!(
             "In use: calibration {:08x}",
@@ -51,7 +55,13 @@ impl CalibrationScreen {
         if let Some(refusal) = refusal {
             ui.label(RichText::new(refusal).small());
         }
-        to_use
+        // What Calibrate, Save, Revert or the reference last did, in both steps.
+        if let Some(message) = &self.message {
+            ui.label(message);
+        }
+        ui.separator();
+        let with_reference = self.reference_controls(ui, newest_frame);
+        to_use.or(with_reference)
     }
 
     /// The new intrinsics with the extrinsics kept, judged on the captured views.
@@ -107,7 +117,8 @@ impl CalibrationScreen {
             Ok(backup) => {
                 self.backup = backup;
                 self.message = Some(format!(
-                    "Saved calibration {:08x} to {}",
+                    "Saved calibration {:08x} to {}. Now take a reference view (the lift \
+                     platform clear): the drift check needs one for this calibration.",
                     new.camera.id(),
                     path.display()
                 ));

@@ -1,0 +1,176 @@
+//! `atrs calibrate reference` and `atrs check` as scripts use them (CONTRACT.md): a reference
+//! kept beside the calibration, one JSON line per checked frame, "not ok" for a bumped camera,
+//! and clear errors without a reference or with an unreadable frame.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn atrs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_atrs"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run atrs")
+}
+
+fn succeeded(output: &Output) -> &Output {
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+/// A calibration folder of its own: the nominal camera and site, no reference yet.
+fn calib_copy(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("atrs-drift-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for file in ["camera.json", "site.json"] {
+        let nominal = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
+        std::fs::copy(nominal.join(file), dir.join(file)).unwrap();
+    }
+    dir
+}
+
+fn render(calib: &Path, out: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "render",
+        "--calib",
+        calib.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    succeeded(&atrs(&args));
+}
+
+fn json_lines(output: &Output) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
+        .collect()
+}
+
+#[test]
+fn a_reference_then_checks_say_ok_for_a_steady_camera_and_not_ok_for_a_bumped_one() {
+    let dir = calib_copy("story");
+    let (reference, steady, bumped) = (dir.join("ref.png"), dir.join("a.png"), dir.join("b.png"));
+    render(&dir, &reference, &["--lux", "30"]);
+    render(
+        &dir,
+        &steady,
+        &["--lux", "8", "--pose=-1.5,0.2,0.3", "--seed", "5"],
+    );
+    render(
+        &dir,
+        &bumped,
+        &["--lux", "60", "--bump=0.6,0", "--seed", "6"],
+    );
+    let kept = succeeded(&atrs(&[
+        "calibrate",
+        "reference",
+        "--calib",
+        dir.to_str().unwrap(),
+        reference.to_str().unwrap(),
+    ]))
+    .clone();
+    assert!(String::from_utf8_lossy(&kept.stdout).contains("reference.json"));
+    assert!(dir.join("reference.json").exists() && dir.join("reference.png").exists());
+    let output = atrs(&[
+        "check",
+        "--calib",
+        dir.to_str().unwrap(),
+        steady.to_str().unwrap(),
+        bumped.to_str().unwrap(),
+    ]);
+    let lines = json_lines(succeeded(&output));
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["frame"], "a.png");
+    assert_eq!(lines[0]["ok"], true);
+    assert!(lines[0]["drift_px"].as_f64().unwrap() < 1.0, "{}", lines[0]);
+    assert!(lines[0].get("reason").is_none());
+    assert_eq!(lines[1]["frame"], "b.png");
+    assert_eq!(lines[1]["ok"], false);
+    assert_eq!(lines[1]["code"], "calibration_drift");
+    // 0.6 deg of pitch at f = 560 px: about 5.9 px at the image centre.
+    let drift_px = lines[1]["drift_px"].as_f64().unwrap();
+    assert!((4.5..7.0).contains(&drift_px), "{}", lines[1]);
+    let reason = lines[1]["reason"].as_str().unwrap();
+    assert!(
+        reason.contains("has moved about") && reason.contains("recalibrate"),
+        "{reason}"
+    );
+    assert!(lines[1]["ms"].as_f64().unwrap() > 0.0);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn check_without_a_reference_says_how_to_make_one() {
+    let dir = calib_copy("no-reference");
+    let frame = dir.join("a.png");
+    render(&dir, &frame, &[]);
+    let output = atrs(&[
+        "check",
+        "--calib",
+        dir.to_str().unwrap(),
+        frame.to_str().unwrap(),
+    ]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("atrs calibrate reference"), "{stderr}");
+    assert!(output.stdout.is_empty());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn an_unreadable_frame_is_named_and_the_others_are_still_checked() {
+    let dir = calib_copy("unreadable");
+    let frame = dir.join("a.png");
+    render(&dir, &frame, &[]);
+    succeeded(&atrs(&[
+        "calibrate",
+        "reference",
+        "--calib",
+        dir.to_str().unwrap(),
+        frame.to_str().unwrap(),
+    ]));
+    let missing = dir.join("missing.png");
+    let output = atrs(&[
+        "check",
+        "--calib",
+        dir.to_str().unwrap(),
+        missing.to_str().unwrap(),
+        frame.to_str().unwrap(),
+    ]);
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("missing.png"));
+    let lines = json_lines(&output);
+    assert_eq!(lines.len(), 1);
+    assert_eq!(lines[0]["ok"], true);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_reference_of_an_empty_view_is_refused_with_what_to_do() {
+    let dir = calib_copy("dark-reference");
+    let frame = dir.join("dark.png");
+    render(&dir, &frame, &["--lux", "0"]);
+    let output = atrs(&[
+        "calibrate",
+        "reference",
+        "--calib",
+        dir.to_str().unwrap(),
+        frame.to_str().unwrap(),
+    ]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("dark.png") && stderr.contains("patches"),
+        "{stderr}"
+    );
+    assert!(!dir.join("reference.json").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -1,0 +1,106 @@
+//! The drift story on screen, as the people who live it drive it: the simulated camera is
+//! bumped, Dock is refused with the reason in words, the technician recalibrates the camera's
+//! pose and takes a new reference view, and Dock works again.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod ui_kit;
+
+use atrs::calib::Calibration;
+use atrs::drift::DriftVerdict;
+use atrs::engine::{DriftState, DriveMode, Reason, Telemetry};
+use atrs::sim::bump::CameraBump;
+use egui_kittest::kittest::Queryable;
+use ui_kit::{calib_copy, harness_saving_into, mark_landmarks_solve_and_save, wait_for};
+
+fn last_verdict(t: &Telemetry) -> Option<DriftVerdict> {
+    match &t.drift {
+        DriftState::Checked { report, .. } => Some(report.verdict),
+        _ => None,
+    }
+}
+
+#[test]
+fn a_bumped_camera_refuses_dock_until_the_technician_recalibrates_and_takes_a_new_reference() {
+    let dir = calib_copy("drift-story");
+    let mut harness = harness_saving_into([1280.0, 1800.0], Some(dir.clone()));
+    assert!(
+        harness
+            .query_by_label("Camera check: not yet (it runs when Dock is pressed)")
+            .is_some()
+    );
+    // The slider starts at 1 degree of pitch.
+    harness.get_by_label("Bump camera").scroll_to_me();
+    harness.run_steps(2);
+    harness.get_by_label("Bump camera").click();
+    wait_for(&mut harness, "the camera knocked", |t| {
+        t.camera_bump.is_some_and(|b| !b.is_none())
+    });
+    harness.get_by_label("Dock").click();
+    wait_for(&mut harness, "Dock refused for drift", |t| {
+        t.refusal
+            .as_ref()
+            .is_some_and(|r| r.code() == "calibration_drift")
+    });
+    harness.run_steps(2);
+    // On the status line and in the recent events.
+    assert!(
+        harness
+            .query_all_by_label_contains("Refused: Dock: the camera has moved about")
+            .next()
+            .is_some()
+    );
+    assert!(
+        harness
+            .query_by_label_contains("Camera check: MOVED about")
+            .is_some()
+    );
+    assert_eq!(
+        harness.state().telemetry().unwrap().mode,
+        DriveMode::Stopped
+    );
+
+    // The technician marks the landmarks where the bumped camera now sees them.
+    harness.get_by_label("Calibration").click();
+    harness.run_steps(3);
+    let bumped = CameraBump::degrees(1.0, 0.0).applied_to(&Calibration::nominal().unwrap().camera);
+    mark_landmarks_solve_and_save(&mut harness, &dir, &bumped);
+    assert!(
+        harness
+            .query_by_label_contains("Reference view: none for this calibration")
+            .is_some(),
+        "Save says the new calibration needs a reference"
+    );
+    harness.get_by_label("Take reference view").scroll_to_me();
+    harness.run_steps(2);
+    harness.get_by_label("Take reference view").click();
+    harness.run_steps(2);
+    assert!(
+        harness
+            .query_by_label_contains("Kept a reference view")
+            .is_some()
+    );
+    let saved = Calibration::load(&dir).unwrap();
+    let reference = saved.drift_reference.unwrap();
+    assert_eq!(
+        reference.calibration_id,
+        saved.camera.id(),
+        "the reference is of the new calibration"
+    );
+    wait_for(&mut harness, "the engine on the new reference", |t| {
+        t.drift == DriftState::NotYetChecked
+    });
+
+    harness.get_by_label("Dashboard").click();
+    harness.run_steps(3);
+    harness.get_by_label("Dock").click();
+    wait_for(&mut harness, "docking on the recalibrated camera", |t| {
+        t.mode == DriveMode::Dock && last_verdict(t) == Some(DriftVerdict::Steady)
+    });
+    assert!(
+        harness
+            .query_by_label_contains("Camera check: in place")
+            .is_some()
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
