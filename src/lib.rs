@@ -12,6 +12,7 @@ pub mod engine;
 pub mod geometry;
 pub mod inputs;
 pub mod io;
+pub mod plots;
 pub mod sim;
 pub mod sites;
 pub mod ui;

@@ -8,9 +8,9 @@ mod ui_kit;
 
 use atrs::calib::Calibration;
 use atrs::drift::DriftVerdict;
-use atrs::engine::{DriftState, DriveMode, Reason, Telemetry};
+use atrs::engine::{DriftState, DriveMode, EngineCommand, Reason, SimCommand, Telemetry};
 use atrs::sim::bump::CameraBump;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use ui_kit::{calib_copy, harness_saving_into, mark_landmarks_solve_and_save, wait_for};
 
 fn last_verdict(t: &Telemetry) -> Option<DriftVerdict> {
@@ -100,6 +100,64 @@ fn a_bumped_camera_refuses_dock_until_the_technician_recalibrates_and_takes_a_ne
     assert!(
         harness
             .query_by_label_contains("Camera check: in place")
+            .is_some()
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_technician_collects_crops_builds_the_composite_and_the_engine_matches_it() {
+    let dir = calib_copy("template");
+    let mut harness = harness_saving_into([1280.0, 1800.0], Some(dir.clone()));
+    harness.get_by_label("Calibration").click();
+    harness.run_steps(3);
+    harness.get_by_label("Camera pose").click();
+    harness.run_steps(3);
+    assert!(
+        harness
+            .query_by_label("In use: the printed design")
+            .is_some()
+    );
+    assert!(
+        harness
+            .get_by_label("Build template")
+            .accesskit_node()
+            .is_disabled()
+    );
+    for light_klux in [10.0, 40.0, 90.0] {
+        let light = SimCommand::SetLight {
+            lux_klux: light_klux,
+        };
+        harness.state_mut().send_command(EngineCommand::Sim(light));
+        wait_for(&mut harness, "the new light", |t| {
+            t.lux_klux == Some(light_klux)
+        });
+        harness.run_steps(3);
+        harness.get_by_label("Add this frame").scroll_to_me();
+        harness.run_steps(2);
+        harness.get_by_label("Add this frame").click();
+        harness.run_steps(2);
+    }
+    assert!(
+        harness
+            .query_by_label_contains("Collected: 6 crops")
+            .is_some()
+    );
+    harness.get_by_label("Build template").click();
+    harness.run_steps(2);
+    assert!(harness.query_by_label_contains("Built template").is_some());
+    let template = Calibration::load(&dir)
+        .unwrap()
+        .template
+        .expect("template.json written");
+    wait_for(&mut harness, "the engine on the composite", |t| {
+        t.template_id == Some(template.id())
+    });
+    harness.get_by_label("Dashboard").click();
+    harness.run_steps(3);
+    assert!(
+        harness
+            .query_by_label(&format!("Template {:08x} (composite)", template.id()))
             .is_some()
     );
     std::fs::remove_dir_all(&dir).unwrap();

@@ -33,6 +33,7 @@ fn another_ring_design_and_spacing_are_localised_from_site_json_alone() {
             .unwrap(),
         site: SiteCalib::load(&dir.join("site.json")).unwrap(),
         drift_reference: None,
+        template: None,
     };
     let renderer = Renderer::new(&calib);
     let mut vision = Vision::new(&calib);

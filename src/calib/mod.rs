@@ -9,6 +9,7 @@ mod fixed_parts;
 mod landmarks;
 mod reference;
 mod sanity;
+mod template_file;
 mod write;
 
 pub(crate) use checker::Checker;
@@ -16,6 +17,7 @@ pub use fixed_parts::FixedPart;
 pub use landmarks::Landmark;
 pub use reference::{DriftReference, REFERENCE_JSON, REFERENCE_PNG, ReferencePatch};
 pub use sanity::check_geometry;
+pub use template_file::{CompositeTemplate, TEMPLATE_JSON, TemplateImage};
 pub use write::{camera_json, replace_with_backup, timestamp};
 
 use crate::geometry::Pose;
@@ -148,6 +150,8 @@ pub struct Calibration {
     pub site: SiteCalib,
     /// The drift check's reference view, when the folder has one (`atrs calibrate reference`).
     pub drift_reference: Option<std::sync::Arc<DriftReference>>,
+    /// The composite template, when the folder has one (`atrs template build`).
+    pub template: Option<std::sync::Arc<CompositeTemplate>>,
 }
 
 impl Calibration {
@@ -161,6 +165,7 @@ impl Calibration {
         let size_px = [camera.image_width, camera.image_height];
         let mut calib = check_geometry(camera, site, &camera_path)?;
         calib.drift_reference = DriftReference::load(dir, size_px)?.map(std::sync::Arc::new);
+        calib.template = CompositeTemplate::load(dir)?.map(std::sync::Arc::new);
         Ok(calib)
     }
 

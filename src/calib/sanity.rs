@@ -30,6 +30,7 @@ pub fn check_geometry(
         camera,
         site,
         drift_reference: None,
+        template: None,
     };
     check_calibration(&calib, camera_path)?;
     Ok(calib)

@@ -15,6 +15,7 @@ mod montecarlo;
 mod output;
 mod render;
 mod simulate;
+mod template;
 mod vision_cmds;
 
 use crate::calib::Calibration;
@@ -58,6 +59,8 @@ enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Whether the camera has moved since it was calibrated: one JSON line per image.
     Check(drift::CheckArgs),
+    /// The composite template of real crops (the paper's Fig. 5): build it, or measure it.
+    Template(template::TemplateArgs),
     /// Emulate the chair's firmware on a serial port (protocol in docs/protocol.md).
     EmulateChair(emulate::EmulatorArgs),
     /// Emulate the lift controller on a serial port (protocol in docs/protocol.md).
@@ -133,6 +136,7 @@ pub fn run() -> ExitCode {
         Some(Command::Simulate(args)) => simulate::run(&args),
         Some(Command::Calibrate(args)) => calibrate::run(&args),
         Some(Command::Check(args)) => drift::check(&args),
+        Some(Command::Template(args)) => template::run(&args),
         Some(Command::EmulateChair(args)) => emulate::chair(&args),
         Some(Command::EmulateLift(args)) => emulate::lift(&args),
         Some(Command::Cameras(args)) => cameras::run(&args),

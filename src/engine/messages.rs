@@ -123,6 +123,8 @@ pub struct Telemetry {
     pub calibration_id: u32,
     /// What the last drift check said.
     pub drift: crate::engine::DriftState,
+    /// The id of the composite template the vision matches, when it has one.
+    pub template_id: Option<u32>,
 }
 
 /// What happened that the UI must hear about even if it misses a telemetry message.

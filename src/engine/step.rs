@@ -293,6 +293,7 @@ impl Engine {
         let telemetry = Telemetry {
             calibration_id: self.calibration_id,
             drift: self.drift.state().clone(),
+            template_id: self.tracker.vision().views().template_id,
             time_s: self.outside.clock.now_s(),
             mode: self.mode,
             docking: self.supervisor.state(),

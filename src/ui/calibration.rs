@@ -7,6 +7,8 @@
 //! calibration to the engine; a calibration that fits the captured views worse than the one in
 //! use says so and needs a second press. Revert puts the backed-up file back.
 //!
+//! The camera-pose step also collects the composite template (Add this frame, Build template).
+//!
 //! Take reference view keeps the engine's newest frame as the drift check's reference for the
 //! calibration in use (a new calibration needs one).
 //!
@@ -16,6 +18,7 @@
 mod pose;
 mod reference;
 mod save;
+mod template;
 
 use super::theme::{BIG_BUTTON, FOUND, TOUCH_TARGET_PX};
 use crate::calib::Calibration;
@@ -71,6 +74,8 @@ pub struct CalibrationScreen {
     confirm_worse: bool,
     step: Step,
     pose: PoseStep,
+    /// Crops for the composite template, collected this session.
+    template: template::TemplateCollection,
 }
 
 impl CalibrationScreen {
@@ -93,6 +98,7 @@ impl CalibrationScreen {
             confirm_worse: false,
             step: Step::Intrinsics,
             pose: PoseStep::new(current.site.landmarks.clone()),
+            template: template::TemplateCollection::default(),
         }
     }
 
@@ -184,7 +190,10 @@ impl CalibrationScreen {
         let lens = Intrinsics::of_camera(&self.current.camera);
         self.pose.controls(ui, &lens);
         ui.separator();
-        self.save_controls(ui, newest_frame)
+        let saved = self.save_controls(ui, newest_frame);
+        ui.separator();
+        let with_template = self.template_controls(ui, newest_frame);
+        saved.or(with_template)
     }
 
     fn controls(

@@ -99,7 +99,13 @@ impl DockApp {
             if let Some(t) = &self.telemetry {
                 // The calibration in use, on every screen (the technician checks it after Save).
                 ui.with_layout(egui::Layout::right_to_left(egui::Align::Min), |ui| {
-                    ui.label(format!("Calibration {:08x}", t.calibration_id));
+                    ui.vertical(|ui| {
+                        ui.label(format!("Calibration {:08x}", t.calibration_id));
+                        ui.label(match t.template_id {
+                            Some(id) => format!("Template {id:08x} (composite)"),
+                            None => "Template: the printed design".to_owned(),
+                        });
+                    });
                 });
             }
         });

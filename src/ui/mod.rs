@@ -125,6 +125,11 @@ impl DockApp {
         self.telemetry.as_ref()
     }
 
+    /// Sends the engine a command as a button would (hosts of the app: tests, demo scripts).
+    pub fn send_command(&mut self, command: EngineCommand) {
+        self.send(command);
+    }
+
     fn send(&mut self, command: EngineCommand) {
         if let EngineCommand::SetMode(DriveMode::Dock | DriveMode::Undock) = command {
             self.travelled.clear();

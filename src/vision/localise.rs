@@ -170,6 +170,11 @@ impl Localiser {
         outcome
     }
 
+    /// The first window a search with `prior` scans (PAPER_NOTES "Initial localisation": W).
+    pub fn search_window(&self, prior: SearchPrior) -> WorldRect {
+        self.window_about(self.reference(prior))
+    }
+
     /// The window: the bounding box of both fiducials over a grid of poses in the prior's box.
     fn window_about(&self, centre: Pose) -> WorldRect {
         let [tx, ty, tt] = self.site.handoff_tolerance;

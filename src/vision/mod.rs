@@ -4,6 +4,7 @@
 //! [`Vision`] bundles the shared virtual views of a calibration with one user's scratch buffers;
 //! [`track::Tracker`] runs it over a 15 Hz sequence.
 
+pub mod composite;
 pub mod localise;
 pub mod nid;
 pub mod not_found;
@@ -61,6 +62,11 @@ impl Vision {
 
     pub fn views(&self) -> &Arc<MatchViews> {
         &self.views
+    }
+
+    /// The first window a search with `prior` scans.
+    pub fn search_window(&self, prior: SearchPrior) -> search::WorldRect {
+        self.localiser.search_window(prior)
     }
 
     /// Initial localisation of one still frame.

@@ -141,6 +141,25 @@ impl Template {
         Ok(Self::from_values(side, values))
     }
 
+    /// A template of given gray values (a composite read back from its file), checked.
+    pub fn from_gray(side: usize, values: Vec<f32>) -> Result<Self, TemplateError> {
+        if side < 3 || side.is_multiple_of(2) {
+            return Err(TemplateError::BadSide { side });
+        }
+        if values.len() != side * side {
+            return Err(TemplateError::CropSize {
+                index: 0,
+                len: values.len(),
+                expected: side * side,
+                side,
+            });
+        }
+        if mean_and_sigma(&values).1 < MIN_CROP_SIGMA_DN {
+            return Err(TemplateError::FlatCrop { index: 0 });
+        }
+        Ok(Self::from_values(side, values))
+    }
+
     fn from_values(side_px: usize, values: Vec<f32>) -> Self {
         let (mean, sigma) = mean_and_sigma(&values);
         let zero_mean = values

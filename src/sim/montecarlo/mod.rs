@@ -7,7 +7,8 @@ mod trial;
 
 use crate::calib::SiteCalib;
 use crate::control::ChairLimits;
-pub use plots::{PlotError, write_plots};
+pub use crate::plots::PlotError;
+pub use plots::write_plots;
 use rayon::prelude::*;
 use serde::Serialize;
 pub use trial::{TrialOutcome, TrialResult, run_trial};

@@ -1,56 +1,22 @@
-//! The study's figures as PNG (plotters, with an embedded font so no system fonts are needed):
-//! reliability against kp with 95 % intervals (the paper's Fig. 10), start poses by outcome
-//! (Fig. 9) and sample trajectories. Outcomes differ by marker shape as well as colour.
+//! The study's figures as PNG ([`crate::plots`]): reliability against kp with 95 % intervals
+//! (the paper's Fig. 10), start poses by outcome (Fig. 9) and sample trajectories. Outcomes differ by marker shape as well as colour.
 
 use super::{Row, StudyConfig, TrialOutcome, run_trial};
+use crate::plots::{Area, DrawResult, PlotError, figure, prepare};
 use plotters::prelude::*;
 use std::path::Path;
 
-/// Figure size, pixels.
-const FIGURE_PX: (u32, u32) = (900, 600);
 /// Trials drawn in the start-pose figure and trajectories drawn in the paths figure.
 const STARTS_SHOWN: usize = 3000;
 const PATHS_SHOWN: usize = 40;
 /// The gain whose starts and paths are drawn is the swept one closest to the paper's.
 const PAPER_KP: f64 = 0.5;
-const FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
-const SUCCESS_COLOUR: RGBColor = RGBColor(0, 114, 178);
-const FAILURE_COLOUR: RGBColor = RGBColor(213, 94, 0);
-
-/// Errors while drawing or saving a figure.
-#[derive(Debug, thiserror::Error)]
-pub enum PlotError {
-    /// The embedded font could not be registered.
-    #[error("the embedded font is invalid")]
-    Font,
-    /// Plotters failed to draw.
-    #[error("drawing {figure}: {message}")]
-    Draw {
-        figure: &'static str,
-        message: String,
-    },
-    /// The PNG could not be written.
-    #[error("writing {}: {cause}", path.display())]
-    Save {
-        path: std::path::PathBuf,
-        cause: image::ImageError,
-    },
-    /// The output folder could not be created.
-    #[error("creating {}: {cause}", path.display())]
-    Folder {
-        path: std::path::PathBuf,
-        cause: std::io::Error,
-    },
-}
+const SUCCESS_COLOUR: RGBColor = crate::plots::BLUE;
+const FAILURE_COLOUR: RGBColor = crate::plots::ORANGE;
 
 /// Writes `reliability_vs_kp.png`, `start_poses.png` and `trajectories.png` into `dir`.
 pub fn write_plots(config: &StudyConfig, rows: &[Row], dir: &Path) -> Result<(), PlotError> {
-    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-        .map_err(|_| PlotError::Font)?;
-    std::fs::create_dir_all(dir).map_err(|cause| PlotError::Folder {
-        path: dir.to_path_buf(),
-        cause,
-    })?;
+    prepare(dir)?;
     let Some(row) = (0..rows.len()).min_by(|a, b| {
         (rows[*a].kp - PAPER_KP)
             .abs()
@@ -75,38 +41,6 @@ pub fn write_plots(config: &StudyConfig, rows: &[Row], dir: &Path) -> Result<(),
     figure(dir, "trajectories.png", |area| {
         paths_figure(area, &trials[..PATHS_SHOWN.min(trials.len())], &title)
     })
-}
-
-type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
-type DrawResult = Result<(), Box<dyn std::error::Error + 'static>>;
-
-fn figure(
-    dir: &Path,
-    name: &'static str,
-    draw: impl FnOnce(&Area) -> DrawResult,
-) -> Result<(), PlotError> {
-    let mut pixels = vec![0u8; (FIGURE_PX.0 * FIGURE_PX.1 * 3) as usize];
-    {
-        let area = BitMapBackend::with_buffer(&mut pixels, FIGURE_PX).into_drawing_area();
-        let drawn = area
-            .fill(&WHITE)
-            .map_err(|e| e.to_string())
-            .and_then(|_| draw(&area).map_err(|e| e.to_string()))
-            .and_then(|_| area.present().map_err(|e| e.to_string()));
-        drawn.map_err(|message| PlotError::Draw {
-            figure: name,
-            message,
-        })?;
-    }
-    let path = dir.join(name);
-    let image =
-        image::RgbImage::from_raw(FIGURE_PX.0, FIGURE_PX.1, pixels).ok_or(PlotError::Draw {
-            figure: name,
-            message: "buffer size".into(),
-        })?;
-    image
-        .save(&path)
-        .map_err(|cause| PlotError::Save { path, cause })
 }
 
 fn reliability_figure(area: &Area, rows: &[Row]) -> DrawResult {
@@ -282,7 +216,7 @@ mod tests {
             "trajectories.png",
         ] {
             let image = image::open(dir.join(name)).unwrap().to_rgb8();
-            assert_eq!(image.dimensions(), FIGURE_PX);
+            assert_eq!(image.dimensions(), crate::plots::FIGURE_PX);
             assert!(
                 image
                     .pixels()

@@ -96,7 +96,12 @@ impl CalibrationScreen {
         let dir = self.dir.clone()?;
         let path = dir.join("camera.json");
         let new = match check_geometry(new_camera, self.current.site.clone(), &path) {
-            Ok(new) => new,
+            // The composite lives in the virtual views, which a new camera model keeps; the
+            // reference view was of the old camera and goes (Take reference view).
+            Ok(new) => Calibration {
+                template: self.current.template.clone(),
+                ..new
+            },
             Err(error) => {
                 self.message = Some(format!("Not saved: {error}"));
                 return None;
