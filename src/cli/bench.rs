@@ -1,4 +1,4 @@
-//! `atrs bench`: milliseconds per located and per tracked frame, on frames rendered here
+//! `atrs bench`: milliseconds per located, drift-checked and tracked frame, on frames rendered here
 //! (timing lives here and in the criterion benches, never in tests).
 
 use super::CalibArg;
@@ -71,7 +71,12 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         std::fs::create_dir_all(dir.join("track"))
             .with_context(|| format!("cannot create {}", dir.display()))?;
     }
+    let drift = calib
+        .drift_reference
+        .as_deref()
+        .map(|reference| crate::drift::DriftCheck::new(&calib, reference));
     let mut locate_ms = Vec::new();
+    let mut check_ms = Vec::new();
     let mut found = 0;
     for (index, (pose, lux)) in random_handoff_poses(&calib.site, args.frames, args.seed)
         .into_iter()
@@ -86,6 +91,11 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
             outcome = Some(vision.locate(&frame, SearchPrior::Handoff))
         }));
         found += usize::from(matches!(outcome, Some(Ok(Ok(_)))));
+        if let Some(drift) = &drift {
+            check_ms.push(least_ms(args.repeat, || {
+                let _ = drift.check(&frame, calib.camera.id());
+            }));
+        }
     }
     let sequence = docking_sequence(&calib.site, args.frames.max(3), 30.0, args.seed);
     let frames: Vec<_> = sequence
@@ -123,6 +133,17 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         "locate: {locate_median} ms median, {locate_worst} ms worst over {} frames ({found} found)",
         args.frames
     );
+    match drift {
+        Some(_) => {
+            let (check_median, check_worst) = summary(check_ms);
+            println!(
+                "check:  {check_median} ms median, {check_worst} ms worst over {} frames (drift \
+                 check against the calibration's reference view)",
+                args.frames
+            );
+        }
+        None => println!("check:  no reference view in the calibration (atrs calibrate reference)"),
+    }
     println!(
         "track:  {track_median} ms median, {track_worst} ms worst per tracked frame ({} tracked of {})",
         tracked / args.repeat.max(1),

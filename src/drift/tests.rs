@@ -77,7 +77,7 @@ fn bumps_of_a_third_to_two_degrees_and_one_to_three_centimetres_are_flagged_in_a
         shift(0.0, 0.03, 0.0),
         shift(0.0, -0.01, 0.02),
     ];
-    let mut variant = 0;
+    let (mut variant, mut worst_error) = (0, 0.0f64);
     for bump in bumps {
         let moved = bumped(&calib, bump);
         let truth_px = true_shift_px(&calib, &moved, &reference);
@@ -97,12 +97,17 @@ fn bumps_of_a_third_to_two_degrees_and_one_to_three_centimetres_are_flagged_in_a
                 DriftVerdict::Drifted,
                 "{bump:?} at {lux_klux} kLux: {report:?}"
             );
+            worst_error = worst_error.max((drift_px - truth_px).abs() / truth_px);
             assert!(
                 (drift_px - truth_px).abs() <= 0.25 * truth_px,
                 "{bump:?} at {lux_klux} kLux: {drift_px:.2} px measured, {truth_px:.2} px true"
             );
         }
     }
+    println!(
+        "worst drift error: {:.1} % of the true displacement",
+        100.0 * worst_error
+    );
 }
 
 #[test]
@@ -149,6 +154,7 @@ fn two_hundred_still_frames_with_shadows_and_the_chair_anywhere_raise_no_alarm()
             unchecked_away += usize::from(report.drift_px.is_none());
         }
     }
+    println!("{unchecked_away} of {away} frames with the platform clear unchecked");
     // Nearer the dock the chair hides the platform and the check rightly cannot answer.
     assert!(
         unchecked_away * 20 <= away,

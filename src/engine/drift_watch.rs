@@ -87,3 +87,59 @@ impl DriftWatch {
         drifted
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn checked_at(watch: &DriftWatch) -> Option<f64> {
+        match watch.state() {
+            DriftState::Checked { time_s, .. } => Some(*time_s),
+            _ => None,
+        }
+    }
+
+    #[test]
+    fn a_check_runs_when_requested_and_idle_checks_wait_their_period() {
+        let calib = Calibration::nominal().unwrap();
+        let frame = calib.drift_reference.as_ref().unwrap().image.clone();
+        let mut watch = DriftWatch::new(&calib, 0.0);
+        assert_eq!(watch.on_frame(&frame, 1.0, true), None);
+        assert_eq!(watch.state(), &DriftState::NotYetChecked);
+        watch.request();
+        watch.on_frame(&frame, 2.0, false);
+        assert_eq!(checked_at(&watch), Some(2.0));
+        watch.on_frame(&frame, 2.0 + IDLE_RECHECK_S - 1.0, true);
+        assert_eq!(checked_at(&watch), Some(2.0), "not due yet");
+        watch.on_frame(&frame, 2.0 + IDLE_RECHECK_S + 1.0, false);
+        assert_eq!(checked_at(&watch), Some(2.0), "not idle: no periodic check");
+        watch.on_frame(&frame, 2.0 + IDLE_RECHECK_S + 1.0, true);
+        assert_eq!(checked_at(&watch), Some(2.0 + IDLE_RECHECK_S + 1.0));
+    }
+
+    #[test]
+    fn a_frame_of_a_moved_camera_returns_its_drift() {
+        let calib = Calibration::nominal().unwrap();
+        let reference = calib.drift_reference.as_ref().unwrap().image.clone();
+        // The whole image four pixels lower: the camera tipped up.
+        let moved = GrayImage::from_fn(reference.width(), reference.height(), |u, v| {
+            *reference.get_pixel(u, v.saturating_sub(4))
+        });
+        let mut watch = DriftWatch::new(&calib, 0.0);
+        watch.request();
+        let drift_px = watch.on_frame(&moved, 1.0, false).expect("drifted");
+        assert!((drift_px - 4.0).abs() < 0.3, "{drift_px}");
+        watch.request();
+        assert_eq!(watch.on_frame(&reference, 2.0, false), None);
+    }
+
+    #[test]
+    fn without_a_reference_nothing_is_checked() {
+        let mut calib = Calibration::nominal().unwrap();
+        let frame = calib.drift_reference.take().unwrap().image.clone();
+        let mut watch = DriftWatch::new(&calib, 0.0);
+        watch.request();
+        assert_eq!(watch.on_frame(&frame, 1.0, true), None);
+        assert_eq!(watch.state(), &DriftState::NoReference);
+    }
+}

@@ -19,7 +19,8 @@ use std::time::SystemTime;
 const TRUE_MATCH_RADIUS_PX: f64 = 2.0;
 /// The composite averages this share of the crops, the sharpest (lucky imaging): averaging in
 /// defocused or motion-blurred crops blurs the composite, which then matches smooth clutter
-/// better (measured: held-out margins fell 10-40 % with a third of the crops at 1 px of blur).
+/// better (measured: with a third of the crops at 1 px of blur, averaging all of them left the
+/// margin below the design template's on 15 of 18 held-out frames, by up to 50 %).
 const SHARPEST_FRACTION: f64 = 0.34;
 /// A composite keeps at least this many crops.
 const MIN_KEPT_CROPS: usize = 2;
