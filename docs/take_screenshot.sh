@@ -1,40 +1,44 @@
 #!/usr/bin/env bash
 # Takes docs/dashboard.png (the app under Xvfb, mid-docking on the simulated site) and
 # docs/calibration.png (the technician's screen after 12 captured views and Calibrate) and
-# docs/calibration_pose.png (its camera-pose step after marking 8 landmarks and Solve).
+# docs/calibration_pose.png (its camera-pose step after marking 8 landmarks and Solve) and
+# docs/drift_refused.png (the simulated camera bumped by 1 degree, then Dock pressed). The app
+# runs on a scratch copy of calib/, so that nothing it saves lands in the repository.
 # Needs (Debian): xvfb imagemagick xdotool libxcursor1 libxi6 libxkbcommon-x11-0 libegl1 libgl1-mesa-dri
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release
 display=:97
+calib=$(mktemp -d)
+cp calib/*.json calib/*.png "$calib/"
 Xvfb "$display" -screen 0 1280x800x24 >/dev/null 2>&1 &
 xvfb=$!
 app=
-trap 'kill $app $xvfb 2>/dev/null || true' EXIT
+trap 'kill $app $xvfb 2>/dev/null || true; rm -rf "$calib"' EXIT
 sleep 1
-DISPLAY=$display ./target/release/atrs app --dock >/dev/null 2>&1 &
+DISPLAY=$display ./target/release/atrs app --calib "$calib" --dock >/dev/null 2>&1 &
 app=$!
 # About 3 s into the docking the chair is half way, with its path ahead drawn.
 sleep "${SHOT_DELAY_S:-3.5}"
 DISPLAY=$display import -window root docs/dashboard.png
 echo "wrote docs/dashboard.png"
 kill $app
-DISPLAY=$display ./target/release/atrs app --screen calibration >/dev/null 2>&1 &
+DISPLAY=$display ./target/release/atrs app --calib "$calib" --screen calibration >/dev/null 2>&1 &
 app=$!
 sleep 4
 # Capture view, Move board, twelve times (the buttons' places at 1280 x 800), then Calibrate.
 for _ in $(seq 1 12); do
-    DISPLAY=$display xdotool mousemove 1036 162 click 1
+    DISPLAY=$display xdotool mousemove 1036 237 click 1
     sleep 0.4
-    DISPLAY=$display xdotool mousemove 886 162 click 1
+    DISPLAY=$display xdotool mousemove 886 237 click 1
     sleep 0.8
 done
-DISPLAY=$display xdotool mousemove 880 472 click 1
+DISPLAY=$display xdotool mousemove 880 547 click 1
 sleep 1.5
 DISPLAY=$display import -window root docs/calibration.png
 echo "wrote docs/calibration.png"
 kill $app
-DISPLAY=$display ./target/release/atrs app --screen calibration >/dev/null 2>&1 &
+DISPLAY=$display ./target/release/atrs app --calib "$calib" --screen calibration >/dev/null 2>&1 &
 app=$!
 sleep 4
 # The camera-pose step: each landmark of calib/site.json tapped where the nominal camera sees
@@ -53,10 +57,27 @@ for landmark in $landmarks; do
 done
 DISPLAY=$display xdotool mousemove 1000 500
 for _ in 1 2 3 4 5 6; do DISPLAY=$display xdotool click 5; sleep 0.1; done
-DISPLAY=$display xdotool mousemove 880 514 click 1
+sleep 0.5
+DISPLAY=$display xdotool mousemove 880 243 click 1
 sleep 1
 DISPLAY=$display xdotool mousemove 1000 500
-for _ in 1 2 3 4 5 6 7 8; do DISPLAY=$display xdotool click 5; sleep 0.1; done
+for _ in 1 2 3; do DISPLAY=$display xdotool click 5; sleep 0.1; done
 sleep 0.5
 DISPLAY=$display import -window root docs/calibration_pose.png
 echo "wrote docs/calibration_pose.png"
+kill $app
+DISPLAY=$display ./target/release/atrs app --calib "$calib" >/dev/null 2>&1 &
+app=$!
+sleep 4
+# Scroll the controls to the simulation's Bump camera (1 degree), back up, and press Dock.
+DISPLAY=$display xdotool mousemove 1000 500
+for _ in $(seq 1 10); do DISPLAY=$display xdotool click 5; sleep 0.1; done
+sleep 0.5
+DISPLAY=$display xdotool mousemove 950 666 click 1
+sleep 1.5
+DISPLAY=$display xdotool mousemove 1000 300
+for _ in $(seq 1 10); do DISPLAY=$display xdotool click 4; sleep 0.1; done
+DISPLAY=$display xdotool mousemove 1055 129 click 1
+sleep 1.5
+DISPLAY=$display import -window root docs/drift_refused.png
+echo "wrote docs/drift_refused.png"

@@ -21,6 +21,8 @@ const STEP_TURN_RADPS: f64 = 0.2;
 const PROGRESS_WIDTH: f32 = 460.0;
 /// Range of the simulated light slider, kilolux.
 const LIGHT_RANGE_KLUX: std::ops::RangeInclusive<f64> = 0.5..=100.0;
+/// Width kept for the calibration and template ids at the status bar's right end, points.
+const STATUS_IDS_WIDTH: f32 = 270.0;
 /// Range of the simulated camera bump slider, degrees of pitch.
 const BUMP_RANGE_DEG: std::ops::RangeInclusive<f64> = 0.2..=3.0;
 
@@ -74,6 +76,8 @@ impl DockApp {
                 self.send(EngineCommand::Stop);
             }
             ui.vertical(|ui| {
+                // Long status lines wrap before the ids' column instead of squeezing it.
+                ui.set_max_width((ui.available_width() - STATUS_IDS_WIDTH).max(STATUS_IDS_WIDTH));
                 let status = self
                     .telemetry
                     .as_ref()
@@ -98,13 +102,12 @@ impl DockApp {
             });
             if let Some(t) = &self.telemetry {
                 // The calibration in use, on every screen (the technician checks it after Save).
-                ui.with_layout(egui::Layout::right_to_left(egui::Align::Min), |ui| {
-                    ui.vertical(|ui| {
-                        ui.label(format!("Calibration {:08x}", t.calibration_id));
-                        ui.label(match t.template_id {
-                            Some(id) => format!("Template {id:08x} (composite)"),
-                            None => "Template: the printed design".to_owned(),
-                        });
+                ui.with_layout(egui::Layout::top_down(egui::Align::Max), |ui| {
+                    ui.set_min_width(STATUS_IDS_WIDTH);
+                    ui.label(format!("Calibration {:08x}", t.calibration_id));
+                    ui.label(match t.template_id {
+                        Some(id) => format!("Template {id:08x} (composite)"),
+                        None => "Template: the printed design".to_owned(),
                     });
                 });
             }
@@ -294,7 +297,8 @@ impl DockApp {
             ),
             _ => "Camera where it was calibrated".to_owned(),
         });
-        ui.add(egui::Slider::new(&mut self.bump_deg, BUMP_RANGE_DEG).text("Camera bump, degrees"));
+        // A short label: one wide row would widen the whole panel over the view.
+        ui.add(egui::Slider::new(&mut self.bump_deg, BUMP_RANGE_DEG).text("Bump, deg"));
         ui.horizontal_wrapped(|ui| {
             if ui
                 .add(Button::new("Bump camera").min_size(BIG_BUTTON))
@@ -304,7 +308,7 @@ impl DockApp {
                 self.send(EngineCommand::Sim(SimCommand::BumpCamera(bump)));
             }
             if ui
-                .add(Button::new("Camera back in place").min_size(BIG_BUTTON))
+                .add(Button::new("Put camera back").min_size(BIG_BUTTON))
                 .clicked()
             {
                 self.send(EngineCommand::Sim(SimCommand::BumpCamera(
