@@ -3,16 +3,10 @@
 // Test code: a broken set-up should panic with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn atrs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_atrs"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run atrs")
-}
+use common::cli_kit::{atrs, json_lines};
+use std::path::{Path, PathBuf};
 
 fn scratch_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("atrs-cli-{}-{name}", std::process::id()));
@@ -36,13 +30,6 @@ fn render(out: &Path, pose: &str) {
         "{}",
         String::from_utf8_lossy(&output.stderr)
     );
-}
-
-fn json_lines(output: &Output) -> Vec<serde_json::Value> {
-    String::from_utf8_lossy(&output.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
-        .collect()
 }
 
 #[test]

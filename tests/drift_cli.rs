@@ -4,16 +4,11 @@
 // Test code: a broken set-up should panic with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn atrs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_atrs"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run atrs")
-}
+use common::cli_kit::{atrs, json_lines};
+use std::path::{Path, PathBuf};
+use std::process::Output;
 
 fn succeeded(output: &Output) -> &Output {
     assert!(
@@ -45,13 +40,6 @@ fn render(calib: &Path, out: &Path, extra: &[&str]) {
     ];
     args.extend_from_slice(extra);
     succeeded(&atrs(&args));
-}
-
-fn json_lines(output: &Output) -> Vec<serde_json::Value> {
-    String::from_utf8_lossy(&output.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
-        .collect()
 }
 
 #[test]

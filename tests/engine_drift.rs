@@ -37,13 +37,6 @@ fn press_dock(engine: &mut Engine) -> Telemetry {
     engine.step().telemetry
 }
 
-fn verdict(telemetry: &Telemetry) -> Option<DriftVerdict> {
-    match &telemetry.drift {
-        DriftState::Checked { report, .. } => Some(report.verdict),
-        _ => None,
-    }
-}
-
 #[test]
 fn the_nominal_calibration_carries_a_reference_view() {
     let calib = Calibration::nominal().unwrap();
@@ -67,7 +60,7 @@ fn a_bumped_camera_refuses_dock_with_calibration_drift_and_manual_still_drives()
     );
     assert_eq!(telemetry.mode, DriveMode::Stopped);
     assert_eq!(telemetry.command, Command::STOP);
-    assert_eq!(verdict(&telemetry), Some(DriftVerdict::Drifted));
+    assert_eq!(telemetry.drift.verdict(), Some(DriftVerdict::Drifted));
     for _ in 0..10 {
         assert_eq!(rig.engine.step().telemetry.command, Command::STOP);
     }
@@ -85,7 +78,7 @@ fn a_camera_in_place_docks_after_its_check() {
     let telemetry = press_dock(&mut rig.engine);
     assert_eq!(telemetry.refusal, None);
     assert_eq!(telemetry.mode, DriveMode::Dock);
-    assert_eq!(verdict(&telemetry), Some(DriftVerdict::Steady));
+    assert_eq!(telemetry.drift.verdict(), Some(DriftVerdict::Steady));
 }
 
 #[test]

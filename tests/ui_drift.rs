@@ -8,17 +8,10 @@ mod ui_kit;
 
 use atrs::calib::Calibration;
 use atrs::drift::DriftVerdict;
-use atrs::engine::{DriftState, DriveMode, EngineCommand, Reason, SimCommand, Telemetry};
+use atrs::engine::{DriftState, DriveMode, EngineCommand, Reason, SimCommand};
 use atrs::sim::bump::CameraBump;
 use egui_kittest::kittest::{NodeT, Queryable};
 use ui_kit::{calib_copy, harness_saving_into, mark_landmarks_solve_and_save, wait_for};
-
-fn last_verdict(t: &Telemetry) -> Option<DriftVerdict> {
-    match &t.drift {
-        DriftState::Checked { report, .. } => Some(report.verdict),
-        _ => None,
-    }
-}
 
 #[test]
 fn a_bumped_camera_refuses_dock_until_the_technician_recalibrates_and_takes_a_new_reference() {
@@ -95,7 +88,7 @@ fn a_bumped_camera_refuses_dock_until_the_technician_recalibrates_and_takes_a_ne
     harness.run_steps(3);
     harness.get_by_label("Dock").click();
     wait_for(&mut harness, "docking on the recalibrated camera", |t| {
-        t.mode == DriveMode::Dock && last_verdict(t) == Some(DriftVerdict::Steady)
+        t.mode == DriveMode::Dock && t.drift.verdict() == Some(DriftVerdict::Steady)
     });
     assert!(
         harness

@@ -128,22 +128,21 @@ const BUMP_SHIFT_M: f64 = 0.2;
 
 /// A camera bump's rotation, `PITCH,YAW` in degrees (`--bump`).
 pub fn bump_deg(text: &str) -> Result<[f64; 2], String> {
-    let angles = super::parse_numbers::<2>(text)?;
-    match angles.iter().all(|a| a.abs() <= BUMP_DEG) {
-        true => Ok(angles),
-        false => Err(format!(
-            "`{text}`: each angle must be within +-{BUMP_DEG} deg"
-        )),
-    }
+    numbers_within(text, BUMP_DEG, "deg")
 }
 
 /// A camera bump's shift, `X,Y,Z` in metres (`--bump-shift`).
 pub fn bump_shift_m(text: &str) -> Result<[f64; 3], String> {
-    let shift = super::parse_numbers::<3>(text)?;
-    match shift.iter().all(|s| s.abs() <= BUMP_SHIFT_M) {
-        true => Ok(shift),
+    numbers_within(text, BUMP_SHIFT_M, "m")
+}
+
+/// `N` comma-separated numbers, each within `+-limit` (in `unit`).
+fn numbers_within<const N: usize>(text: &str, limit: f64, unit: &str) -> Result<[f64; N], String> {
+    let numbers = super::parse_numbers::<N>(text)?;
+    match numbers.iter().all(|n| n.abs() <= limit) {
+        true => Ok(numbers),
         false => Err(format!(
-            "`{text}`: each component must be within +-{BUMP_SHIFT_M} m"
+            "`{text}`: each number must be within +-{limit} {unit}"
         )),
     }
 }

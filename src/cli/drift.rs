@@ -4,7 +4,7 @@
 
 use super::CalibArg;
 use super::output::{emit, file_name};
-use super::vision_cmds::read_frame;
+use super::vision_cmds::{each_readable_frame, read_frame};
 use crate::calib::{REFERENCE_JSON, REFERENCE_PNG};
 use crate::drift::{DriftCheck, DriftReport, take_reference};
 use anyhow::Context;
@@ -97,25 +97,11 @@ pub fn check(args: &CheckArgs) -> anyhow::Result<ExitCode> {
         );
     };
     let drift = DriftCheck::new(&calib, reference);
-    let (width, height) = (calib.camera.image_width, calib.camera.image_height);
-    let mut unreadable = 0;
-    for path in &args.images {
-        let frame = match read_frame(path, width, height) {
-            Ok(frame) => frame,
-            Err(error) => {
-                eprintln!("atrs: {error:#}");
-                unreadable += 1;
-                continue;
-            }
-        };
+    let size = (calib.camera.image_width, calib.camera.image_height);
+    each_readable_frame(&args.images, size, |path, frame| {
         let start = Instant::now();
         let report = drift.check(&frame, calib.camera.id())?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
-        emit(&CheckLine::new(&file_name(path), &report, ms))?;
-    }
-    Ok(if unreadable == 0 {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
+        emit(&CheckLine::new(&file_name(path), &report, ms))
     })
 }

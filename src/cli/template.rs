@@ -4,7 +4,7 @@
 
 use super::CalibArg;
 use super::output::{emit, file_name};
-use super::vision_cmds::read_frame;
+use super::vision_cmds::{each_readable_frame, read_frame};
 use crate::calib::{Calibration, TEMPLATE_JSON};
 use crate::plots::template_margin::{FIG5_PNG, MarginPoint, write_fig5};
 use crate::vision::composite::{CompositeBuilder, NidMargin, nid_margin};
@@ -131,8 +131,7 @@ fn evaluate(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
     let radius_m = calib.site.fiducial_radius_m();
     let (width, height) = (calib.camera.image_width, calib.camera.image_height);
     let mut points = Vec::new();
-    for path in &args.frames.frames {
-        let frame = read_frame(path, width, height)?;
+    let status = each_readable_frame(&args.frames.frames, (width, height), |path, frame| {
         let name = file_name(path);
         let mean_dn = frame.iter().map(|v| f64::from(*v)).sum::<f64>() / frame.len().max(1) as f64;
         let mut line = MarginLine {
@@ -157,8 +156,8 @@ fn evaluate(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
                 composite: line.composite,
             });
         }
-        emit(&line)?;
-    }
+        emit(&line)
+    })?;
     if let Some(dir) = &args.plot {
         let all_named = args.frames.frames.iter().all(|p| lux_in_name(p).is_some());
         let label = if all_named {
@@ -169,7 +168,7 @@ fn evaluate(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         write_fig5(&points, label, dir)?;
         eprintln!("wrote {}", dir.join(FIG5_PNG).display());
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(status)
 }
 
 /// The light level a file name states, as in `frame_20klux_3.png` or `0.5kLux.png`.

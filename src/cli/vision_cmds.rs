@@ -43,20 +43,31 @@ pub fn locate(args: &LocateArgs) -> anyhow::Result<ExitCode> {
         Some([x, y]) => SearchPrior::Near(Pose::new(x, y, calib.site.handoff_pose.theta_rad)),
         None => SearchPrior::Handoff,
     };
-    let mut unreadable = 0;
-    for path in &args.images {
-        let frame = match read_frame(path, calib.camera.image_width, calib.camera.image_height) {
-            Ok(frame) => frame,
-            Err(error) => {
-                eprintln!("atrs: {error:#}");
-                unreadable += 1;
-                continue;
-            }
-        };
+    let size = (calib.camera.image_width, calib.camera.image_height);
+    each_readable_frame(&args.images, size, |path, frame| {
         let start = Instant::now();
         let outcome = vision.locate(&frame, prior)?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
-        emit(&FrameLine::new(&file_name(path), &outcome, None, ms))?;
+        emit(&FrameLine::new(&file_name(path), &outcome, None, ms))
+    })
+}
+
+/// Runs `each` on every image that reads as a frame of `size`; an unreadable one is named on
+/// stderr and skipped, and makes the exit status a failure (CONTRACT `locate`).
+pub fn each_readable_frame(
+    paths: &[PathBuf],
+    (width, height): (u32, u32),
+    mut each: impl FnMut(&Path, GrayImage) -> anyhow::Result<()>,
+) -> anyhow::Result<ExitCode> {
+    let mut unreadable = 0;
+    for path in paths {
+        match read_frame(path, width, height) {
+            Ok(frame) => each(path, frame)?,
+            Err(error) => {
+                eprintln!("atrs: {error:#}");
+                unreadable += 1;
+            }
+        }
     }
     Ok(if unreadable == 0 {
         ExitCode::SUCCESS

@@ -23,6 +23,16 @@ pub enum DriftState {
     Checked { time_s: f64, report: DriftReport },
 }
 
+impl DriftState {
+    /// The last check's verdict, if there was one.
+    pub fn verdict(&self) -> Option<DriftVerdict> {
+        match self {
+            Self::Checked { report, .. } => Some(report.verdict),
+            _ => None,
+        }
+    }
+}
+
 /// When to check and what the last check said.
 pub struct DriftWatch {
     check: Option<DriftCheck>,

@@ -171,12 +171,7 @@ impl CompositeBuilder {
 fn sharpness(crop: &[f32]) -> f64 {
     let side = (crop.len() as f64).sqrt().round() as usize;
     let n = crop.len() as f64;
-    let mean = crop.iter().map(|v| f64::from(*v)).sum::<f64>() / n;
-    let variance = crop
-        .iter()
-        .map(|v| (f64::from(*v) - mean).powi(2))
-        .sum::<f64>()
-        / n;
+    let (_, sigma) = super::template::mean_and_sigma(crop);
     let mut energy = 0.0;
     for row in 0..side.saturating_sub(1) {
         for col in 0..side.saturating_sub(1) {
@@ -185,7 +180,7 @@ fn sharpness(crop: &[f32]) -> f64 {
                 + (at(col, row + 1) - at(col, row)).powi(2);
         }
     }
-    energy / n / variance.max(f64::EPSILON)
+    energy / n / (sigma * sigma).max(f64::EPSILON)
 }
 
 /// The Fig. 5 measure of one template on one frame, NID (eq. 7: 0 is a perfect match).

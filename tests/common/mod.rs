@@ -3,6 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 #![allow(dead_code)]
 
+pub mod cli_kit;
 pub mod engine_kit;
 
 use atrs::calib::Calibration;
