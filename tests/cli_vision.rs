@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::cli_kit::{atrs, json_lines};
+use common::cli_kit::{atrs, json_lines, render};
 use std::path::{Path, PathBuf};
 
 fn scratch_dir(name: &str) -> PathBuf {
@@ -14,21 +14,12 @@ fn scratch_dir(name: &str) -> PathBuf {
     dir
 }
 
-fn render(out: &Path, pose: &str) {
-    let output = atrs(&[
-        "render",
-        "--calib",
-        "calib",
-        &format!("--pose={pose}"),
-        "--lux",
-        "40",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
+/// A frame of the nominal site at 40 kLux with the chair at `pose` (X,Y,THETA).
+fn render_at(out: &Path, pose: &str) {
+    render(
+        Path::new("calib"),
+        out,
+        &[&format!("--pose={pose}"), "--lux", "40"],
     );
 }
 
@@ -36,7 +27,7 @@ fn render(out: &Path, pose: &str) {
 fn locate_prints_the_contract_fields_for_each_image_in_order() {
     let dir = scratch_dir("locate");
     let (chair, empty) = (dir.join("b_chair.png"), dir.join("a_empty.png"));
-    render(&chair, "-1.7,0.05,0.1");
+    render_at(&chair, "-1.7,0.05,0.1");
     assert!(
         atrs(&["render", "--no-chair", "--out", empty.to_str().unwrap()])
             .status
@@ -77,7 +68,7 @@ fn locate_prints_the_contract_fields_for_each_image_in_order() {
 fn locate_near_a_prior_finds_the_docked_chair() {
     let dir = scratch_dir("near");
     let docked = dir.join("docked.png");
-    render(&docked, "0,0,0");
+    render_at(&docked, "0,0,0");
     let lines = json_lines(&atrs(&[
         "locate",
         "--near",
@@ -97,7 +88,7 @@ fn locate_near_a_prior_finds_the_docked_chair() {
 fn track_prints_a_mode_per_frame() {
     let dir = scratch_dir("track");
     for (index, x) in [-1.8, -1.78, -1.76, -1.74].iter().enumerate() {
-        render(&dir.join(format!("{index:06}.png")), &format!("{x},0,0"));
+        render_at(&dir.join(format!("{index:06}.png")), &format!("{x},0,0"));
     }
     let output = atrs(&["track", "--calib", "calib", dir.to_str().unwrap()]);
     assert!(
@@ -116,7 +107,7 @@ fn track_prints_a_mode_per_frame() {
 fn an_unreadable_image_is_named_and_the_others_still_processed() {
     let dir = scratch_dir("bad");
     let (good, bad) = (dir.join("good.png"), dir.join("bad.png"));
-    render(&good, "-1.8,0,0");
+    render_at(&good, "-1.8,0,0");
     std::fs::write(&bad, b"not a png").unwrap();
     let output = atrs(&["locate", bad.to_str().unwrap(), good.to_str().unwrap()]);
     assert!(!output.status.success());

@@ -6,41 +6,7 @@
 
 mod common;
 
-use common::cli_kit::{atrs, json_lines};
-use std::path::{Path, PathBuf};
-use std::process::Output;
-
-fn succeeded(output: &Output) -> &Output {
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    output
-}
-
-/// A calibration folder of its own: the nominal camera and site, no reference yet.
-fn calib_copy(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-drift-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    for file in ["camera.json", "site.json"] {
-        let nominal = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
-        std::fs::copy(nominal.join(file), dir.join(file)).unwrap();
-    }
-    dir
-}
-
-fn render(calib: &Path, out: &Path, extra: &[&str]) {
-    let mut args = vec![
-        "render",
-        "--calib",
-        calib.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    succeeded(&atrs(&args));
-}
+use common::cli_kit::{atrs, calib_copy, json_lines, render, succeeded};
 
 #[test]
 fn a_reference_then_checks_say_ok_for_a_steady_camera_and_not_ok_for_a_bumped_one() {

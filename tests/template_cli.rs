@@ -6,38 +6,7 @@
 
 mod common;
 
-use common::cli_kit::{atrs, json_lines};
-use std::path::{Path, PathBuf};
-
-fn calib_copy(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-template-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let nominal = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
-    for file in ["camera.json", "site.json"] {
-        std::fs::copy(nominal.join(file), dir.join(file)).unwrap();
-    }
-    dir
-}
-
-fn render(calib: &Path, out: &Path, lux: &str, pose: &str, seed: &str) {
-    let output = atrs(&[
-        "render",
-        "--calib",
-        calib.to_str().unwrap(),
-        "--lux",
-        lux,
-        &format!("--pose={pose}"),
-        "--seed",
-        seed,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-}
+use common::cli_kit::{atrs, calib_copy, json_lines, render};
 
 #[test]
 fn a_composite_is_built_into_the_calibration_and_evaluated_against_the_design() {
@@ -45,17 +14,20 @@ fn a_composite_is_built_into_the_calibration_and_evaluated_against_the_design() 
     let mut training = Vec::new();
     for (k, lux) in ["8", "30", "90"].iter().enumerate() {
         let path = dir.join(format!("train_{lux}klux.png"));
+        let pose = format!("--pose=-1.8,{:.2},0.1", 0.1 * k as f64);
         render(
             &dir,
             &path,
-            lux,
-            &format!("-1.8,{:.2},0.1", 0.1 * k as f64),
-            &k.to_string(),
+            &["--lux", lux, &pose, "--seed", &k.to_string()],
         );
         training.push(path);
     }
     let held = dir.join("held_20klux.png");
-    render(&dir, &held, "20", "-1.6,-0.2,-0.2", "77");
+    render(
+        &dir,
+        &held,
+        &["--lux", "20", "--pose=-1.6,-0.2,-0.2", "--seed", "77"],
+    );
     let mut args = vec!["template", "build", "--calib", dir.to_str().unwrap()];
     args.extend(training.iter().map(|p| p.to_str().unwrap()));
     let built = atrs(&args);
