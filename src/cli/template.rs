@@ -158,6 +158,7 @@ fn evaluate(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         }
         emit(&line)
     })?;
+    print_summary(&points);
     if let Some(dir) = &args.plot {
         let all_named = args.frames.frames.iter().all(|p| lux_in_name(p).is_some());
         let label = if all_named {
@@ -169,6 +170,31 @@ fn evaluate(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         eprintln!("wrote {}", dir.join(FIG5_PNG).display());
     }
     Ok(status)
+}
+
+/// The mean margins per light level, on stderr (stdout holds the JSON lines).
+fn print_summary(points: &[MarginPoint]) {
+    let mut lights: Vec<f64> = points.iter().map(|p| p.light).collect();
+    lights.sort_by(f64::total_cmp);
+    lights.dedup();
+    for light in lights {
+        let at: Vec<&MarginPoint> = points.iter().filter(|p| p.light == light).collect();
+        let mean = |margins: Vec<f64>| margins.iter().sum::<f64>() / margins.len().max(1) as f64;
+        let design = mean(at.iter().map(|p| p.design.margin_nid).collect());
+        let composite: Vec<f64> = at
+            .iter()
+            .filter_map(|p| p.composite)
+            .map(|m| m.margin_nid)
+            .collect();
+        let composite = match composite.is_empty() {
+            true => "no composite".to_owned(),
+            false => format!("composite {:.0}", mean(composite)),
+        };
+        eprintln!(
+            "light {light}: mean margin (NID) design {design:.0}, {composite} over {} frames",
+            at.len()
+        );
+    }
 }
 
 /// The light level a file name states, as in `frame_20klux_3.png` or `0.5kLux.png`.
