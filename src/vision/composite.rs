@@ -252,3 +252,104 @@ pub fn nid_margin(
         margin_nid: false_nid - true_nid,
     }
 }
+
+/// The fine and coarse templates of a composite, when it was built at these scales (a composite
+/// of another scale is ignored, said in the log: the design is used instead).
+pub(super) fn templates_of(
+    composite: &CompositeTemplate,
+    fine_metres_per_px: f64,
+    coarse_metres_per_px: f64,
+) -> Option<(Template, Template, u32)> {
+    let same_scale = |image: &TemplateImage, scale: f64| (image.metres_per_px - scale).abs() < 1e-9;
+    if !same_scale(&composite.fine, fine_metres_per_px)
+        || !same_scale(&composite.coarse, coarse_metres_per_px)
+    {
+        log::warn!(
+            "the composite template {:08x} is of another scale; matching the design",
+            composite.id()
+        );
+        return None;
+    }
+    let template = |image: &TemplateImage| Template::from_gray(image.side_px, image.values.clone());
+    match (template(&composite.fine), template(&composite.coarse)) {
+        (Ok(fine), Ok(coarse)) => Some((fine, coarse, composite.id())),
+        (Err(error), _) | (_, Err(error)) => {
+            log::warn!("the composite template is unusable ({error}); matching the design");
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ring_image(metres_per_px: f64, side: usize) -> TemplateImage {
+        let half = (side / 2) as f64;
+        let values = (0..side * side)
+            .map(|i| {
+                let r = ((i % side) as f64 - half).hypot((i / side) as f64 - half);
+                if (half * 0.4..half * 0.8).contains(&r) {
+                    150.0
+                } else {
+                    10.0
+                }
+            })
+            .collect();
+        TemplateImage {
+            metres_per_px,
+            side_px: side,
+            values,
+        }
+    }
+
+    fn composite(fine_metres_per_px: f64) -> CompositeTemplate {
+        CompositeTemplate {
+            fine: ring_image(fine_metres_per_px, 29),
+            coarse: ring_image(2.0 * fine_metres_per_px, 15),
+            crops: 4,
+            built_at: "19700101-000000".into(),
+        }
+    }
+
+    #[test]
+    fn a_composite_is_matched_only_at_the_scales_it_was_built_for() {
+        let matching = composite(0.0025);
+        let (fine, coarse, id) = templates_of(&matching, 0.0025, 0.005).expect("same scales");
+        assert_eq!(
+            (fine.side_px(), coarse.side_px(), id),
+            (29, 15, matching.id())
+        );
+        assert!(templates_of(&composite(0.003), 0.0025, 0.005).is_none());
+    }
+
+    #[test]
+    fn the_sharpest_crops_are_the_ones_kept() {
+        let sharp = ring_image(0.0025, 29).values;
+        // The same ring, box-blurred along rows: softer edges.
+        let blurred: Vec<f32> = (0..sharp.len())
+            .map(|i| {
+                let (row, col) = (i / 29, i % 29);
+                let at = |c: usize| sharp[row * 29 + c.min(28)];
+                (at(col.saturating_sub(1)) + at(col) + at(col + 1)) / 3.0
+            })
+            .collect();
+        assert!(sharpness(&sharp) > sharpness(&blurred));
+        let builder = CompositeBuilder {
+            fine: vec![
+                blurred.clone(),
+                sharp.clone(),
+                blurred.clone(),
+                sharp,
+                blurred.clone(),
+                blurred,
+            ],
+            coarse: vec![vec![0.0; 4]; 6],
+            frames_missed: 0,
+        };
+        let kept = builder.sharpest();
+        // A third of six, rounded up over the 0.34: both sharp crops and one blurred.
+        assert_eq!(kept.len(), 3);
+        assert_eq!(&kept[..2], &[1, 3]);
+    }
+}

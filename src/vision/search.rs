@@ -8,7 +8,7 @@
 
 use super::nid::{MIN_BLOCK_SIGMA_DN, ScoreMap, ScoreScratch, nid_from_zncc, score_map};
 use super::template::Template;
-use crate::calib::{Calibration, CompositeTemplate, TemplateImage};
+use crate::calib::Calibration;
 use crate::camera::{CameraModel, PlaneGrid, WarpLut, WindowPx};
 use image::GrayImage;
 
@@ -197,10 +197,9 @@ impl MatchViews {
             .collect();
         let coarse_template =
             Template::from_rings_seen_through(&site.fiducial_rings, coarse_scale, footprint, 0.0);
-        let composite = calib
-            .template
-            .as_deref()
-            .and_then(|t| composite_templates(t, config.fine_metres_per_px, coarse_scale));
+        let composite = calib.template.as_deref().and_then(|t| {
+            super::composite::templates_of(t, config.fine_metres_per_px, coarse_scale)
+        });
         let template_id = composite.as_ref().map(|(_, _, id)| *id);
         let (fine_template, coarse_template) = composite
             .map_or((fine_template, coarse_template), |(fine, coarse, _)| {
@@ -413,33 +412,6 @@ impl MatchViews {
     /// The fine template's side, pixels (m = n).
     pub fn fine_template_side_px(&self) -> usize {
         self.fine_template.side_px()
-    }
-}
-
-/// The fine and coarse templates of a composite, when it was built at these scales (a composite
-/// of another scale is ignored, said in the log: the design is used instead).
-fn composite_templates(
-    composite: &CompositeTemplate,
-    fine_metres_per_px: f64,
-    coarse_metres_per_px: f64,
-) -> Option<(Template, Template, u32)> {
-    let same_scale = |image: &TemplateImage, scale: f64| (image.metres_per_px - scale).abs() < 1e-9;
-    if !same_scale(&composite.fine, fine_metres_per_px)
-        || !same_scale(&composite.coarse, coarse_metres_per_px)
-    {
-        log::warn!(
-            "the composite template {:08x} is of another scale; matching the design",
-            composite.id()
-        );
-        return None;
-    }
-    let template = |image: &TemplateImage| Template::from_gray(image.side_px, image.values.clone());
-    match (template(&composite.fine), template(&composite.coarse)) {
-        (Ok(fine), Ok(coarse)) => Some((fine, coarse, composite.id())),
-        (Err(error), _) | (_, Err(error)) => {
-            log::warn!("the composite template is unusable ({error}); matching the design");
-            None
-        }
     }
 }
 
