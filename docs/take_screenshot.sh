@@ -15,16 +15,19 @@ Xvfb "$display" -screen 0 1280x800x24 >/dev/null 2>&1 &
 xvfb=$!
 app=
 trap 'kill $app $xvfb 2>/dev/null || true; rm -rf "$calib"' EXIT
+# Ends the running app (if any) and starts `atrs app` with these flags on the scratch calibration.
+restart_app() {
+    if [ -n "$app" ]; then kill "$app"; fi
+    DISPLAY=$display ./target/release/atrs app --calib "$calib" "$@" >/dev/null 2>&1 &
+    app=$!
+}
 sleep 1
-DISPLAY=$display ./target/release/atrs app --calib "$calib" --dock >/dev/null 2>&1 &
-app=$!
+restart_app --dock
 # About 3 s into the docking the chair is half way, with its path ahead drawn.
 sleep "${SHOT_DELAY_S:-3.5}"
 DISPLAY=$display import -window root docs/dashboard.png
 echo "wrote docs/dashboard.png"
-kill $app
-DISPLAY=$display ./target/release/atrs app --calib "$calib" --screen calibration >/dev/null 2>&1 &
-app=$!
+restart_app --screen calibration
 sleep 4
 # Capture view, Move board, twelve times (the buttons' places at 1280 x 800), then Calibrate.
 for _ in $(seq 1 12); do
@@ -37,9 +40,7 @@ DISPLAY=$display xdotool mousemove 880 547 click 1
 sleep 1.5
 DISPLAY=$display import -window root docs/calibration.png
 echo "wrote docs/calibration.png"
-kill $app
-DISPLAY=$display ./target/release/atrs app --calib "$calib" --screen calibration >/dev/null 2>&1 &
-app=$!
+restart_app --screen calibration
 sleep 4
 # The camera-pose step: each landmark of calib/site.json tapped where the nominal camera sees
 # it (the frame shown at 0.7754 screen points a pixel from (8, 61)), then named; Solve.
@@ -65,9 +66,7 @@ for _ in 1 2 3; do DISPLAY=$display xdotool click 5; sleep 0.1; done
 sleep 0.5
 DISPLAY=$display import -window root docs/calibration_pose.png
 echo "wrote docs/calibration_pose.png"
-kill $app
-DISPLAY=$display ./target/release/atrs app --calib "$calib" >/dev/null 2>&1 &
-app=$!
+restart_app
 sleep 4
 # Scroll the controls to the simulation's Bump camera (1 degree), back up, and press Dock.
 DISPLAY=$display xdotool mousemove 1000 500

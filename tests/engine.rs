@@ -27,6 +27,17 @@ fn engine_with(site: impl FnOnce(&mut SiteConfig)) -> (Engine, SentLog) {
     (rig.engine, rig.sent)
 }
 
+/// The engine on its threads, stepping as fast as frames come (15 Hz of simulated time).
+fn spawn_back_to_back(engine: Engine) -> atrs::engine::EngineHandle {
+    spawn(
+        engine,
+        Pacing::AsFastAsPossible,
+        1.0 / 15.0,
+        Arc::new(|| {}),
+    )
+    .unwrap()
+}
+
 fn last_sent(sent: &SentLog) -> Command {
     sent.lock().unwrap().last().unwrap().command
 }
@@ -34,13 +45,7 @@ fn last_sent(sent: &SentLog) -> Command {
 #[test]
 fn a_full_docking_through_the_engine_thread_then_the_lift_goes_up() {
     let (engine, _) = engine_with(|_| {});
-    let handle = spawn(
-        engine,
-        Pacing::AsFastAsPossible,
-        1.0 / 15.0,
-        Arc::new(|| {}),
-    )
-    .unwrap();
+    let handle = spawn_back_to_back(engine);
     assert!(handle.send(EngineCommand::SetMode(DriveMode::Dock)));
     let timeout = Duration::from_secs(30);
     let mut docked = false;
@@ -316,13 +321,7 @@ fn a_new_calibration_is_refused_while_docking_and_taken_once_stopped() {
 #[test]
 fn the_engine_thread_takes_a_calibration_offered_through_its_handle() {
     let (engine, _) = engine_with(|_| {});
-    let handle = spawn(
-        engine,
-        Pacing::AsFastAsPossible,
-        1.0 / 15.0,
-        Arc::new(|| {}),
-    )
-    .unwrap();
+    let handle = spawn_back_to_back(engine);
     let new = recalibrated(0.999);
     let id = new.camera.id();
     assert!(handle.use_calibration(new));
