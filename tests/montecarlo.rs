@@ -4,7 +4,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::calib::Calibration;
-use atrs::sim::montecarlo::{ControllerKind, Gains, Row, StudyConfig, run_study};
+use atrs::sim::montecarlo::{
+    ControllerKind, Gains, NoisePreset, RecoveryKind, Row, StudyConfig, run_study,
+};
 use std::process::Command;
 
 fn study(controller: ControllerKind, kp: &[f64], trials: usize) -> StudyConfig {
@@ -82,6 +84,48 @@ fn the_hybrid_controller_reaches_three_nines_within_the_same_limits() {
     }
 }
 
+#[test]
+fn the_curved_recovery_docks_as_reliably_as_the_turn_on_the_spot_and_sooner() {
+    let curve = study(ControllerKind::Hybrid, &[0.5, 2.0], 5000);
+    let spot = StudyConfig {
+        recovery: RecoveryKind::Spot,
+        ..curve.clone()
+    };
+    let (curve_rows, spot_rows) = (run_on(2, &curve), run_on(2, &spot));
+    for (curved, spotted) in curve_rows.iter().zip(&spot_rows) {
+        assert!(curved.reliability >= 0.999, "{curved:?}");
+        // Same starts, same noise: the same yardstick for both.
+        assert_eq!(curved.mean_straight_time_s, spotted.mean_straight_time_s);
+        let (curved_s, spotted_s) = (curved.mean_time_s.unwrap(), spotted.mean_time_s.unwrap());
+        assert!(
+            curved_s < 0.8 * spotted_s,
+            "{curved_s} s against {spotted_s} s"
+        );
+        assert!(curved.p95_time_s.unwrap() >= curved_s);
+        assert!(
+            (curved.spot_turns as f64) < 0.05 * curved.trials as f64,
+            "{curved:?}"
+        );
+        assert_eq!(spotted.spot_turns, spotted.recoveries);
+    }
+}
+
+#[test]
+fn under_harsh_noise_the_curved_recovery_stays_near_the_turn_on_the_spot() {
+    let mut curve = study(ControllerKind::Hybrid, &[1.0], 5000);
+    curve.noise = NoisePreset::Harsh.model();
+    let spot = StudyConfig {
+        recovery: RecoveryKind::Spot,
+        ..curve.clone()
+    };
+    let (curved, spotted) = (&run_on(2, &curve)[0], &run_on(2, &spot)[0]);
+    assert!(curved.reliability >= 0.99, "{curved:?}");
+    assert!(
+        curved.reliability >= spotted.reliability - 0.005,
+        "{curved:?} against {spotted:?}"
+    );
+}
+
 fn atrs(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_atrs"))
         .args(args)
@@ -114,6 +158,15 @@ fn montecarlo_json_has_the_contract_fields() {
     for key in ["lateral", "heading", "timeout"] {
         assert!(rows[1]["failures"][key].is_number(), "{key}");
     }
+    for key in [
+        "spot_turns",
+        "mean_time_s",
+        "p95_time_s",
+        "mean_straight_time_s",
+    ] {
+        assert!(rows[1][key].is_number(), "{key}");
+    }
+    assert_eq!(document["recovery"], "curve");
     // The human table goes to stderr with --json.
     assert!(String::from_utf8_lossy(&output.stderr).contains("95% interval"));
 }

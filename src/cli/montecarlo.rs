@@ -3,7 +3,8 @@
 
 use super::{CalibArg, bounds};
 use crate::sim::montecarlo::{
-    ControllerKind, Gains, NoisePreset, Row, StartBox, StudyConfig, run_study, write_plots,
+    ControllerKind, Gains, NoisePreset, RecoveryKind, Row, StartBox, StudyConfig, run_study,
+    write_plots,
 };
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -27,6 +28,9 @@ pub struct MonteCarloArgs {
     kd: Option<GainList>,
     #[arg(long, value_enum, default_value_t = ControllerKind::Pd)]
     controller: ControllerKind,
+    /// The hybrid controller's recovery: a planned curve, or the paper's turn on the spot.
+    #[arg(long, value_enum, default_value_t = RecoveryKind::Curve)]
+    recovery: RecoveryKind,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Localisation and actuation noise level.
@@ -108,6 +112,7 @@ struct Document<'a> {
     seed: u64,
     elapsed_s: f64,
     noise: crate::sim::montecarlo::NoiseModel,
+    recovery: RecoveryKind,
     rows: &'a [Row],
 }
 
@@ -139,6 +144,7 @@ fn study_config(
     config.trials = args.trials;
     config.seed = args.seed;
     config.controller = args.controller;
+    config.recovery = args.recovery;
     config.gains = kp
         .iter()
         .zip(&kd)
@@ -160,7 +166,7 @@ fn study_config(
 
 fn table(rows: &[Row]) -> String {
     let mut text = format!(
-        "{:<8} {:>5} {:>6} {:>8} {:>10} {:>19} {:>8} {:>8} {:>8} {:>8} {:>9} {:>7}\n",
+        "{:<8} {:>5} {:>6} {:>8} {:>10} {:>19} {:>8} {:>8} {:>8} {:>8} {:>9} {:>5} {:>7} {:>6} {:>8}\n",
         "control",
         "kp",
         "kd",
@@ -172,12 +178,15 @@ fn table(rows: &[Row]) -> String {
         "timeout",
         "aborted",
         "recovered",
-        "time s"
+        "spot",
+        "time s",
+        "p95 s",
+        "line s"
     );
     for row in rows {
         let f = &row.failures;
         text += &format!(
-            "{:<8} {:>5.2} {:>6.3} {:>8} {:>9.2}% {:>8.2}% - {:>6.2}% {:>8} {:>8} {:>8} {:>8} {:>9} {:>7}\n",
+            "{:<8} {:>5.2} {:>6.3} {:>8} {:>9.2}% {:>8.2}% - {:>6.2}% {:>8} {:>8} {:>8} {:>8} {:>9} {:>5} {:>7} {:>6} {:>8}\n",
             format!("{:?}", row.controller).to_lowercase(),
             row.kp,
             row.kd,
@@ -190,11 +199,18 @@ fn table(rows: &[Row]) -> String {
             f.timeout,
             f.aborted,
             row.recoveries,
-            row.mean_time_s
-                .map_or_else(|| "none".into(), |t| format!("{t:.1}"))
+            row.spot_turns,
+            seconds(row.mean_time_s),
+            seconds(row.p95_time_s),
+            seconds(row.mean_straight_time_s),
         );
     }
     text
+}
+
+/// A time for the table: one decimal, or "none".
+fn seconds(time_s: Option<f64>) -> String {
+    time_s.map_or_else(|| "none".into(), |t| format!("{t:.1}"))
 }
 
 pub fn run(args: &MonteCarloArgs) -> anyhow::Result<ExitCode> {
@@ -222,6 +238,7 @@ pub fn run(args: &MonteCarloArgs) -> anyhow::Result<ExitCode> {
             seed: config.seed,
             elapsed_s,
             noise: config.noise,
+            recovery: config.recovery,
             rows: &rows,
         };
         println!("{}", serde_json::to_string(&document)?);

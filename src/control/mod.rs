@@ -8,6 +8,8 @@ pub mod kinematics;
 
 pub use follower::{PathFollower, SpeedProfile};
 pub use kinematics::{ChairLimits, Command, advance, integrate_arc, sin_cos_of_sum};
+pub mod path;
+pub mod planner;
 pub mod recovery;
 pub mod supervisor;
 

@@ -6,7 +6,9 @@
 
 use super::follower::PathFollower;
 use super::kinematics::{ChairLimits, Command, integrate_arc};
-use super::recovery::{Recovery, RecoveryPhase};
+use super::path::TrackingGains;
+use super::planner::{Plan, PlanBounds};
+use super::recovery::{Recovery, RecoveryConfig, RecoveryPhase};
 use crate::calib::SiteCalib;
 use crate::geometry::Pose;
 use serde::Serialize;
@@ -18,6 +20,17 @@ const PREDICTION_STEP_S: f64 = 1.0 / 15.0;
 const PREDICTION_HORIZON_S: f64 = 60.0;
 /// While path following, the prediction is re-checked this often, seconds.
 const PREDICTION_PERIOD_S: f64 = 1.0;
+/// A recovery curve joins the docking line at least this far before the platform edge, so that
+/// the follower settles on the line before the wheels meet the rails, metres. Measured (`atrs
+/// montecarlo --noise harsh`): at 0.45 m the softest follower (kp 0.5) arrives outside the
+/// corridor in 2.6 % of starts, at 0.75 m in 0.8 %, about what the turn on the spot leaves.
+const JOIN_BEFORE_EDGE_M: f64 = 0.75;
+/// Room to back into behind the handoff box, metres (the camera still sees the chair there).
+const ROOM_BEHIND_HANDOFF_M: f64 = 0.3;
+/// Room either side of the handoff box, metres.
+const ROOM_BESIDE_HANDOFF_M: f64 = 0.5;
+/// Spatial frequency of the curve's tracking law, 1/m.
+const CURVE_TRACKING_PER_M: f64 = 3.0;
 
 /// Why the supervisor stopped the chair for good (serialised with its reason code,
 /// `engine::reasons`).
@@ -55,6 +68,12 @@ impl fmt::Display for DockingState {
         match self {
             Self::Idle => write!(f, "idle"),
             Self::Localising => write!(f, "looking for the chair"),
+            Self::Recovery(RecoveryPhase::CurveOntoAxis) => {
+                write!(f, "recovering: curving onto the docking line")
+            }
+            Self::Recovery(RecoveryPhase::BackOntoAxis) => {
+                write!(f, "recovering: backing onto the docking line")
+            }
             Self::Recovery(RecoveryPhase::FacePerpendicular) => {
                 write!(f, "recovering: turning to face the docking line")
             }
@@ -103,6 +122,8 @@ pub struct SupervisorConfig {
     pub min_progress_m: f64,
     /// Abort a recovery that lasts longer than this, seconds.
     pub max_recovery_s: f64,
+    /// The recovery's planner and tracking law.
+    pub recovery: RecoveryConfig,
     /// Where a failed docking backs off to before it tries again: world x on the docking line,
     /// far enough out that the predictive recovery can still correct the approach, metres.
     pub staging_x_m: f64,
@@ -110,14 +131,27 @@ pub struct SupervisorConfig {
 
 impl SupervisorConfig {
     pub fn for_site(site: &SiteCalib, follower: PathFollower) -> Self {
+        let limits = ChairLimits::default();
+        let platform_edge_x_m = -0.55;
+        let [box_x_m, box_y_m, _] = site.handoff_tolerance;
+        let recovery = RecoveryConfig {
+            plan_curves: true,
+            bounds: PlanBounds {
+                join_before_x_m: platform_edge_x_m - JOIN_BEFORE_EDGE_M,
+                room_behind_x_m: site.handoff_pose.x_m - box_x_m - ROOM_BEHIND_HANDOFF_M,
+                max_lateral_m: site.handoff_pose.y_m.abs() + box_y_m + ROOM_BESIDE_HANDOFF_M,
+                limits,
+            },
+            tracking: TrackingGains::critically_damped(CURVE_TRACKING_PER_M),
+        };
         Self {
             follower,
-            limits: ChairLimits::default(),
+            limits,
             handoff_pose: site.handoff_pose,
             handoff_tolerance: site.handoff_tolerance,
             dock_tolerance_y_m: site.dock_tolerance.y_m,
             dock_tolerance_theta_rad: site.dock_tolerance.theta_rad,
-            platform_edge_x_m: -0.55,
+            platform_edge_x_m,
             rail_clearance_m: 0.04,
             corridor_violations_to_abort: 3,
             predictive_recovery: true,
@@ -126,6 +160,7 @@ impl SupervisorConfig {
             progress_window_s: 10.0,
             min_progress_m: 0.05,
             max_recovery_s: 60.0,
+            recovery,
             staging_x_m: -1.3,
         }
     }
@@ -165,6 +200,11 @@ impl Supervisor {
 
     pub fn config(&self) -> &SupervisorConfig {
         &self.config
+    }
+
+    /// The recovery curve being driven, if any.
+    pub fn recovery_plan(&self) -> Option<&Plan> {
+        self.recovery.as_ref().and_then(Recovery::plan)
     }
 
     /// Begins a docking: the next estimate decides between recovery and path following.
@@ -252,7 +292,7 @@ impl Supervisor {
     }
 
     fn begin_recovery(&mut self, pose: &Pose) {
-        let recovery = Recovery::start(pose, self.config.limits);
+        let recovery = Recovery::start(pose, &self.config.recovery);
         self.enter(DockingState::Recovery(recovery.phase()));
         self.recovery = Some(recovery);
     }

@@ -6,10 +6,15 @@ use crate::control::SpeedProfile;
 const DT_S: f64 = 1.0 / 15.0;
 
 fn supervisor() -> Supervisor {
+    supervisor_with_kp(1.0)
+}
+
+/// A supervisor around the critically damped follower of gain `kp` at 0.3 m/s.
+fn supervisor_with_kp(kp: f64) -> Supervisor {
     let site = Calibration::nominal().unwrap().site;
     Supervisor::new(SupervisorConfig::for_site(
         &site,
-        PathFollower::new(1.0, 2.0, SpeedProfile::constant(0.3)),
+        PathFollower::new(kp, 2.0 * kp.sqrt(), SpeedProfile::constant(0.3)),
     ))
 }
 
@@ -42,17 +47,68 @@ fn run(
     (pose, states, last_moving)
 }
 
+/// The states a docking went through turned the chair on the spot.
+fn turned_on_the_spot(states: &[DockingState]) -> bool {
+    states
+        .iter()
+        .any(|s| matches!(s, DockingState::Recovery(phase) if phase.turns_on_the_spot()))
+}
+
+fn docked_within_tolerance(pose: &Pose) -> bool {
+    pose.y_m.abs() <= 0.04 && pose.theta_rad.abs() <= 0.2618
+}
+
+#[test]
+fn a_start_two_decimetres_off_the_axis_docks_on_a_curve_without_turning_on_the_spot() {
+    for y_m in [0.2, -0.2] {
+        // The paper's gain, with which the follower alone would miss from there.
+        let mut s = supervisor_with_kp(0.5);
+        s.start_docking();
+        let (pose, states, _) = run(&mut s, Pose::new(-1.8, y_m, 0.0), 3000);
+        assert_eq!(s.state(), DockingState::Docked, "{states:?}");
+        assert!(
+            states.contains(&DockingState::Recovery(RecoveryPhase::CurveOntoAxis)),
+            "{states:?}"
+        );
+        assert!(!turned_on_the_spot(&states), "{states:?}");
+        assert!(docked_within_tolerance(&pose), "{pose:?}");
+    }
+}
+
+#[test]
+fn a_start_at_sixty_degrees_still_docks() {
+    for theta_deg in [60.0, -60.0] {
+        let mut s = supervisor();
+        s.start_docking();
+        let start = Pose::new(-1.8, 0.1, f64::to_radians(theta_deg));
+        let (pose, states, _) = run(&mut s, start, 3000);
+        assert_eq!(s.state(), DockingState::Docked, "{states:?}");
+        assert!(docked_within_tolerance(&pose), "{pose:?}");
+    }
+}
+
+#[test]
+fn a_start_with_no_room_to_curve_forwards_backs_onto_the_line() {
+    let mut s = supervisor();
+    s.start_docking();
+    let (pose, states, _) = run(&mut s, Pose::new(-1.3, 0.45, 0.0), 3000);
+    assert_eq!(s.state(), DockingState::Docked, "{states:?}");
+    assert!(
+        states.contains(&DockingState::Recovery(RecoveryPhase::BackOntoAxis)),
+        "{states:?}"
+    );
+    assert!(!turned_on_the_spot(&states), "{states:?}");
+    assert!(docked_within_tolerance(&pose), "{pose:?}");
+}
+
 #[test]
 fn recovery_docks_a_gross_error_start() {
     let mut s = supervisor();
     s.start_docking();
     let (pose, states, _) = run(&mut s, Pose::new(-1.8, 0.9, 80f64.to_radians()), 3000);
     assert_eq!(s.state(), DockingState::Docked, "{states:?}");
-    assert!(states.contains(&DockingState::Recovery(RecoveryPhase::CrossToAxis)));
-    assert!(
-        pose.y_m.abs() <= 0.04 && pose.theta_rad.abs() <= 0.2618,
-        "{pose:?}"
-    );
+    assert!(matches!(states[1], DockingState::Recovery(_)), "{states:?}");
+    assert!(docked_within_tolerance(&pose), "{pose:?}");
 }
 
 #[test]
@@ -63,7 +119,7 @@ fn a_start_inside_the_box_that_would_miss_is_recovered_first() {
     let start = Pose::new(-1.4, 0.45, 0.45);
     assert!(s.predicts_miss(&start));
     let (_, states, _) = run(&mut s, start, 3000);
-    assert!(matches!(states[2], DockingState::Recovery(_)), "{states:?}");
+    assert!(matches!(states[1], DockingState::Recovery(_)), "{states:?}");
     assert_eq!(s.state(), DockingState::Docked);
 }
 

@@ -18,6 +18,8 @@ use std::sync::Arc;
 
 /// Every this many predicted steps one point of the displayed path ahead.
 const PATH_AHEAD_EVERY: usize = 5;
+/// Spacing of the planned recovery curve's points on display, metres.
+const PLAN_SHOWN_EVERY_M: f64 = 0.1;
 const MS_PER_S: f64 = 1e3;
 
 /// What one step produced.
@@ -257,7 +259,8 @@ impl Engine {
             .push(EngineEvent::Retrying(self.retries.counts()));
     }
 
-    /// The follower's predicted path while docking, thinned for display.
+    /// The follower's predicted path while docking, or the recovery's planned curve, thinned for
+    /// display.
     fn path_ahead(&self, estimate: Option<Pose>) -> Vec<[f64; 2]> {
         match (self.mode, self.supervisor.state(), estimate) {
             (DriveMode::Dock, DockingState::PathFollowing, Some(pose))
@@ -270,6 +273,14 @@ impl Engine {
                     .map(|p| [p.x_m, p.y_m])
                     .collect()
             }
+            (DriveMode::Dock, DockingState::Recovery(_), Some(_)) if self.config.make_views => self
+                .supervisor
+                .recovery_plan()
+                .map(|plan| plan.sampled(PLAN_SHOWN_EVERY_M))
+                .unwrap_or_default()
+                .iter()
+                .map(|p| [p.x_m, p.y_m])
+                .collect(),
             _ => Vec::new(),
         }
     }

@@ -17,6 +17,8 @@ pub use trial::{TrialOutcome, TrialResult, run_trial};
 const TRIALS_PER_CHUNK: usize = 1000;
 /// Two-sided 95 % normal quantile for the Wilson interval.
 const Z_95: f64 = 1.959_963_984_540_054;
+/// The docking-time percentile reported.
+const P95: f64 = 0.95;
 /// Deepest estimate latency the study simulates, frames.
 pub const MAX_LATENCY_FRAMES: usize = 8;
 
@@ -30,6 +32,16 @@ pub enum ControllerKind {
     Pd,
     /// The hybrid supervisor: PD with a speed profile, predictive recovery and aborts.
     Hybrid,
+}
+
+/// How the hybrid supervisor's recovery brings a chair onto the docking line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum RecoveryKind {
+    /// A planned S-curve, forwards or backwards; on the spot only when none fits.
+    Curve,
+    /// Always the paper's turn on the spot, drive across, turn back.
+    Spot,
 }
 
 /// Zero-mean Gaussian noise on the localisation estimate and on the executed command.
@@ -106,6 +118,8 @@ pub struct StudyConfig {
     pub trials: usize,
     pub seed: u64,
     pub controller: ControllerKind,
+    /// The hybrid controller's recovery (ignored by the others).
+    pub recovery: RecoveryKind,
     pub gains: Vec<Gains>,
     pub noise: NoiseModel,
     pub start_box: StartBox,
@@ -131,6 +145,7 @@ impl StudyConfig {
             trials: 25_000,
             seed: 1,
             controller: ControllerKind::Pd,
+            recovery: RecoveryKind::Curve,
             gains,
             noise: NoisePreset::Paper.model(),
             start_box: StartBox::default(),
@@ -169,8 +184,15 @@ pub struct Row {
     pub failures: Failures,
     /// Trials in which the hybrid supervisor ran its recovery mode.
     pub recoveries: usize,
+    /// Trials in which the chair turned on the spot (the paper's recovery).
+    pub spot_turns: usize,
     /// Mean simulated time of the successful trials, seconds (`null` without one).
     pub mean_time_s: Option<f64>,
+    /// 95th percentile of the successful trials' times, seconds (`null` without one).
+    pub p95_time_s: Option<f64>,
+    /// Mean time the successful trials' starts would take in a straight line to x = 0 at the
+    /// study's speed, seconds: the yardstick for `mean_time_s`.
+    pub mean_straight_time_s: Option<f64>,
 }
 
 /// The Wilson score interval at 95 % for `successes` of `trials`.
@@ -187,19 +209,30 @@ pub fn wilson_interval(successes: usize, trials: usize) -> [f64; 2] {
     [(centre - half).max(0.0), (centre + half).min(1.0)]
 }
 
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 struct Tally {
     successes: usize,
     failures: Failures,
     recoveries: usize,
+    spot_turns: usize,
     success_time_s: f64,
+    straight_time_s: f64,
+    /// Successful trials by their number of control steps (exact percentiles, mergeable).
+    success_steps: Vec<usize>,
 }
 
 impl Tally {
-    fn add(&mut self, trial: &TrialResult) {
+    fn add(&mut self, trial: &TrialResult, config: &StudyConfig) {
         self.recoveries += usize::from(trial.recovered);
+        self.spot_turns += usize::from(trial.turned_on_the_spot);
         if trial.outcome == TrialOutcome::Success {
             self.success_time_s += trial.duration_s;
+            self.straight_time_s += -trial.start.x_m / config.speed_mps;
+            let steps = (trial.duration_s * config.rate_hz).round() as usize;
+            if self.success_steps.len() <= steps {
+                self.success_steps.resize(steps + 1, 0);
+            }
+            self.success_steps[steps] += 1;
         }
         match trial.outcome {
             TrialOutcome::Success => self.successes += 1,
@@ -210,15 +243,40 @@ impl Tally {
         }
     }
 
-    fn merge(mut self, other: Self) -> Self {
+    fn merge(mut self, other: &Self) -> Self {
         self.successes += other.successes;
         self.failures.lateral += other.failures.lateral;
         self.failures.heading += other.failures.heading;
         self.failures.timeout += other.failures.timeout;
         self.failures.aborted += other.failures.aborted;
         self.recoveries += other.recoveries;
+        self.spot_turns += other.spot_turns;
         self.success_time_s += other.success_time_s;
+        self.straight_time_s += other.straight_time_s;
+        if self.success_steps.len() < other.success_steps.len() {
+            self.success_steps.resize(other.success_steps.len(), 0);
+        }
+        for (mine, theirs) in self.success_steps.iter_mut().zip(&other.success_steps) {
+            *mine += theirs;
+        }
         self
+    }
+
+    /// The smallest time within which `fraction` of the successes docked, seconds.
+    fn success_time_quantile_s(&self, fraction: f64, rate_hz: f64) -> Option<f64> {
+        let needed = (fraction * self.successes as f64).ceil() as usize;
+        let mut seen = 0;
+        self.success_steps
+            .iter()
+            .enumerate()
+            .find_map(|(steps, count)| {
+                seen += count;
+                (*count > 0 && seen >= needed).then(|| steps as f64 / rate_hz)
+            })
+    }
+
+    fn mean_over_successes(&self, total: f64) -> Option<f64> {
+        (self.successes > 0).then(|| total / self.successes as f64)
     }
 }
 
@@ -235,7 +293,7 @@ pub fn run_study(config: &StudyConfig, progress: &(dyn Fn(usize) + Sync)) -> Vec
             let last = (first + TRIALS_PER_CHUNK).min(config.trials);
             let mut tally = Tally::default();
             for trial in first..last {
-                tally.add(&run_trial(config, row, trial, false));
+                tally.add(&run_trial(config, row, trial, false), config);
             }
             progress(last - first);
             (row, tally)
@@ -249,7 +307,7 @@ pub fn run_study(config: &StudyConfig, progress: &(dyn Fn(usize) + Sync)) -> Vec
             let tally = tallies
                 .iter()
                 .filter(|(r, _)| *r == row)
-                .fold(Tally::default(), |acc, (_, t)| acc.merge(*t));
+                .fold(Tally::default(), |acc, (_, t)| acc.merge(t));
             Row {
                 controller: config.controller,
                 kp: gains.kp,
@@ -260,8 +318,10 @@ pub fn run_study(config: &StudyConfig, progress: &(dyn Fn(usize) + Sync)) -> Vec
                 ci95: wilson_interval(tally.successes, config.trials),
                 failures: tally.failures,
                 recoveries: tally.recoveries,
-                mean_time_s: (tally.successes > 0)
-                    .then(|| tally.success_time_s / tally.successes as f64),
+                spot_turns: tally.spot_turns,
+                mean_time_s: tally.mean_over_successes(tally.success_time_s),
+                p95_time_s: tally.success_time_quantile_s(P95, config.rate_hz),
+                mean_straight_time_s: tally.mean_over_successes(tally.straight_time_s),
             }
         })
         .collect()

@@ -9,10 +9,15 @@ use std::path::Path;
 /// Trials drawn in the start-pose figure and trajectories drawn in the paths figure.
 const STARTS_SHOWN: usize = 3000;
 const PATHS_SHOWN: usize = 40;
+/// Of the start-pose figure's trials that turned on the spot, this many more paths are drawn, so
+/// the figure shows both kinds of recovery even where turning on the spot is rare.
+const SPOT_TURN_PATHS_SHOWN: usize = 6;
 /// The gain whose starts and paths are drawn is the swept one closest to the paper's.
 const PAPER_KP: f64 = 0.5;
 const SUCCESS_COLOUR: RGBColor = crate::plots::BLUE;
 const FAILURE_COLOUR: RGBColor = crate::plots::ORANGE;
+/// Okabe-Ito bluish green: distinct from both under the common colour blindnesses.
+const SPOT_TURN_COLOUR: RGBColor = RGBColor(0, 158, 115);
 
 /// Writes `reliability_vs_kp.png`, `start_poses.png` and `trajectories.png` into `dir`.
 pub fn write_plots(config: &StudyConfig, rows: &[Row], dir: &Path) -> Result<(), PlotError> {
@@ -38,8 +43,16 @@ pub fn write_plots(config: &StudyConfig, rows: &[Row], dir: &Path) -> Result<(),
     figure(dir, "start_poses.png", |area| {
         starts_figure(area, &trials, &title)
     })?;
+    let mut shown: Vec<_> = trials[..PATHS_SHOWN.min(trials.len())].to_vec();
+    let spot_turns = trials
+        .iter()
+        .enumerate()
+        .skip(PATHS_SHOWN)
+        .filter(|(_, t)| t.turned_on_the_spot)
+        .take(SPOT_TURN_PATHS_SHOWN);
+    shown.extend(spot_turns.map(|(t, _)| run_trial(config, row, t, true)));
     figure(dir, "trajectories.png", |area| {
-        paths_figure(area, &trials[..PATHS_SHOWN.min(trials.len())], &title)
+        paths_figure(area, &shown, &title)
     })
 }
 
@@ -146,7 +159,7 @@ fn paths_figure(area: &Area, trials: &[super::TrialResult], title: &str) -> Draw
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
-        .build_cartesian_2d(-2.4..0.1, -1.0..1.0)?;
+        .build_cartesian_2d(-2.7..0.1, -1.0..1.0)?;
     chart
         .configure_mesh()
         .x_desc("x (m)")
@@ -155,11 +168,12 @@ fn paths_figure(area: &Area, trials: &[super::TrialResult], title: &str) -> Draw
         .draw()?;
     for trial in trials {
         let points: Vec<(f64, f64)> = trial.path.iter().map(|p| (p.x_m, p.y_m)).collect();
-        let success = trial.outcome == TrialOutcome::Success;
-        let style = if success {
-            SUCCESS_COLOUR.stroke_width(1)
-        } else {
+        let style = if trial.outcome != TrialOutcome::Success {
             FAILURE_COLOUR.stroke_width(3)
+        } else if trial.turned_on_the_spot {
+            SPOT_TURN_COLOUR.stroke_width(2)
+        } else {
+            SUCCESS_COLOUR.stroke_width(1)
         };
         chart.draw_series(LineSeries::new(points, style))?;
     }
@@ -178,6 +192,13 @@ fn paths_figure(area: &Area, trials: &[super::TrialResult], title: &str) -> Draw
         )))?
         .label("docked (thin)")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], SUCCESS_COLOUR.stroke_width(1)));
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            [(0.0, 0.0), (0.0, 0.0)],
+            SPOT_TURN_COLOUR,
+        )))?
+        .label("docked, turned on the spot (medium)")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], SPOT_TURN_COLOUR.stroke_width(2)));
     chart
         .draw_series(std::iter::once(PathElement::new(
             [(0.0, 0.0), (0.0, 0.0)],

@@ -1,7 +1,7 @@
 //! One Monte Carlo trial: the chair from a random start under the chosen controller, with
 //! localisation noise, latency and actuation noise, to x = 0 (or a timeout or an abort).
 
-use super::{ControllerKind, MAX_LATENCY_FRAMES, StudyConfig};
+use super::{ControllerKind, MAX_LATENCY_FRAMES, RecoveryKind, StudyConfig};
 use crate::control::{
     Command, DockingState, PathFollower, SpeedProfile, Supervisor, SupervisorConfig, advance,
     sin_cos_of_sum,
@@ -28,6 +28,8 @@ pub struct TrialResult {
     pub duration_s: f64,
     /// Whether the hybrid supervisor ran its recovery mode.
     pub recovered: bool,
+    /// Whether it turned the chair on the spot (the paper's recovery).
+    pub turned_on_the_spot: bool,
     pub start: Pose,
     pub arrival: Option<Pose>,
     pub path: Vec<Pose>,
@@ -67,8 +69,9 @@ impl Controller {
             ControllerKind::Hybrid => {
                 let follower =
                     PathFollower::new(gains.kp, gains.kd, SpeedProfile::constant(config.speed_mps));
-                let mut supervisor =
-                    Supervisor::new(SupervisorConfig::for_site(&config.site, follower));
+                let mut supervisor_config = SupervisorConfig::for_site(&config.site, follower);
+                supervisor_config.recovery.plan_curves = config.recovery == RecoveryKind::Curve;
+                let mut supervisor = Supervisor::new(supervisor_config);
                 supervisor.start_docking();
                 Self::Hybrid(Box::new(supervisor))
             }
@@ -114,14 +117,17 @@ pub fn run_trial(config: &StudyConfig, row: usize, trial: usize, record_path: bo
     let mut path = Vec::new();
     let steps = (config.max_time_s * config.rate_hz).ceil() as usize;
     let mut recovered = false;
-    let result = |outcome, arrival, path, step: usize, recovered| TrialResult {
-        outcome,
-        duration_s: step as f64 * dt_s,
-        recovered,
-        start,
-        arrival,
-        path,
-    };
+    let mut turned_on_the_spot = false;
+    let result =
+        |outcome, arrival, path, step: usize, (recovered, turned_on_the_spot)| TrialResult {
+            outcome,
+            duration_s: step as f64 * dt_s,
+            recovered,
+            turned_on_the_spot,
+            start,
+            arrival,
+            path,
+        };
     for step in 0..steps {
         if record_path {
             path.push(pose);
@@ -143,12 +149,27 @@ pub fn run_trial(config: &StudyConfig, row: usize, trial: usize, record_path: bo
         let command = controller.step(&used, used_sin_cos, dt_s);
         match controller.state() {
             Some(DockingState::Aborted(_)) => {
-                return result(TrialOutcome::Aborted, None, path, step, recovered);
+                return result(
+                    TrialOutcome::Aborted,
+                    None,
+                    path,
+                    step,
+                    (recovered, turned_on_the_spot),
+                );
             }
             Some(DockingState::Docked) => {
-                return result(judge(config, &pose), Some(pose), path, step, recovered);
+                return result(
+                    judge(config, &pose),
+                    Some(pose),
+                    path,
+                    step,
+                    (recovered, turned_on_the_spot),
+                );
             }
-            Some(DockingState::Recovery(_)) => recovered = true,
+            Some(DockingState::Recovery(phase)) => {
+                recovered = true;
+                turned_on_the_spot |= phase.turns_on_the_spot();
+            }
             _ => {}
         }
         let executed = Command::new(
@@ -166,13 +187,19 @@ pub fn run_trial(config: &StudyConfig, row: usize, trial: usize, record_path: bo
                 Some(arrival),
                 path,
                 step + 1,
-                recovered,
+                (recovered, turned_on_the_spot),
             );
         }
         pose = next;
         sin_cos = next_sin_cos;
     }
-    result(TrialOutcome::Timeout, None, path, steps, recovered)
+    result(
+        TrialOutcome::Timeout,
+        None,
+        path,
+        steps,
+        (recovered, turned_on_the_spot),
+    )
 }
 
 /// The pose where the step from `before` to `after` crosses x = 0 (linear within the step).
