@@ -27,7 +27,7 @@ const CROSS_GAIN_PER_S: f64 = 1.0;
 const CROSS_MIN_SPEED_MPS: f64 = 0.05;
 /// Off the planned path by more than this on `REPLAN_AFTER_ESTIMATES` estimates in a row, the
 /// plan is made again from the estimate. One noisy estimate is not enough: a plan made from
-/// noise starts off the chair's true pose (measured: re-planning on every 4 cm estimate cost
+/// noise starts off the chair's true pose (measured: re-planning on every estimate 6 cm off cost
 /// 2 points of reliability under `--noise harsh`).
 const REPLAN_LATERAL_M: f64 = 0.06;
 const REPLAN_HEADING_RAD: f64 = 0.12;
@@ -143,6 +143,7 @@ impl PlannedRecovery {
             let tracking = segment.track(estimate);
             if tracking.progress_m >= segment.length_m {
                 self.segment += 1;
+                self.off_path_estimates = 0;
                 continue;
             }
             let off_path = tracking.lateral_m.abs() > REPLAN_LATERAL_M
