@@ -85,7 +85,8 @@ fn the_hybrid_controller_reaches_three_nines_within_the_same_limits() {
 }
 
 #[test]
-fn the_curved_recovery_docks_as_reliably_as_the_turn_on_the_spot_and_sooner() {
+fn the_curved_recovery_docks_as_reliably_as_the_turn_on_the_spot_and_nearly_as_fast_as_the_straight_line()
+ {
     let curve = study(ControllerKind::Hybrid, &[0.5, 2.0], 5000);
     let spot = StudyConfig {
         recovery: RecoveryKind::Spot,
@@ -100,6 +101,12 @@ fn the_curved_recovery_docks_as_reliably_as_the_turn_on_the_spot_and_sooner() {
         assert!(
             curved_s < 0.8 * spotted_s,
             "{curved_s} s against {spotted_s} s"
+        );
+        // The target: no more than 20 % above the straight line from the same starts.
+        let straight_s = curved.mean_straight_time_s.unwrap();
+        assert!(
+            curved_s <= 1.2 * straight_s,
+            "{curved_s} s against {straight_s} s"
         );
         assert!(curved.p95_time_s.unwrap() >= curved_s);
         assert!(

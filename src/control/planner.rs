@@ -9,13 +9,16 @@
 //! the chair instead, [`super::path::Segment::follow`]), so a tight arc is a slow one: the planner
 //! weighs that against the room it saves. It chooses, over a grid
 //! of radii and crossing headings, the plan that docks soonest (the plan's time plus the straight
-//! run from where it joins the axis), subject to: joining the axis far enough before the platform
-//! edge for the follower to settle, and, backwards, not backing beyond the room behind the
-//! handoff site. When no plan fits, the caller falls back to turning on the spot.
+//! run from where it joins the axis), subject to: joining the axis by a given x (the platform
+//! edge), and, backwards, not backing beyond the room behind the handoff site. From the joining
+//! point the plan runs along the axis up to that x, so that the curve's own follower, not the
+//! softer docking follower, settles the chair on the line. When no plan fits, the caller falls
+//! back to turning on the spot.
 
 use super::kinematics::ChairLimits;
 use super::path::Segment;
 use crate::geometry::{Pose, wrap_angle};
+use std::f64::consts::FRAC_PI_2;
 
 /// Radii of the arcs tried, metres (at 0.25 rad/s the tightest is driven at 0.06 m/s).
 const RADII_M: [f64; 7] = [0.3, 0.4, 0.55, 0.7, 0.9, 1.2, 1.5];
@@ -28,7 +31,8 @@ const REVERSAL_PENALTY_S: f64 = 1.0;
 /// Where a plan may go.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanBounds {
-    /// A plan must join the axis at or before this world x, metres.
+    /// A plan must join the axis at or before this world x, and then follows the axis up to it,
+    /// metres.
     pub join_before_x_m: f64,
     /// No part of a plan may lie behind this world x, metres.
     pub room_behind_x_m: f64,
@@ -37,7 +41,8 @@ pub struct PlanBounds {
     pub limits: ChairLimits,
 }
 
-/// A planned recovery: up to three segments, and the time until docked it was chosen for.
+/// A planned recovery: up to four segments (the S-curve, then the axis up to the joining limit),
+/// and the time until docked it was chosen for.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
     pub segments: Vec<Segment>,
@@ -46,7 +51,7 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// +1 for a plan driven forwards, -1 backwards.
+    /// +1 for a plan that starts forwards, -1 for one that starts backwards.
     pub fn direction(&self) -> f64 {
         self.segments.first().map_or(1.0, |s| s.direction)
     }
@@ -141,8 +146,19 @@ fn s_curve(
     } else {
         0.0
     };
+    let along_line = Segment {
+        start: Pose::new(join.x_m, 0.0, 0.0),
+        direction: 1.0,
+        curvature_per_m: 0.0,
+        length_m: bounds.join_before_x_m - join.x_m,
+        speed_mps: limits.max_speed_mps,
+    };
     Some(Plan {
-        segments: segments.into_iter().filter(|s| s.length_m > 0.0).collect(),
+        segments: segments
+            .into_iter()
+            .chain(std::iter::once(along_line))
+            .filter(|s| s.length_m > 0.0)
+            .collect(),
         time_to_dock_s: plan_time_s + run_time_s + reversal_s,
     })
 }
@@ -159,20 +175,38 @@ fn arc(start: Pose, direction: f64, radius_m: f64, to_rad: f64, speed_mps: f64) 
     }
 }
 
-/// Within the bounds: joins early enough, and every segment's end (arcs under a half turn are
-/// checked at their mid point too) inside the room allowed.
+/// Within the bounds: joins early enough, and every segment inside the room allowed.
 fn fits(segments: &[Segment], join: &Pose, bounds: &PlanBounds) -> bool {
-    if join.x_m > bounds.join_before_x_m {
-        return false;
-    }
-    segments.iter().all(|segment| {
-        [0.5, 1.0].iter().all(|fraction| {
-            let p = segment.pose_at(fraction * segment.length_m);
-            p.x_m >= bounds.room_behind_x_m
-                && p.x_m <= bounds.join_before_x_m
-                && p.y_m.abs() <= bounds.max_lateral_m
+    join.x_m <= bounds.join_before_x_m
+        && segments.iter().all(|segment| {
+            extreme_points(segment).all(|p| {
+                p.x_m >= bounds.room_behind_x_m
+                    && p.x_m <= bounds.join_before_x_m
+                    && p.y_m.abs() <= bounds.max_lateral_m
+            })
         })
-    })
+}
+
+/// The poses where a segment can reach its furthest in x or y: its ends, and on an arc every
+/// point where the heading crosses a multiple of 90 deg (`dx/ds = d cos(theta)`,
+/// `dy/ds = d sin(theta)` vanish there).
+fn extreme_points(segment: &Segment) -> impl Iterator<Item = Pose> + '_ {
+    let k = segment.curvature_per_m;
+    let (from, to) = {
+        let start = segment.start.theta_rad;
+        let end = start + k * segment.length_m;
+        (start.min(end), start.max(end))
+    };
+    let quarter = FRAC_PI_2;
+    let first = (from / quarter).ceil() as i64;
+    let last = if k == 0.0 {
+        first - 1
+    } else {
+        (to / quarter).floor() as i64
+    };
+    let crossings = (first..=last)
+        .map(move |n| segment.pose_at((n as f64 * quarter - segment.start.theta_rad) / k));
+    [segment.start, segment.end()].into_iter().chain(crossings)
 }
 
 #[cfg(test)]

@@ -126,16 +126,25 @@ pub struct PlannedRecovery {
 }
 
 impl PlannedRecovery {
+    /// The direction of the segment being driven (a backwards curve ends driving forwards along
+    /// the line).
+    fn direction(&self) -> f64 {
+        self.plan
+            .segments
+            .get(self.segment)
+            .map_or(1.0, |segment| segment.direction)
+    }
+
     fn phase(&self) -> RecoveryPhase {
-        if self.plan.direction() < 0.0 {
+        if self.direction() < 0.0 {
             RecoveryPhase::BackOntoAxis
         } else {
             RecoveryPhase::CurveOntoAxis
         }
     }
 
-    /// Follows the current segment; moves to the next past its end, and re-plans (same
-    /// direction: no reversal mid-manoeuvre) when the chair is too far off it.
+    /// Follows the current segment; moves to the next past its end, and re-plans (in the current
+    /// direction: no reversal mid-segment) when the chair is too far off it.
     fn step(&mut self, estimate: &Pose) -> Option<Command> {
         let mut replanned = false;
         loop {
@@ -155,8 +164,7 @@ impl PlannedRecovery {
             };
             if self.off_path_estimates >= REPLAN_AFTER_ESTIMATES && !replanned {
                 replanned = true;
-                if let Some(plan) = plan(estimate, &self.config.bounds, Some(self.plan.direction()))
-                {
+                if let Some(plan) = plan(estimate, &self.config.bounds, Some(self.direction())) {
                     self.plan = plan;
                     self.segment = 0;
                     self.off_path_estimates = 0;
@@ -318,7 +326,9 @@ mod tests {
                 "{start:?}: {phases:?}"
             );
             assert!(
-                pose.y_m.abs() <= 0.01 && pose.theta_rad.abs() <= 0.02 && pose.x_m <= -1.29,
+                pose.y_m.abs() <= 0.01
+                    && pose.theta_rad.abs() <= 0.02
+                    && (pose.x_m - -1.3).abs() < 0.03,
                 "{start:?}: {pose:?}"
             );
         }

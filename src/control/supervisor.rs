@@ -20,17 +20,14 @@ const PREDICTION_STEP_S: f64 = 1.0 / 15.0;
 const PREDICTION_HORIZON_S: f64 = 60.0;
 /// While path following, the prediction is re-checked this often, seconds.
 const PREDICTION_PERIOD_S: f64 = 1.0;
-/// A recovery curve joins the docking line at least this far before the platform edge, so that
-/// the follower settles on the line before the wheels meet the rails, metres. Measured (`atrs
-/// montecarlo --noise harsh`): at 0.45 m the softest follower (kp 0.5) arrives outside the
-/// corridor in 2.6 % of starts, at 0.75 m in 0.8 %, about what the turn on the spot leaves.
-const JOIN_BEFORE_EDGE_M: f64 = 0.75;
 /// Room to back into behind the handoff box, metres (the camera still sees the chair there).
 const ROOM_BEHIND_HANDOFF_M: f64 = 0.3;
 /// Room either side of the handoff box, metres.
 const ROOM_BESIDE_HANDOFF_M: f64 = 0.5;
-/// Spatial frequency of the curve's tracking law, 1/m.
-const CURVE_TRACKING_PER_M: f64 = 3.0;
+/// Spatial frequency of the curve's tracking law, 1/m. Measured (`atrs montecarlo --noise
+/// harsh`, 25,000 starts, kp 0.5): 4/m 99.2 %, 6/m 99.2-99.4 %, 8/m 99.2 % with 0.2 s more
+/// docking time; stiffer tracking slows the chair at the turn-rate limit.
+const CURVE_TRACKING_PER_M: f64 = 6.0;
 
 /// Why the supervisor stopped the chair for good (serialised with its reason code,
 /// `engine::reasons`).
@@ -137,7 +134,7 @@ impl SupervisorConfig {
         let recovery = RecoveryConfig {
             plan_curves: true,
             bounds: PlanBounds {
-                join_before_x_m: platform_edge_x_m - JOIN_BEFORE_EDGE_M,
+                join_before_x_m: platform_edge_x_m,
                 room_behind_x_m: site.handoff_pose.x_m - box_x_m - ROOM_BEHIND_HANDOFF_M,
                 max_lateral_m: site.handoff_pose.y_m.abs() + box_y_m + ROOM_BESIDE_HANDOFF_M,
                 limits,
@@ -366,6 +363,10 @@ impl Supervisor {
             self.enter(DockingState::Aborted(AbortReason::RecoveryTimeout));
             return Command::STOP;
         }
+        if let Some(reason) = self.corridor_abort(pose) {
+            self.enter(DockingState::Aborted(reason));
+            return Command::STOP;
+        }
         let Some(recovery) = self.recovery.as_mut() else {
             self.begin_recovery(pose);
             return Command::STOP;
@@ -403,8 +404,8 @@ impl Supervisor {
         self.config.follower.step(pose)
     }
 
-    /// The corridor check at the platform edge and the progress check.
-    fn safety_abort(&mut self, pose: &Pose) -> Option<AbortReason> {
+    /// The corridor check at the platform edge: between the rails, whatever drives the chair.
+    fn corridor_abort(&mut self, pose: &Pose) -> Option<AbortReason> {
         let in_corridor = pose.y_m.abs() <= self.config.rail_clearance_m
             && pose.theta_rad.abs() <= self.config.dock_tolerance_theta_rad;
         if pose.x_m >= self.config.platform_edge_x_m && !in_corridor {
@@ -417,6 +418,14 @@ impl Supervisor {
             }
         } else {
             self.corridor_violations = 0;
+        }
+        None
+    }
+
+    /// The corridor check and the progress check.
+    fn safety_abort(&mut self, pose: &Pose) -> Option<AbortReason> {
+        if let Some(reason) = self.corridor_abort(pose) {
+            return Some(reason);
         }
         if pose.x_m > self.progress_mark.1 + self.config.min_progress_m {
             self.progress_mark = (self.state_time_s, pose.x_m);

@@ -91,7 +91,7 @@ fn a_start_at_sixty_degrees_still_docks() {
 fn a_start_with_no_room_to_curve_forwards_backs_onto_the_line() {
     let mut s = supervisor();
     s.start_docking();
-    let (pose, states, _) = run(&mut s, Pose::new(-1.3, 0.45, 0.0), 3000);
+    let (pose, states, _) = run(&mut s, Pose::new(-0.9, 0.3, 0.0), 3000);
     assert_eq!(s.state(), DockingState::Docked, "{states:?}");
     assert!(
         states.contains(&DockingState::Recovery(RecoveryPhase::BackOntoAxis)),
@@ -99,6 +99,27 @@ fn a_start_with_no_room_to_curve_forwards_backs_onto_the_line() {
     );
     assert!(!turned_on_the_spot(&states), "{states:?}");
     assert!(docked_within_tolerance(&pose), "{pose:?}");
+}
+
+#[test]
+fn a_recovery_that_reaches_the_platform_edge_outside_the_corridor_aborts_and_stops() {
+    let mut s = supervisor();
+    s.start_docking();
+    s.step(Some(Pose::new(-1.8, 0.3, 0.0)), DT_S);
+    assert!(matches!(s.state(), DockingState::Recovery(_)));
+    let off_line_at_the_edge = Pose::new(-0.5, 0.1, 0.0);
+    for _ in 0..3 {
+        s.step(Some(off_line_at_the_edge), DT_S);
+    }
+    assert!(
+        matches!(
+            s.state(),
+            DockingState::Aborted(AbortReason::LeftCorridor { .. })
+        ),
+        "{:?}",
+        s.state()
+    );
+    assert_eq!(s.step(Some(off_line_at_the_edge), DT_S), Command::STOP);
 }
 
 #[test]

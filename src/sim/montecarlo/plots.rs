@@ -1,7 +1,7 @@
 //! The study's figures as PNG ([`crate::plots`]): reliability against kp with 95 % intervals
 //! (the paper's Fig. 10), start poses by outcome (Fig. 9) and sample trajectories. Outcomes differ by marker shape as well as colour.
 
-use super::{Row, StudyConfig, TrialOutcome, run_trial};
+use super::{ControllerKind, RecoveryKind, Row, StudyConfig, TrialOutcome, run_trial};
 use crate::plots::{Area, DrawResult, PlotError, figure, prepare};
 use plotters::prelude::*;
 use std::path::Path;
@@ -9,8 +9,8 @@ use std::path::Path;
 /// Trials drawn in the start-pose figure and trajectories drawn in the paths figure.
 const STARTS_SHOWN: usize = 3000;
 const PATHS_SHOWN: usize = 40;
-/// Of the start-pose figure's trials that turned on the spot, this many more paths are drawn, so
-/// the figure shows both kinds of recovery even where turning on the spot is rare.
+/// With curves, this many of the drawn starts that recovered are drawn again as the paper's turn
+/// on the spot would drive them, so the figure compares both kinds of recovery.
 const SPOT_TURN_PATHS_SHOWN: usize = 6;
 /// The gain whose starts and paths are drawn is the swept one closest to the paper's.
 const PAPER_KP: f64 = 0.5;
@@ -44,13 +44,21 @@ pub fn write_plots(config: &StudyConfig, rows: &[Row], dir: &Path) -> Result<(),
         starts_figure(area, &trials, &title)
     })?;
     let mut shown: Vec<_> = trials[..PATHS_SHOWN.min(trials.len())].to_vec();
-    let spot_turns = trials
-        .iter()
-        .enumerate()
-        .skip(PATHS_SHOWN)
-        .filter(|(_, t)| t.turned_on_the_spot)
-        .take(SPOT_TURN_PATHS_SHOWN);
-    shown.extend(spot_turns.map(|(t, _)| run_trial(config, row, t, true)));
+    if config.controller == ControllerKind::Hybrid && config.recovery == RecoveryKind::Curve {
+        let on_the_spot = StudyConfig {
+            recovery: RecoveryKind::Spot,
+            ..config.clone()
+        };
+        let recovered: Vec<usize> = (0..shown.len())
+            .filter(|t| shown[*t].recovered)
+            .take(SPOT_TURN_PATHS_SHOWN)
+            .collect();
+        shown.extend(
+            recovered
+                .into_iter()
+                .map(|t| run_trial(&on_the_spot, row, t, true)),
+        );
+    }
     figure(dir, "trajectories.png", |area| {
         paths_figure(area, &shown, &title)
     })
@@ -197,7 +205,7 @@ fn paths_figure(area: &Area, trials: &[super::TrialResult], title: &str) -> Draw
             [(0.0, 0.0), (0.0, 0.0)],
             SPOT_TURN_COLOUR,
         )))?
-        .label("docked, turned on the spot (medium)")
+        .label("docked, turned on the spot (medium): with curves, 6 of the same starts")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], SPOT_TURN_COLOUR.stroke_width(2)));
     chart
         .draw_series(std::iter::once(PathElement::new(
@@ -245,5 +253,11 @@ mod tests {
                 "{name} shows data"
             );
         }
+        let paths = image::open(dir.join("trajectories.png")).unwrap().to_rgb8();
+        let spot = [SPOT_TURN_COLOUR.0, SPOT_TURN_COLOUR.1, SPOT_TURN_COLOUR.2];
+        assert!(
+            paths.pixels().filter(|p| p.0 == spot).count() > 200,
+            "the curves are compared with the turn on the spot"
+        );
     }
 }
