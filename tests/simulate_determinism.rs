@@ -78,8 +78,9 @@ fn a_host_too_slow_for_every_step_changes_the_timings_not_the_outcomes() {
     let slow = study(&kit_on_a_host_where_every_reading_takes(100_000), 2);
     assert_eq!(quick["timing"]["overruns"], 0);
     let overruns = slow["timing"]["overruns"].as_u64().unwrap();
+    // A docking from the handoff box takes at least 4 s (60 steps) at 0.3 m/s: all over budget.
     assert!(
-        overruns > 100 * TRIALS as u64,
+        overruns > 60 * TRIALS as u64,
         "{overruns} steps over budget"
     );
     assert_eq!(without(quick, &["timing"]), without(slow, &["timing"]));

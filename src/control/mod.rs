@@ -4,6 +4,7 @@
 //! the same code.
 
 pub mod follower;
+pub mod fusion;
 pub mod kinematics;
 
 pub use follower::{PathFollower, SpeedProfile};

@@ -5,6 +5,7 @@
 //! Docked -> Undocking -> Undocked. A missing estimate stops the chair for that step.
 
 use super::follower::PathFollower;
+use super::fusion::PoseFusion;
 use super::kinematics::{ChairLimits, Command, integrate_arc};
 use super::path::TrackingGains;
 use super::planner::{Plan, PlanBounds};
@@ -24,9 +25,15 @@ const PREDICTION_PERIOD_S: f64 = 1.0;
 const ROOM_BEHIND_HANDOFF_M: f64 = 0.3;
 /// Room either side of the handoff box, metres.
 const ROOM_BESIDE_HANDOFF_M: f64 = 0.5;
-/// Spatial frequency of the curve's tracking law, 1/m. Measured (`atrs montecarlo --noise
-/// harsh`, 25,000 starts, kp 0.5): 4/m 99.2 %, 6/m 99.2-99.4 %, 8/m 99.2 % with 0.2 s more
-/// docking time; stiffer tracking slows the chair at the turn-rate limit.
+/// Share of each vision estimate in the supervisor's lateral position and heading. Measured
+/// (`atrs montecarlo --controller hybrid --noise harsh`, 25,000 starts, kp 0.5 / 1.0 / 2.0): 1
+/// (no fusion) 99.22 / 99.30 / 98.78 %, 0.3 99.89 / 99.92 / 99.20 %; under the paper's noise
+/// 100 % either way. `atrs simulate --trials 100`: 100 docked, no back-off, either way.
+const ESTIMATE_GAIN: f64 = 0.3;
+/// Spatial frequency of the curve's tracking law, 1/m. Measured before the estimate filter
+/// (`atrs montecarlo --controller hybrid --noise harsh`, 25,000 starts, kp 0.5): 5/m 99.22 %,
+/// 6/m 99.36 %, 7/m 99.40 %, each step 0.1 s slower: stiffer tracking slows the chair at the
+/// turn-rate limit.
 const CURVE_TRACKING_PER_M: f64 = 6.0;
 
 /// Why the supervisor stopped the chair for good (serialised with its reason code,
@@ -121,6 +128,9 @@ pub struct SupervisorConfig {
     pub max_recovery_s: f64,
     /// The recovery's planner and tracking law.
     pub recovery: RecoveryConfig,
+    /// Share of each vision estimate in the lateral position and heading the supervisor steers
+    /// by, 0 to 1 (1: the estimate alone; [`Supervisor::fused_pose`]).
+    pub estimate_gain: f64,
     /// Where a failed docking backs off to before it tries again: world x on the docking line,
     /// far enough out that the predictive recovery can still correct the approach, metres.
     pub staging_x_m: f64,
@@ -158,6 +168,7 @@ impl SupervisorConfig {
             min_progress_m: 0.05,
             max_recovery_s: 60.0,
             recovery,
+            estimate_gain: ESTIMATE_GAIN,
             staging_x_m: -1.3,
         }
     }
@@ -176,6 +187,8 @@ pub struct Supervisor {
     progress_mark: (f64, f64),
     /// State time of the last prediction check.
     last_prediction_s: f64,
+    /// The pose it steers by ([`super::fusion`]).
+    fusion: PoseFusion,
 }
 
 impl Supervisor {
@@ -188,6 +201,7 @@ impl Supervisor {
             state_time_s: 0.0,
             progress_mark: (0.0, f64::NEG_INFINITY),
             last_prediction_s: 0.0,
+            fusion: PoseFusion::new(config.estimate_gain),
         }
     }
 
@@ -206,11 +220,13 @@ impl Supervisor {
 
     /// Begins a docking: the next estimate decides between recovery and path following.
     pub fn start_docking(&mut self) {
+        self.fusion.reset();
         self.enter(DockingState::Localising);
     }
 
     /// Begins undocking from the dock: reverse along the axis to the handoff pose.
     pub fn start_undocking(&mut self) {
+        self.fusion.reset();
         self.enter(DockingState::Undocking);
     }
 
@@ -243,6 +259,7 @@ impl Supervisor {
 
     /// Stops whatever runs; the supervisor idles.
     pub fn stop(&mut self) {
+        self.fusion.reset();
         self.enter(DockingState::Idle);
     }
 
@@ -261,9 +278,11 @@ impl Supervisor {
     /// chair for this step).
     pub fn step(&mut self, estimate: Option<Pose>, dt_s: f64) -> Command {
         self.state_time_s += dt_s;
-        let Some(pose) = estimate else {
+        let Some(measured) = estimate else {
+            self.fusion.reset();
             return Command::STOP;
         };
+        let pose = self.fusion.fuse(&measured, dt_s);
         let command = match self.state {
             DockingState::Idle
             | DockingState::Docked
@@ -275,7 +294,14 @@ impl Supervisor {
             DockingState::Undocking => self.undock(&pose),
             DockingState::BackingOff => self.back_off(&pose),
         };
-        command.limited(&self.config.limits)
+        let command = command.limited(&self.config.limits);
+        self.fusion.sent(pose, command);
+        command
+    }
+
+    /// The pose the supervisor last steered by ([`Self::step`]'s fused pose).
+    pub fn fused_pose(&self) -> Option<Pose> {
+        self.fusion.pose()
     }
 
     fn choose_approach(&mut self, pose: &Pose) -> Command {

@@ -9,6 +9,18 @@ fn supervisor() -> Supervisor {
     supervisor_with_kp(1.0)
 }
 
+/// A supervisor that steers by each estimate alone (no fusion): for tests that teleport the
+/// estimate to probe a check.
+fn unfused_supervisor() -> Supervisor {
+    let site = Calibration::nominal().unwrap().site;
+    let mut config = SupervisorConfig::for_site(
+        &site,
+        PathFollower::new(1.0, 2.0, SpeedProfile::constant(0.3)),
+    );
+    config.estimate_gain = 1.0;
+    Supervisor::new(config)
+}
+
 /// A supervisor around the critically damped follower of gain `kp` at 0.3 m/s.
 fn supervisor_with_kp(kp: f64) -> Supervisor {
     let site = Calibration::nominal().unwrap().site;
@@ -58,52 +70,52 @@ fn docked_within_tolerance(pose: &Pose) -> bool {
     pose.y_m.abs() <= 0.04 && pose.theta_rad.abs() <= 0.2618
 }
 
+/// Docks `s` from `start` on perfect estimates; asserts it docked within tolerance and returns
+/// the states it went through.
+fn docks_from(mut s: Supervisor, start: Pose) -> Vec<DockingState> {
+    s.start_docking();
+    let (pose, states, _) = run(&mut s, start, 3000);
+    assert_eq!(s.state(), DockingState::Docked, "{start:?}: {states:?}");
+    assert!(docked_within_tolerance(&pose), "{start:?}: {pose:?}");
+    states
+}
+
 #[test]
 fn a_start_two_decimetres_off_the_axis_docks_on_a_curve_without_turning_on_the_spot() {
     for y_m in [0.2, -0.2] {
         // The paper's gain, with which the follower alone would miss from there.
-        let mut s = supervisor_with_kp(0.5);
-        s.start_docking();
-        let (pose, states, _) = run(&mut s, Pose::new(-1.8, y_m, 0.0), 3000);
-        assert_eq!(s.state(), DockingState::Docked, "{states:?}");
+        let states = docks_from(supervisor_with_kp(0.5), Pose::new(-1.8, y_m, 0.0));
         assert!(
             states.contains(&DockingState::Recovery(RecoveryPhase::CurveOntoAxis)),
             "{states:?}"
         );
         assert!(!turned_on_the_spot(&states), "{states:?}");
-        assert!(docked_within_tolerance(&pose), "{pose:?}");
     }
 }
 
 #[test]
 fn a_start_at_sixty_degrees_still_docks() {
     for theta_deg in [60.0, -60.0] {
-        let mut s = supervisor();
-        s.start_docking();
-        let start = Pose::new(-1.8, 0.1, f64::to_radians(theta_deg));
-        let (pose, states, _) = run(&mut s, start, 3000);
-        assert_eq!(s.state(), DockingState::Docked, "{states:?}");
-        assert!(docked_within_tolerance(&pose), "{pose:?}");
+        docks_from(
+            supervisor(),
+            Pose::new(-1.8, 0.1, f64::to_radians(theta_deg)),
+        );
     }
 }
 
 #[test]
 fn a_start_with_no_room_to_curve_forwards_backs_onto_the_line() {
-    let mut s = supervisor();
-    s.start_docking();
-    let (pose, states, _) = run(&mut s, Pose::new(-0.9, 0.3, 0.0), 3000);
-    assert_eq!(s.state(), DockingState::Docked, "{states:?}");
+    let states = docks_from(supervisor(), Pose::new(-0.9, 0.3, 0.0));
     assert!(
         states.contains(&DockingState::Recovery(RecoveryPhase::BackOntoAxis)),
         "{states:?}"
     );
     assert!(!turned_on_the_spot(&states), "{states:?}");
-    assert!(docked_within_tolerance(&pose), "{pose:?}");
 }
 
 #[test]
 fn a_recovery_that_reaches_the_platform_edge_outside_the_corridor_aborts_and_stops() {
-    let mut s = supervisor();
+    let mut s = unfused_supervisor();
     s.start_docking();
     s.step(Some(Pose::new(-1.8, 0.3, 0.0)), DT_S);
     assert!(matches!(s.state(), DockingState::Recovery(_)));
@@ -155,7 +167,7 @@ fn the_chair_arrives_at_the_dock_with_clearly_positive_speed() {
 
 #[test]
 fn leaving_the_corridor_at_the_platform_edge_aborts_and_stops() {
-    let mut s = supervisor();
+    let mut s = unfused_supervisor();
     s.start_docking();
     s.step(Some(Pose::new(-1.8, 0.0, 0.0)), DT_S);
     assert_eq!(s.state(), DockingState::PathFollowing);
@@ -287,4 +299,78 @@ fn resuming_far_from_the_lift_replans_through_recovery_when_the_pose_needs_it() 
     near.step(Some(Pose::new(-1.8, 0.0, 0.0)), DT_S);
     near.resume(&Pose::new(-0.8, 0.1, 0.2));
     assert_eq!(near.state(), DockingState::PathFollowing);
+}
+
+#[test]
+fn the_supervisor_steers_by_the_commanded_motion_corrected_by_a_share_of_each_estimate() {
+    let mut s = supervisor();
+    s.start_docking();
+    // On the line, estimates 2 cm either side of it by turns: the fused pose stays far closer.
+    let mut truth = Pose::new(-1.8, 0.0, 0.0);
+    let mut worst_fused_m: f64 = 0.0;
+    for step in 0..60 {
+        let side = if step % 2 == 0 { 1.0 } else { -1.0 };
+        let noisy = Pose::new(truth.x_m, truth.y_m + 0.02 * side, truth.theta_rad);
+        let command = s.step(Some(noisy), DT_S);
+        let fused = s.fused_pose().unwrap();
+        if step > 0 {
+            worst_fused_m = worst_fused_m.max((fused.y_m - truth.y_m).abs());
+        }
+        truth = integrate_arc(truth, command, DT_S);
+    }
+    assert!(
+        worst_fused_m < 0.012,
+        "fused pose {worst_fused_m} m off the line"
+    );
+    // The first estimate after a loss is taken whole: nothing stale is carried over.
+    s.step(None, DT_S);
+    let jumped = Pose::new(-1.2, 0.05, 0.1);
+    s.step(Some(jumped), DT_S);
+    assert_eq!(s.fused_pose(), Some(jumped));
+}
+
+#[test]
+fn a_chair_pushed_out_of_the_corridor_at_the_edge_is_stopped_within_a_few_frames() {
+    let mut s = supervisor();
+    s.start_docking();
+    let mut truth = Pose::new(-1.0, 0.0, 0.0);
+    let mut outside_for = 0;
+    for _ in 0..200 {
+        let command = s.step(Some(truth), DT_S);
+        if matches!(s.state(), DockingState::Aborted(_)) {
+            break;
+        }
+        truth = integrate_arc(truth, command, DT_S);
+        if truth.x_m >= -0.6 {
+            // A push sideways the supervisor did not command: 1 cm a frame.
+            truth.y_m += 0.01;
+        }
+        if truth.x_m >= -0.55 && truth.y_m.abs() > 0.04 {
+            outside_for += 1;
+        }
+    }
+    assert!(
+        matches!(
+            s.state(),
+            DockingState::Aborted(AbortReason::LeftCorridor { .. })
+        ),
+        "{:?}",
+        s.state()
+    );
+    assert!(
+        outside_for <= 6,
+        "stopped {outside_for} frames after leaving"
+    );
+}
+
+#[test]
+fn with_the_whole_estimate_taken_the_supervisor_steers_by_the_estimate_alone() {
+    let mut s = unfused_supervisor();
+    s.start_docking();
+    for y_m in [0.02, -0.02, 0.01] {
+        let estimate = Pose::new(-1.8, y_m, 0.0);
+        s.step(Some(estimate), DT_S);
+        let fused = s.fused_pose().unwrap();
+        assert!((fused.y_m - y_m).abs() < 1e-12, "{fused:?}");
+    }
 }
