@@ -51,11 +51,6 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// +1 for a plan that starts forwards, -1 for one that starts backwards.
-    pub fn direction(&self) -> f64 {
-        self.segments.first().map_or(1.0, |s| s.direction)
-    }
-
     /// Poses along the plan about every `step_m` metres, from its start to its end.
     pub fn sampled(&self, step_m: f64) -> Vec<Pose> {
         let mut poses: Vec<Pose> = self.segments.first().map(|s| s.start).into_iter().collect();
@@ -79,7 +74,7 @@ impl Plan {
 pub fn plan(start: &Pose, bounds: &PlanBounds, only_direction: Option<f64>) -> Option<Plan> {
     let directions = only_direction.map_or(vec![1.0, -1.0], |d| vec![d]);
     let psi_steps = (PSI_MAX_DEG / PSI_STEP_DEG) as i32;
-    let mut best: Option<Plan> = None;
+    let mut best: Option<SCurve> = None;
     for &direction in &directions {
         for &radius_m in &RADII_M {
             for step in (-psi_steps..=psi_steps).filter(|s| *s != 0) {
@@ -96,17 +91,47 @@ pub fn plan(start: &Pose, bounds: &PlanBounds, only_direction: Option<f64>) -> O
             }
         }
     }
-    best
+    best.map(|curve| curve.into_plan(bounds))
 }
 
-/// The arc-line-arc plan with crossing heading `psi_rad`, or `None` if it does not fit.
+/// A candidate S-curve (arc, line, arc), kept without allocating while the grid is searched.
+#[derive(Debug, Clone, Copy)]
+struct SCurve {
+    segments: [Segment; 3],
+    join: Pose,
+    time_to_dock_s: f64,
+}
+
+impl SCurve {
+    /// The plan: the curve's non-empty segments, then the axis up to the joining limit.
+    fn into_plan(self, bounds: &PlanBounds) -> Plan {
+        let along_line = Segment {
+            start: Pose::new(self.join.x_m, 0.0, 0.0),
+            direction: 1.0,
+            curvature_per_m: 0.0,
+            length_m: bounds.join_before_x_m - self.join.x_m,
+            speed_mps: bounds.limits.max_speed_mps,
+        };
+        Plan {
+            segments: self
+                .segments
+                .into_iter()
+                .chain(std::iter::once(along_line))
+                .filter(|s| s.length_m > 0.0)
+                .collect(),
+            time_to_dock_s: self.time_to_dock_s,
+        }
+    }
+}
+
+/// The arc-line-arc curve with crossing heading `psi_rad`, or `None` if it does not fit.
 fn s_curve(
     start: &Pose,
     direction: f64,
     radius_m: f64,
     psi_rad: f64,
     bounds: &PlanBounds,
-) -> Option<Plan> {
+) -> Option<SCurve> {
     let limits = &bounds.limits;
     let arc_speed_mps = (limits.max_turn_rate_radps * radius_m).min(limits.max_speed_mps);
     let first = arc(*start, direction, radius_m, psi_rad, arc_speed_mps);
@@ -135,7 +160,7 @@ fn s_curve(
         ..second_alone
     };
     let join = second.end();
-    let segments = vec![first, line, second];
+    let segments = [first, line, second];
     if !fits(&segments, &join, bounds) {
         return None;
     }
@@ -146,19 +171,9 @@ fn s_curve(
     } else {
         0.0
     };
-    let along_line = Segment {
-        start: Pose::new(join.x_m, 0.0, 0.0),
-        direction: 1.0,
-        curvature_per_m: 0.0,
-        length_m: bounds.join_before_x_m - join.x_m,
-        speed_mps: limits.max_speed_mps,
-    };
-    Some(Plan {
-        segments: segments
-            .into_iter()
-            .chain(std::iter::once(along_line))
-            .filter(|s| s.length_m > 0.0)
-            .collect(),
+    Some(SCurve {
+        segments,
+        join,
         time_to_dock_s: plan_time_s + run_time_s + reversal_s,
     })
 }
@@ -250,13 +265,13 @@ mod tests {
     #[test]
     fn a_start_with_no_room_ahead_backs_onto_the_axis() {
         let plan = plan(&Pose::new(-1.3, 0.5, 0.0), &bounds(), None).expect("a plan");
-        assert_eq!(plan.direction(), -1.0, "{plan:?}");
+        assert_eq!(plan.segments[0].direction, -1.0, "{plan:?}");
     }
 
     #[test]
     fn a_start_near_the_axis_curves_forwards() {
         let plan = plan(&Pose::new(-2.0, 0.2, 0.0), &bounds(), None).expect("a plan");
-        assert_eq!(plan.direction(), 1.0, "{plan:?}");
+        assert_eq!(plan.segments[0].direction, 1.0, "{plan:?}");
         let straight_s = 2.0 / 0.3;
         assert!(plan.time_to_dock_s < 1.3 * straight_s, "{plan:?}");
     }

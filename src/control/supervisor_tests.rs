@@ -80,16 +80,21 @@ fn docks_from(mut s: Supervisor, start: Pose) -> Vec<DockingState> {
     states
 }
 
+/// The docking went through `phase` and never turned on the spot.
+fn assert_recovered_by(states: &[DockingState], phase: RecoveryPhase) {
+    assert!(
+        states.contains(&DockingState::Recovery(phase)),
+        "{states:?}"
+    );
+    assert!(!turned_on_the_spot(states), "{states:?}");
+}
+
 #[test]
 fn a_start_two_decimetres_off_the_axis_docks_on_a_curve_without_turning_on_the_spot() {
     for y_m in [0.2, -0.2] {
         // The paper's gain, with which the follower alone would miss from there.
         let states = docks_from(supervisor_with_kp(0.5), Pose::new(-1.8, y_m, 0.0));
-        assert!(
-            states.contains(&DockingState::Recovery(RecoveryPhase::CurveOntoAxis)),
-            "{states:?}"
-        );
-        assert!(!turned_on_the_spot(&states), "{states:?}");
+        assert_recovered_by(&states, RecoveryPhase::CurveOntoAxis);
     }
 }
 
@@ -106,11 +111,7 @@ fn a_start_at_sixty_degrees_still_docks() {
 #[test]
 fn a_start_with_no_room_to_curve_forwards_backs_onto_the_line() {
     let states = docks_from(supervisor(), Pose::new(-0.9, 0.3, 0.0));
-    assert!(
-        states.contains(&DockingState::Recovery(RecoveryPhase::BackOntoAxis)),
-        "{states:?}"
-    );
-    assert!(!turned_on_the_spot(&states), "{states:?}");
+    assert_recovered_by(&states, RecoveryPhase::BackOntoAxis);
 }
 
 #[test]

@@ -193,27 +193,24 @@ fn paths_figure(area: &Area, trials: &[super::TrialResult], title: &str) -> Draw
         ))?
         .label("dock: |y| <= 4 cm")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(4)));
-    chart
-        .draw_series(std::iter::once(PathElement::new(
-            [(0.0, 0.0), (0.0, 0.0)],
-            SUCCESS_COLOUR,
-        )))?
-        .label("docked (thin)")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], SUCCESS_COLOUR.stroke_width(1)));
-    chart
-        .draw_series(std::iter::once(PathElement::new(
-            [(0.0, 0.0), (0.0, 0.0)],
+    let kinds = [
+        (SUCCESS_COLOUR, 1, "docked (thin)"),
+        (
             SPOT_TURN_COLOUR,
-        )))?
-        .label("docked, turned on the spot (medium): with curves, 6 of the same starts")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], SPOT_TURN_COLOUR.stroke_width(2)));
-    chart
-        .draw_series(std::iter::once(PathElement::new(
-            [(0.0, 0.0), (0.0, 0.0)],
-            FAILURE_COLOUR,
-        )))?
-        .label("missed (thick)")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], FAILURE_COLOUR.stroke_width(3)));
+            2,
+            "docked, turned on the spot (medium): with curves, 6 of the same starts",
+        ),
+        (FAILURE_COLOUR, 3, "missed (thick)"),
+    ];
+    for (colour, width, label) in kinds {
+        // An empty series, drawn only for its legend entry.
+        chart
+            .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?
+            .label(label)
+            .legend(move |(x, y)| {
+                PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(width))
+            });
+    }
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::LowerLeft)
