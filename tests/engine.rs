@@ -131,6 +131,31 @@ fn a_silent_link_stops_the_chair_within_a_period_of_the_timeout() {
 }
 
 #[test]
+fn a_docked_chair_carried_back_to_the_handoff_site_may_be_docked_again() {
+    let (mut engine, _) = engine_with(|_| {});
+    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    let docked = (0..15 * 60).any(|_| engine.step().telemetry.docking == DockingState::Docked);
+    assert!(docked, "the chair docked");
+    engine.handle(EngineCommand::SetMode(DriveMode::Stopped));
+    engine.handle(EngineCommand::Sim(SimCommand::PlaceChair(Pose::new(
+        -1.8, 0.2, 0.0,
+    ))));
+    let telemetry = engine.step().telemetry;
+    assert_ne!(
+        telemetry.docking,
+        DockingState::Docked,
+        "{}",
+        telemetry.status
+    );
+    engine.handle(EngineCommand::SetMode(DriveMode::Dock));
+    assert_eq!(
+        engine.step().telemetry.mode,
+        DriveMode::Dock,
+        "Dock is accepted again"
+    );
+}
+
+#[test]
 fn losing_the_fiducials_stops_the_chair() {
     let (mut engine, sent) = engine_with(|_| {});
     dock_for(&mut engine, 5);

@@ -294,6 +294,11 @@ impl Engine {
             SimCommand::PlaceChair(_) | SimCommand::PlaceChairAtRandom
         ) {
             self.tracker.reset();
+            // A chair carried off the dock is docked no more: Dock must be allowed again, and the
+            // status must not say it is on the lift.
+            if self.supervisor.state() == DockingState::Docked {
+                self.supervisor.stop();
+            }
         }
     }
 
