@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::calib::Calibration;
-use atrs::sim::montecarlo::{ControllerKind, Gains, StudyConfig, run_trial};
+use atrs::study::montecarlo::{ControllerKind, Gains, StudyConfig, run_trial};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 

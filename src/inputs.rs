@@ -63,11 +63,25 @@ pub fn image_file(bytes: &[u8]) -> bool {
     crate::io::image_file::decode_gray(bytes).is_ok()
 }
 
+/// A campaign file (`atrs campaign`).
+pub fn campaign_json(bytes: &[u8]) -> bool {
+    crate::study::campaign::CampaignFile::parse(Path::new("campaign.json"), bytes).is_ok()
+}
+
+/// A study's shard document, as `atrs merge` reads it: the header, then its kind's part and its
+/// records against its shard (merged alone, as if it were the only shard).
+pub fn shard_json(bytes: &[u8]) -> bool {
+    let path = Path::new("shard.json");
+    crate::study::shard::ShardFile::from_bytes(path, bytes)
+        .and_then(|file| crate::study::merge_shards(&[file]))
+        .is_ok()
+}
+
 /// An entry point and its name (the fuzz target's and its corpus folder's).
 pub type EntryPoint = (&'static str, fn(&[u8]));
 
 /// Every entry point by name.
-pub const ENTRY_POINTS: [EntryPoint; 6] = [
+pub const ENTRY_POINTS: [EntryPoint; 8] = [
     ("protocol_stream", |b| {
         protocol_stream(b);
     }),
@@ -85,6 +99,12 @@ pub const ENTRY_POINTS: [EntryPoint; 6] = [
     }),
     ("image_file", |b| {
         image_file(b);
+    }),
+    ("campaign_json", |b| {
+        campaign_json(b);
+    }),
+    ("shard_json", |b| {
+        shard_json(b);
     }),
 ];
 

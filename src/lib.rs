@@ -15,5 +15,7 @@ pub mod io;
 pub mod plots;
 pub mod sim;
 pub mod sites;
+pub mod study;
+#[cfg(feature = "gui")]
 pub mod ui;
 pub mod vision;

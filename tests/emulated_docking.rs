@@ -15,7 +15,9 @@ use atrs::engine::{
     DriveMode, Engine, EngineCommand, OverrunPolicy, SimCommand, StopReason, Telemetry,
 };
 use atrs::sim::emulated::{EmulatedConfig, emulated_site};
-use atrs::sim::simulate::{DockingOutcome, SimulationKit, SiteLinks, run_docking, start_docking};
+use atrs::study::simulate::{
+    DockingConditions, DockingOutcome, SimulationKit, SiteLinks, run_docking, start_docking,
+};
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
 /// Steps (15 Hz) a docking may take: a minute of real time.
@@ -59,7 +61,7 @@ fn kit() -> SimulationKit {
 fn a_docking_over_the_serial_links_ends_docked_and_locked_with_no_false_pose() {
     let _turn = take_turn();
     let kit = kit();
-    let run = run_docking(&kit, SiteLinks::Serial, 3, 0, 20.0);
+    let run = run_docking(&kit, SiteLinks::Serial, 3, 0, &DockingConditions::at(20.0));
     assert_eq!(run.outcome, DockingOutcome::Docked, "{run:?}");
     assert_eq!(run.false_poses, 0);
     assert!(run.frames > 30, "a real docking took {} frames", run.frames);

@@ -48,3 +48,19 @@ fn the_protocol_seeds_are_real_frames() {
     .unwrap();
     assert_eq!(protocol_stream(&seed), 5, "the five seed frames decode");
 }
+
+#[test]
+fn the_study_seeds_are_accepted_so_the_fuzzers_start_from_valid_documents() {
+    for (target, entry) in [
+        (
+            "campaign_json",
+            atrs::inputs::campaign_json as fn(&[u8]) -> bool,
+        ),
+        ("shard_json", atrs::inputs::shard_json),
+    ] {
+        for path in inputs_of("seeds", target) {
+            let bytes = std::fs::read(&path).unwrap();
+            assert!(entry(&bytes), "{target} refused {}", path.display());
+        }
+    }
+}

@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::calib::Calibration;
-use atrs::sim::montecarlo::{
+use atrs::study::montecarlo::{
     ControllerKind, Gains, NoisePreset, RecoveryKind, Row, StudyConfig, run_study,
 };
 use std::process::Command;

@@ -6,7 +6,8 @@
 
 use atrs::calib::Calibration;
 use atrs::engine::links::StepTimer;
-use atrs::sim::simulate::{SimulationKit, SiteLinks, run_simulation};
+use atrs::study::shard::Shard;
+use atrs::study::simulate::{SimulationKit, SimulationStudy, SiteLinks, run_simulation};
 use serde_json::Value;
 use std::process::Command;
 use std::sync::Arc;
@@ -47,9 +48,9 @@ fn study(kit: &SimulationKit, threads: usize) -> Value {
         .num_threads(threads)
         .build()
         .unwrap();
-    let tally =
-        pool.install(|| run_simulation(kit, SiteLinks::Simulated, TRIALS, SEED, &LUX, &|| {}));
-    let mut json = serde_json::to_value(tally.summary(SiteLinks::Simulated, SEED, 0.0)).unwrap();
+    let study = SimulationStudy::new(&kit.calib, TRIALS, SEED, &LUX, SiteLinks::Simulated);
+    let tally = pool.install(|| run_simulation(kit, &study, Shard::WHOLE, &|| {}));
+    let mut json = serde_json::to_value(study.summary(&tally, 0.0)).unwrap();
     json.as_object_mut().unwrap().remove("elapsed_s");
     json
 }

@@ -10,7 +10,8 @@ mod common;
 use atrs::calib::Calibration;
 use atrs::sim::render::{ResponseCurve, Scene};
 use atrs::sim::sequences::{docking_sequence, random_handoff_poses};
-use atrs::sim::simulate::{SimulationKit, SiteLinks, run_simulation};
+use atrs::study::shard::Shard;
+use atrs::study::simulate::{SimulationKit, SimulationStudy, SiteLinks, run_simulation};
 use atrs::vision::{SearchPrior, TrackConfig, Tracker};
 use common::{assert_not_wrong, nominal};
 
@@ -162,8 +163,9 @@ fn an_empty_site_through_any_camera_is_never_a_chair() {
 fn four_dockings_searching_at_0_2_klux_never_act_on_a_wrong_pose() {
     // The case of the issue: `atrs simulate --trials 4 --seed 5 --lux 0.2`.
     let kit = SimulationKit::new(&Calibration::nominal().unwrap());
-    let tally = run_simulation(&kit, SiteLinks::Simulated, 4, 5, &[0.2], &|| {});
-    let summary = serde_json::to_value(tally.summary(SiteLinks::Simulated, 5, 0.0)).unwrap();
+    let study = SimulationStudy::new(&kit.calib, 4, 5, &[0.2], SiteLinks::Simulated);
+    let tally = run_simulation(&kit, &study, Shard::WHOLE, &|| {});
+    let summary = serde_json::to_value(study.summary(&tally, 0.0)).unwrap();
     assert_eq!(summary["false_poses"], 0, "{summary}");
     assert!(summary["locate_steps"].as_u64().unwrap() > 100, "{summary}");
 }

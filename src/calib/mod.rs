@@ -141,6 +141,13 @@ impl SiteCalib {
     pub fn fiducial_radius_m(&self) -> f64 {
         self.fiducial_rings[0].radius_m
     }
+
+    /// A short id of the site's values, for telling studies on different sites apart (a
+    /// study's shards): the CRC-32 of their debug text, in which every float is written in full
+    /// (Rust prints the shortest text that reads back as the same float).
+    pub fn id(&self) -> u32 {
+        crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(format!("{self:?}").as_bytes())
+    }
 }
 
 /// The files of a calibration directory.

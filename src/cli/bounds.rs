@@ -12,6 +12,8 @@ pub const SIMULATE_TRIALS: RangeInclusive<u64> = 1..=1_000_000;
 pub const MONTECARLO_TRIALS: RangeInclusive<u64> = 1..=10_000_000;
 /// Trials over all gains of one `atrs montecarlo` run (about an hour on two cores).
 pub const MONTECARLO_TOTAL_TRIALS: u64 = 1_000_000_000;
+/// Shards a campaign is planned in.
+pub const SHARDS: RangeInclusive<u64> = 1..=100_000;
 /// Worker threads.
 pub const THREADS: RangeInclusive<u64> = 1..=256;
 /// Gains in a `--kp` or `--kd` list.
@@ -193,6 +195,10 @@ pub fn montecarlo_trials(text: &str) -> Result<usize, String> {
 /// `--threads`.
 pub fn threads(text: &str) -> Result<usize, String> {
     count_in(text, THREADS)
+}
+
+pub fn shards(text: &str) -> Result<usize, String> {
+    count_in(text, SHARDS)
 }
 
 #[cfg(test)]

@@ -9,8 +9,10 @@ mod bench;
 mod bounds;
 mod calibrate;
 mod cameras;
+mod campaign;
 mod drift;
 mod emulate;
+mod merge;
 mod montecarlo;
 mod output;
 mod render;
@@ -19,8 +21,9 @@ mod template;
 mod vision_cmds;
 
 use crate::calib::Calibration;
-use crate::sim::simulate::SiteLinks;
+#[cfg(feature = "gui")]
 use crate::sites::{Site, engine_setup};
+use crate::study::simulate::SiteLinks;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -54,6 +57,11 @@ enum Command {
     Montecarlo(montecarlo::MonteCarloArgs),
     /// Closed-loop dockings with vision in the loop on the simulated site.
     Simulate(simulate::SimulateArgs),
+    /// Merge the shards of a `simulate` or `montecarlo` study into the unsharded document.
+    Merge(merge::MergeArgs),
+    /// Campaigns: grids of conditions and injected faults, run in shards (`plan`, `run`,
+    /// `report`).
+    Campaign(campaign::CampaignArgs),
     /// Commission a camera: intrinsics from photos of a board, extrinsics from marked points,
     /// the drift check's reference view.
     Calibrate(calibrate::CalibrateArgs),
@@ -134,6 +142,8 @@ pub fn run() -> ExitCode {
         Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::Montecarlo(args)) => montecarlo::run(&args),
         Some(Command::Simulate(args)) => simulate::run(&args),
+        Some(Command::Merge(args)) => merge::run(&args),
+        Some(Command::Campaign(args)) => campaign::run(&args),
         Some(Command::Calibrate(args)) => calibrate::run(&args),
         Some(Command::Check(args)) => drift::check(&args),
         Some(Command::Template(args)) => template::run(&args),
@@ -147,6 +157,16 @@ pub fn run() -> ExitCode {
     })
 }
 
+/// The headless build (no `gui` feature) has no app to start.
+#[cfg(not(feature = "gui"))]
+fn run_app(_args: &AppArgs) -> anyhow::Result<ExitCode> {
+    anyhow::bail!(
+        "this atrs is the headless build (no `gui` feature): it has no app; run a subcommand \
+         such as `atrs simulate` (`atrs help` lists them)"
+    )
+}
+
+#[cfg(feature = "gui")]
 fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
     let calib = args.calib.load()?;
     let site = match (&args.hardware, args.links) {

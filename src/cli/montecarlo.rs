@@ -2,13 +2,13 @@
 //! otherwise; progress on stderr).
 
 use super::{CalibArg, bounds};
-use crate::sim::montecarlo::{
-    ControllerKind, Gains, NoisePreset, RecoveryKind, Row, StartBox, StudyConfig, run_study,
+use crate::study::montecarlo::{
+    ControllerKind, Gains, NoisePreset, RecoveryKind, Row, StartBox, StudyConfig, run_document,
     write_plots,
 };
+use crate::study::shard::Shard;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::Serialize;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -45,6 +45,10 @@ pub struct MonteCarloArgs {
     /// Worker threads, 1 to 256 (default: all cores).
     #[arg(long, value_parser = bounds::threads)]
     threads: Option<usize>,
+    /// Run only shard I of N: trials I, I + N, I + 2N, ... of every gain (CONTRACT.md,
+    /// "Shards"). Its JSON document carries what `atrs merge` needs.
+    #[arg(long, value_name = "I/N", default_value = "0/1")]
+    shard: Shard,
     /// Print the CONTRACT.md JSON document on stdout (the table goes to stderr).
     #[arg(long)]
     json: bool,
@@ -104,16 +108,6 @@ fn parse_start_box(text: &str) -> Result<[f64; 4], String> {
         [_, _, _, _] => Err(format!("`{text}`: need X0 <= X1 < 0 and Y0 <= Y1")),
         _ => Err(format!("`{text}`: expected X0:X1,Y0:Y1")),
     }
-}
-
-#[derive(Serialize)]
-struct Document<'a> {
-    trials: usize,
-    seed: u64,
-    elapsed_s: f64,
-    noise: crate::sim::montecarlo::NoiseModel,
-    recovery: RecoveryKind,
-    rows: &'a [Row],
 }
 
 fn study_config(
@@ -221,36 +215,29 @@ pub fn run(args: &MonteCarloArgs) -> anyhow::Result<ExitCode> {
         pool = pool.num_threads(threads);
     }
     let pool = pool.build().context("cannot start the worker threads")?;
-    let bar = ProgressBar::new((config.trials * config.gains.len()) as u64);
+    let trials = args.shard.share(config.trials) * config.gains.len();
+    let bar = ProgressBar::new(trials as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed_precise}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let start = Instant::now();
-    let rows = pool.install(|| run_study(&config, &|done| bar.inc(done as u64)));
-    let elapsed_s = start.elapsed().as_secs_f64();
+    let elapsed_s = || start.elapsed().as_secs_f64();
+    let progress = |done: usize| bar.inc(done as u64);
+    let (document, json) =
+        pool.install(|| run_document(&config, args.shard, &progress, &elapsed_s))?;
     bar.finish_and_clear();
-    let text = table(&rows);
+    let rows = &document.rows;
+    let text = table(rows);
     if args.json {
         eprint!("{text}");
-        let document = Document {
-            trials: config.trials,
-            seed: config.seed,
-            elapsed_s,
-            noise: config.noise,
-            recovery: config.recovery,
-            rows: &rows,
-        };
-        println!("{}", serde_json::to_string(&document)?);
+        println!("{json}");
     } else {
         print!("{text}");
-        println!(
-            "{} trials in {elapsed_s:.2} s",
-            config.trials * config.gains.len()
-        );
+        println!("{trials} trials in {:.2} s", document.elapsed_s);
     }
     if let Some(dir) = &args.plot {
-        write_plots(&config, &rows, dir)
+        write_plots(&config, rows, dir)
             .with_context(|| format!("cannot write the plots in {}", dir.display()))?;
         eprintln!("plots written to {}", dir.display());
     }

@@ -2,7 +2,10 @@
 //! `--json`; a table by light level otherwise; progress on stderr).
 
 use super::{CalibArg, bounds};
-use crate::sim::simulate::{SimulationKit, SimulationSummary, SiteLinks, run_simulation};
+use crate::study::shard::Shard;
+use crate::study::simulate::{
+    SimulationKit, SimulationStudy, SimulationSummary, SiteLinks, run_document,
+};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::process::ExitCode;
@@ -28,6 +31,10 @@ pub struct SimulateArgs {
     /// each docking takes as long as on the vehicle).
     #[arg(long, value_enum, default_value_t = SiteLinks::Simulated)]
     links: SiteLinks,
+    /// Run only shard I of N: trials I, I + N, I + 2N, ... (CONTRACT.md, "Shards"). Its JSON
+    /// document carries what `atrs merge` needs.
+    #[arg(long, value_name = "I/N", default_value = "0/1")]
+    shard: Shard,
     /// Print the CONTRACT.md JSON document on stdout (the table goes to stderr).
     #[arg(long)]
     json: bool,
@@ -97,22 +104,19 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     let pool = pool.build().context("cannot start the worker threads")?;
     let start = Instant::now();
     let kit = SimulationKit::new(&calib);
-    let bar = ProgressBar::new(args.trials as u64);
+    let bar = ProgressBar::new(args.shard.share(args.trials) as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} dockings {elapsed_precise}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let tally = pool.install(|| {
-        run_simulation(&kit, args.links, args.trials, args.seed, &args.lux, &|| {
-            bar.inc(1)
-        })
-    });
+    let study = SimulationStudy::new(&calib, args.trials, args.seed, &args.lux, args.links);
+    let elapsed_s = || start.elapsed().as_secs_f64();
+    let (summary, json) =
+        pool.install(|| run_document(&kit, &study, args.shard, &|| bar.inc(1), &elapsed_s))?;
     bar.finish_and_clear();
-    let elapsed_s = start.elapsed().as_secs_f64();
-    let summary = tally.summary(args.links, args.seed, elapsed_s);
     if args.json {
         eprint!("{}", table(&summary));
-        println!("{}", serde_json::to_string(&summary)?);
+        println!("{json}");
     } else {
         print!("{}", table(&summary));
     }

@@ -2,13 +2,13 @@
 //! limits: `x' = v cos(theta)`, `y' = v sin(theta)`, `theta' = omega`.
 
 use crate::geometry::{Pose, wrap_angle};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Below this |omega dt| an arc is integrated as a straight segment (the arc formula's 0/0).
 const STRAIGHT_ARC_RAD: f64 = 1e-9;
 
 /// The speed and turn-rate limits dictated by safety (the paper's: 0.3 m/s, 0.25 rad/s).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ChairLimits {
     pub max_speed_mps: f64,
     pub max_turn_rate_radps: f64,

@@ -27,6 +27,11 @@ pub trait SiteControl: Send {
     fn lux_klux(&self) -> f64;
     /// How far the simulated camera has been knocked since it was calibrated.
     fn camera_bump(&self) -> crate::sim::bump::CameraBump;
+    /// Whether the dock lock truly holds the chair, where the site knows better than the lift's
+    /// sensor (a study's judge of a docking); `None` where it does not.
+    fn true_lock_engaged(&self) -> Option<bool> {
+        None
+    }
 }
 
 /// The engine's outside world.
@@ -137,6 +142,10 @@ pub struct Engine {
     pub(super) offered_calibration: Arc<LatestSlot<Calibration>>,
     /// The drift check against the calibration's reference view.
     pub(super) drift: DriftWatch,
+    /// The frozen-camera watchdog.
+    pub(super) frozen: super::frozen::FrozenWatch,
+    /// The vision's chair x on the last step that had an estimate, metres (the lock check).
+    pub(super) previous_x_m: Option<f64>,
 }
 
 impl Engine {
@@ -177,6 +186,8 @@ impl Engine {
             events: Vec::new(),
             views_sequence: 0,
             calibration_id: calib.camera.id(),
+            frozen: Default::default(),
+            previous_x_m: None,
             offered_calibration: Arc::new(LatestSlot::new()),
         };
         if let Err(error) = engine.outside.chair.send(ChairCommand {
@@ -190,6 +201,12 @@ impl Engine {
 
     pub fn mode(&self) -> DriveMode {
         self.mode
+    }
+
+    /// Whether the dock lock truly holds the chair, on a site that knows
+    /// ([`SiteControl::true_lock_engaged`]).
+    pub fn true_lock_engaged(&self) -> Option<bool> {
+        self.outside.site.as_ref()?.true_lock_engaged()
     }
 
     pub fn docking_state(&self) -> DockingState {

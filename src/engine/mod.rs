@@ -5,6 +5,7 @@
 
 mod core;
 mod drift_watch;
+mod frozen;
 pub mod interlocks;
 pub mod links;
 pub mod messages;

@@ -73,6 +73,10 @@ pub enum StopReason {
     /// The newest frame is older than the stale-frame limit.
     #[error("Camera frames are {late_ms:.0} ms late: chair stopped")]
     StaleFrame { late_ms: f64 },
+    /// The camera delivered the same picture again (a stuck sensor or driver, or a camera
+    /// covered so that every pixel clips) while the chair drove itself.
+    #[error("Camera picture not changing (frozen or covered): chair stopped")]
+    FrozenFrame,
     /// The frame does not fit the calibration (size).
     #[error("Camera image unusable ({detail}): chair stopped")]
     ImageUnusable { detail: String },
@@ -119,6 +123,7 @@ impl Reason for StopReason {
         match self {
             Self::CameraFailed(_) => "camera_failed",
             Self::StaleFrame { .. } => "stale_frame",
+            Self::FrozenFrame => "frozen_frame",
             Self::ImageUnusable { .. } => "image_unusable",
             Self::Overrun { .. } => "overrun",
             Self::ChairLinkSilent { .. } => "chair_link_silent",

@@ -4,6 +4,7 @@
 //! the injected [`super::links::StepTimer`] measures it.
 
 use super::core::{Engine, OverrunPolicy};
+use super::frozen::FrameNews;
 use super::interlocks::{Permissions, lift_sensor_fault};
 use super::links::{Frame, LiftCommand, LiftPosition, LinkError};
 use super::messages::{DriveMode, EngineEvent, StageTimings, Telemetry, Views};
@@ -21,6 +22,27 @@ const PATH_AHEAD_EVERY: usize = 5;
 /// Spacing of the planned recovery curve's points on display, metres.
 const PLAN_SHOWN_EVERY_M: f64 = 0.1;
 const MS_PER_S: f64 = 1e3;
+/// The lock's report confirms a docking only with the vision's chair this close to the dock,
+/// metres, and at rest there (see [`seen_held_at_dock`]).
+const LOCK_CONFIRMED_WITHIN_M: f64 = 0.01;
+/// The chair is at rest when it moved less than this since the last frame, metres (a chair
+/// driven at 0.3 m/s moves 20 mm a period; the vision's noise is about 2 mm).
+const AT_REST_M: f64 = 0.005;
+
+/// Whether the vision sees the chair held at the dock: within [`LOCK_CONFIRMED_WITHIN_M`] of it
+/// and at rest since the last frame, though still driven forwards. A lock sensor that reads
+/// engaged early, with the chair short of the end stop, must not end the docking unlocked: the
+/// chair is then still moving, so it drives on to the end stop, where the true lock engages.
+/// (A sensor that lies with the chair resting on the end stop is beyond the vision to tell:
+/// the lift controller's own lock switch is the defence there.)
+fn seen_held_at_dock(previous_x_m: Option<f64>, estimate: Option<Pose>) -> bool {
+    match (previous_x_m, estimate) {
+        (Some(previous_x_m), Some(pose)) => {
+            pose.x_m >= -LOCK_CONFIRMED_WITHIN_M && (pose.x_m - previous_x_m).abs() < AT_REST_M
+        }
+        _ => false,
+    }
+}
 
 /// What one step produced.
 #[derive(Debug, Clone)]
@@ -59,6 +81,14 @@ impl Engine {
                 late_ms: age_s * MS_PER_S,
             };
             return self.stopped_output(&frame.image, capture_ms, why);
+        }
+        let autonomous = matches!(self.mode, DriveMode::Dock | DriveMode::Undock);
+        match self.frozen.news(&frame.image, frame.timestamp_s) {
+            FrameNews::SamePicture if autonomous => {
+                return self.stopped_output(&frame.image, capture_ms, StopReason::FrozenFrame);
+            }
+            FrameNews::SameFrame if autonomous => return self.held_output(&frame, capture_ms),
+            _ => {}
         }
         self.check_drift(&frame.image);
         let report = match self.tracker.step(&frame.image) {
@@ -158,6 +188,18 @@ impl Engine {
         self.output(Some(image), None, timings, Command::STOP)
     }
 
+    /// A period with no new frame (the last one delivered again): nothing new is known of the
+    /// chair, so it is held still rather than steered by an old pose; the stale-frame watchdog
+    /// ends the docking if no new frame comes in time.
+    fn held_output(&mut self, frame: &Frame, capture_ms: f64) -> StepOutput {
+        self.send(Command::STOP);
+        let timings = StageTimings {
+            capture_ms,
+            ..Default::default()
+        };
+        self.output(Some(&frame.image), None, timings, Command::STOP)
+    }
+
     /// Why the chair must stop now whatever the mode, if it must.
     fn watchdog(&self, estimate: Option<Pose>) -> Option<StopReason> {
         if let Some(fault) = lift_sensor_fault(&self.outside.lift.status(), estimate) {
@@ -183,7 +225,9 @@ impl Engine {
             self.stop_now(Some(why));
             return Command::STOP;
         }
-        if self.mode == DriveMode::Dock && self.outside.lift.status().lock_engaged {
+        let held = seen_held_at_dock(self.previous_x_m, estimate);
+        self.previous_x_m = estimate.map(|pose| pose.x_m);
+        if self.mode == DriveMode::Dock && self.outside.lift.status().lock_engaged && held {
             self.supervisor.lock_confirmed();
         }
         let command = match self.mode {

@@ -1,5 +1,5 @@
-//! The simulated site: the rendered camera, the chair, the RF link and the lift behind the
-//! engine's traits, plus the Monte Carlo studies.
+//! The simulated world: the site, the rendered camera, the chair, the RF link and the lift
+//! behind the engine's traits. The studies that run on it are in [`crate::study`].
 
 pub mod board_bench;
 pub mod bump;
@@ -7,12 +7,11 @@ pub mod camera;
 pub mod chair_emulator;
 pub mod dock;
 pub mod emulated;
+pub mod faults;
 pub mod lift;
 pub mod lift_emulator;
-pub mod montecarlo;
 pub mod render;
 pub mod sequences;
-pub mod simulate;
 pub mod site;
 
 /// Locks simulated state shared between threads. A thread that panicked while holding it left

@@ -5,6 +5,7 @@
 use super::bump::CameraBump;
 use super::camera::SimulatedCamera;
 use super::dock;
+use super::faults::{Fault, FaultKind};
 use super::lift::SimLift;
 use super::lock_state;
 use super::render::Renderer;
@@ -26,6 +27,8 @@ use std::sync::{Arc, Mutex};
 
 /// The chair's firmware stops it when no valid command has arrived for this long, seconds.
 pub const CHAIR_WATCHDOG_S: f64 = 0.3;
+/// The chair's usual actuation noise: multiplicative, on speed and turn rate.
+pub const ACTUATION_SIGMA: f64 = 0.03;
 /// Commands remembered for the link's loss figure.
 const LOSS_WINDOW: usize = 45;
 /// Brightest light the site can be set to, kilolux (full sun is about 100).
@@ -46,6 +49,10 @@ pub struct SiteConfig {
     pub actuation_sigma: f64,
     /// Render whole frames (the app shows them) or only the regions the tracker reads.
     pub full_frames: bool,
+    /// The camera knocked since it was calibrated, from the start.
+    pub bump: CameraBump,
+    /// A single fault the site will suffer (fault campaigns).
+    pub fault: Option<Fault>,
 }
 
 impl SiteConfig {
@@ -56,8 +63,10 @@ impl SiteConfig {
             chair: calib.site.handoff_pose,
             rf_latency_frames: 1,
             rf_loss_fraction: 0.01,
-            actuation_sigma: 0.03,
+            actuation_sigma: ACTUATION_SIGMA,
             full_frames: true,
+            bump: CameraBump::default(),
+            fault: None,
         }
     }
 }
@@ -82,6 +91,8 @@ struct World {
     config: SiteConfig,
     /// How far the camera has been knocked since it was calibrated.
     bump: CameraBump,
+    /// The last frame delivered, which a dropped or frozen camera delivers again.
+    last_frame: Option<Frame>,
 }
 
 type Shared = Arc<Mutex<World>>;
@@ -163,8 +174,9 @@ pub fn simulated_site(calib: &Calibration, renderer: Arc<Renderer>, config: Site
         recent_losses: VecDeque::new(),
         lift: SimLift::at_ground(),
         regions: None,
+        bump: config.bump,
         config,
-        bump: CameraBump::default(),
+        last_frame: None,
     }));
     Outside {
         source: Box::new(SimCamera(world.clone())),
@@ -183,6 +195,20 @@ impl FrameSource for SimCamera {
         let mut world = lock_state(&self.0);
         world.advance();
         let world = &mut *world;
+        let (fault, time_s) = (world.config.fault, world.time_s);
+        match &world.last_frame {
+            Some(last) if Fault::is(fault, FaultKind::DroppedFrames, time_s) => {
+                return Ok(last.clone());
+            }
+            Some(last) if Fault::is(fault, FaultKind::FrozenFrames, time_s) => {
+                let image = last.image.clone();
+                return Ok(Frame {
+                    image,
+                    timestamp_s: time_s,
+                });
+            }
+            _ => {}
+        }
         world.camera.follow_bump(world.bump, &world.calib);
         let image = world.camera.capture(
             world.chair,
@@ -190,10 +216,12 @@ impl FrameSource for SimCamera {
             world.frame,
             world.regions.as_deref(),
         )?;
-        Ok(Frame {
+        let frame = Frame {
             image: Arc::new(image),
-            timestamp_s: world.time_s,
-        })
+            timestamp_s: time_s,
+        };
+        world.last_frame = Some(frame.clone());
+        Ok(frame)
     }
 
     fn regions_of_interest(&mut self, regions: Option<&[WorldRect]>) {
@@ -206,7 +234,10 @@ struct SimChairLink(Shared);
 impl ChairLink for SimChairLink {
     fn send(&mut self, command: ChairCommand) -> Result<(), LinkError> {
         let mut world = lock_state(&self.0);
-        let lost = world.link_dropped || world.rng.random::<f64>() < world.config.rf_loss_fraction;
+        let burst = Fault::is(world.config.fault, FaultKind::RfLoss, world.time_s);
+        let lost = world.link_dropped
+            || world.rng.random::<f64>() < world.config.rf_loss_fraction
+            || burst;
         if world.recent_losses.len() == LOSS_WINDOW {
             world.recent_losses.pop_front();
         }
@@ -240,8 +271,13 @@ impl ChairLink for SimChairLink {
 struct SimLiftLink(Shared);
 
 impl LiftLink for SimLiftLink {
+    /// A silent controller hears nothing either.
     fn send(&mut self, command: LiftCommand) -> Result<(), LinkError> {
-        lock_state(&self.0)
+        let mut world = lock_state(&self.0);
+        if Fault::is(world.config.fault, FaultKind::SilentLift, world.time_s) {
+            return Ok(());
+        }
+        world
             .lift
             .command(command)
             .map_err(|refusal| LinkError::LiftRefused { command, refusal })
@@ -253,7 +289,19 @@ impl LiftLink for SimLiftLink {
     }
 
     fn status(&self) -> LiftStatus {
-        lock_state(&self.0).lift.status()
+        let world = lock_state(&self.0);
+        let (fault, time_s) = (world.config.fault, world.time_s);
+        let status = world.lift.status();
+        if Fault::is(fault, FaultKind::SilentLift, time_s) {
+            LiftStatus::UNKNOWN
+        } else if Fault::is(fault, FaultKind::LyingLiftSensor, time_s) {
+            LiftStatus {
+                lock_engaged: true,
+                ..status
+            }
+        } else {
+            status
+        }
     }
 }
 
@@ -293,6 +341,10 @@ impl SiteControl for SimSite {
 
     fn camera_bump(&self) -> CameraBump {
         lock_state(&self.0).bump
+    }
+
+    fn true_lock_engaged(&self) -> Option<bool> {
+        Some(lock_state(&self.0).lift.lock_engaged)
     }
 }
 

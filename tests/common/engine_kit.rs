@@ -58,7 +58,9 @@ pub enum FrameFault {
     None,
     /// Frames arrive 0.2 s old (three periods).
     Late,
-    /// Frames show nothing (the lens covered: a mid-gray image).
+    /// Frames show nothing (the lens covered: a mid-gray image with the sensor's noise, new in
+    /// every frame as a live sensor's is; an exactly repeated picture is the frozen-camera
+    /// watchdog's, tests/faults.rs).
     Blank,
 }
 
@@ -73,8 +75,9 @@ pub struct Faulty {
 
 /// The lag of [`FrameFault::Late`], seconds.
 pub const LATE_S: f64 = 0.2;
-/// The gray of [`FrameFault::Blank`] frames.
+/// The gray of [`FrameFault::Blank`] frames, and the spread of their noise.
 const BLANK_GRAY: u8 = 128;
+const BLANK_NOISE: u32 = 5;
 
 impl FrameSource for Faulty {
     fn next_frame(&mut self) -> Result<Frame, LinkError> {
@@ -84,7 +87,15 @@ impl FrameSource for Faulty {
             FrameFault::Late => frame.timestamp_s -= LATE_S,
             FrameFault::Blank => {
                 let (w, h) = frame.image.dimensions();
-                frame.image = Arc::new(GrayImage::from_pixel(w, h, image::Luma([BLANK_GRAY])));
+                // A hash of pixel and time stamp: noise that differs from frame to frame.
+                let seed = frame.timestamp_s.to_bits();
+                frame.image = Arc::new(GrayImage::from_fn(w, h, |x, y| {
+                    let mut h = seed ^ (u64::from(x) << 32 | u64::from(y));
+                    h = (h ^ (h >> 33)).wrapping_mul(0xFF51_AFD7_ED55_8CCD);
+                    h ^= h >> 29;
+                    let noise = (h % u64::from(2 * BLANK_NOISE + 1)) as u8;
+                    image::Luma([BLANK_GRAY - BLANK_NOISE as u8 + noise])
+                }));
             }
         }
         Ok(frame)

@@ -2,6 +2,7 @@
 //! with the armrest tops at the site's fiducial height carrying the printed rings.
 
 use crate::calib::{Ring, SiteCalib};
+use crate::geometry::Pose;
 use nalgebra::Vector3;
 
 /// Albedo of the armrest pads around the fiducials (matte black).
@@ -124,15 +125,27 @@ impl ChairModel {
         )
     }
 
-    /// Nearest hit of a chair-frame ray `origin + t dir` with t in (0, t_max) (slab test).
+    /// Nearest hit of a chair-frame ray `origin + t dir` with t in (0, t_max) (slab test). A
+    /// ray that misses the chair's whole extent misses every part (each lies within it, and the
+    /// slab bounds are monotonic in the box's), so it is told apart with one test, not one a part.
     pub fn intersect(
         &self,
         origin: Vector3<f64>,
         dir: Vector3<f64>,
         t_max: f64,
     ) -> Option<ChairHit> {
-        let mut best: Option<ChairHit> = None;
         let inverse = Vector3::new(1.0 / dir.x, 1.0 / dir.y, 1.0 / dir.z);
+        let (mut t_near, mut t_far) = (0.0f64, t_max);
+        for axis in 0..3 {
+            let t0 = (self.extent_min[axis] - origin[axis]) * inverse[axis];
+            let t1 = (self.extent_max[axis] - origin[axis]) * inverse[axis];
+            t_near = t_near.max(t0.min(t1));
+            t_far = t_far.min(t0.max(t1));
+        }
+        if t_near > t_far {
+            return None;
+        }
+        let mut best: Option<ChairHit> = None;
         for (index, part) in self.boxes.iter().enumerate() {
             let (mut t_near, mut t_far) = (0.0f64, best.map_or(t_max, |b| b.t));
             let mut entry_axis = usize::MAX;
@@ -163,6 +176,47 @@ impl ChairModel {
             });
         }
         best
+    }
+}
+
+/// The chair at one pose as the camera's rays meet it: the camera centre in the chair's frame and
+/// the rotation into that frame, computed once a pose instead of once a ray.
+#[derive(Debug, Clone, Copy)]
+pub struct ChairPlacement {
+    origin_in_chair: Vector3<f64>,
+    sin_theta: f64,
+    cos_theta: f64,
+}
+
+impl ChairPlacement {
+    /// The chair at `pose`, seen from the camera centre `centre` (world frame).
+    pub fn new(centre: Vector3<f64>, pose: Pose) -> Self {
+        let (sin_theta, cos_theta) = pose.theta_rad.sin_cos();
+        let mut placement = Self {
+            origin_in_chair: Vector3::zeros(),
+            sin_theta,
+            cos_theta,
+        };
+        placement.origin_in_chair =
+            placement.in_chair_frame(centre - Vector3::new(pose.x_m, pose.y_m, 0.0));
+        placement
+    }
+
+    /// A world-frame direction (or offset from the chair's origin) in the chair's frame.
+    fn in_chair_frame(&self, w: Vector3<f64>) -> Vector3<f64> {
+        let (s, c) = (self.sin_theta, self.cos_theta);
+        Vector3::new(c * w.x + s * w.y, -s * w.x + c * w.y, w.z)
+    }
+
+    /// Nearest hit of the world ray from the camera centre along `ray` with `chair`, before
+    /// `t_max`.
+    pub fn intersect(
+        &self,
+        chair: &ChairModel,
+        ray: &Vector3<f64>,
+        t_max: f64,
+    ) -> Option<ChairHit> {
+        chair.intersect(self.origin_in_chair, self.in_chair_frame(*ray), t_max)
     }
 }
 

@@ -15,7 +15,7 @@ mod sensor;
 use crate::calib::{Calibration, Ring};
 use crate::camera::CameraModel;
 use crate::geometry::Pose;
-use chair::{ChairModel, ring_albedo};
+use chair::{ChairModel, ChairPlacement, ring_albedo};
 use ground::{PaintedMark, light_factor, site_albedo};
 
 /// Whether [`Renderer::shade`] computes the ground's albedo or only recognises it.
@@ -185,6 +185,10 @@ impl Renderer {
         );
         let poses = exposure_poses(scene);
         let dynamic = self.dynamic_regions(scene, &chair, &poses);
+        let placements: Vec<ChairPlacement> = poses
+            .iter()
+            .map(|pose| ChairPlacement::new(self.centre, *pose))
+            .collect();
         for (index, rect) in rects
             .iter()
             .filter_map(|r| r.clipped(self.width, self.height))
@@ -192,7 +196,7 @@ impl Renderer {
         {
             let mut radiance = self.lit_background(rect, scene.shadow);
             for region in dynamic.iter().filter_map(|d| d.intersection(&rect)) {
-                self.render_region(region, rect, scene, &chair, &poses, &mut radiance);
+                self.render_region(region, rect, scene, &chair, &placements, &mut radiance);
             }
             let (width, height) = (rect.u1 - rect.u0, rect.v1 - rect.v0);
             sensor::gaussian_blur(&mut radiance, width, height, scene.defocus_sigma_px);
@@ -378,11 +382,11 @@ impl Renderer {
         within: PixelRect,
         scene: &Scene,
         chair: &ChairModel,
-        poses: &[Pose],
+        placements: &[ChairPlacement],
         radiance: &mut [f32],
     ) {
         let region_width = region.u1 - region.u0;
-        let pose = scene.chair.map(|_| poses[0]);
+        let placement = scene.chair.map(|_| &placements[0]);
         let centre: Vec<(f32, Surface)> = (region.v0..region.v1)
             .flat_map(|v| (region.u0..region.u1).map(move |u| (u, v)))
             .map(|(u, v)| {
@@ -390,12 +394,12 @@ impl Renderer {
                     &self.rays[v * self.width + u],
                     scene,
                     chair,
-                    pose,
+                    placement,
                     Ground::Classify,
                 )
             })
             .collect();
-        let moving = poses.len() > 1;
+        let moving = placements.len() > 1;
         let surface_at = |u: isize, v: isize| {
             let inside = u >= region.u0 as isize
                 && u < region.u1 as isize
@@ -416,7 +420,7 @@ impl Renderer {
                     || (moving && matches!(surface, Surface::Part(_)));
                 let index = (v - within.v0) * (within.u1 - within.u0) + (u - within.u0);
                 radiance[index] = match (fine, surface) {
-                    (true, _) => self.supersample(u, v, scene, chair, poses),
+                    (true, _) => self.supersample(u, v, scene, chair, placements),
                     (false, Surface::Ground | Surface::Sky) => radiance[index],
                     (false, _) => value,
                 };
@@ -431,17 +435,17 @@ impl Renderer {
         v: usize,
         scene: &Scene,
         chair: &ChairModel,
-        poses: &[Pose],
+        placements: &[ChairPlacement],
     ) -> f32 {
         let sum: f32 = subsample_offsets()
             .enumerate()
             .map(|(sample, (du, dv))| {
-                let pose = scene.chair.map(|_| poses[sample % poses.len()]);
+                let placement = scene.chair.map(|_| &placements[sample % placements.len()]);
                 self.shade(
                     &self.subsample_ray(u, v, du, dv),
                     scene,
                     chair,
-                    pose,
+                    placement,
                     Ground::Shade,
                 )
                 .0
@@ -458,7 +462,7 @@ impl Renderer {
         ray: &Vector3<f64>,
         scene: &Scene,
         chair: &ChairModel,
-        pose: Option<Pose>,
+        placement: Option<&ChairPlacement>,
         ground: Ground,
     ) -> (f32, Surface) {
         let ground_t = if ray.z < 0.0 {
@@ -466,23 +470,17 @@ impl Renderer {
         } else {
             f64::INFINITY
         };
-        if let Some(pose) = pose {
-            let (s, c) = pose.theta_rad.sin_cos();
-            let offset = self.centre - Vector3::new(pose.x_m, pose.y_m, 0.0);
-            let to_chair =
-                |w: Vector3<f64>| Vector3::new(c * w.x + s * w.y, -s * w.x + c * w.y, w.z);
-            if let Some(hit) = chair.intersect(to_chair(offset), to_chair(*ray), ground_t) {
-                let point = self.centre + ray * hit.t;
-                let surface = if hit.on_print {
-                    Surface::Print(hit.part)
-                } else {
-                    Surface::Part(hit.part)
-                };
-                return (
-                    hit.albedo * light_factor(scene.shadow, [point.x, point.y]),
-                    surface,
-                );
-            }
+        if let Some(hit) = placement.and_then(|p| p.intersect(chair, ray, ground_t)) {
+            let point = self.centre + ray * hit.t;
+            let surface = if hit.on_print {
+                Surface::Print(hit.part)
+            } else {
+                Surface::Part(hit.part)
+            };
+            return (
+                hit.albedo * light_factor(scene.shadow, [point.x, point.y]),
+                surface,
+            );
         }
         if !ground_t.is_finite() {
             return (SKY_ALBEDO, Surface::Sky);

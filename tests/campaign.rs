@@ -1,0 +1,123 @@
+//! `atrs campaign` as a cluster runs it: the plan's commands, two shards of a campaign with every
+//! fault kind run as the plan says, and the report: every faulted docking ended docked or in a
+//! safe stop in time, none drove on a wrong pose, and a missing shard is named.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const ATRS: &str = env!("CARGO_BIN_EXE_atrs");
+const CAMPAIGN: &str = r#"{"name": "every-fault", "seed": 2, "trials_per_condition": 3,
+  "faults": ["none", "rf_loss", "dropped_frames", "frozen_frames", "silent_lift",
+             "lying_lift_sensor"]}"#;
+
+fn atrs(args: &[&str]) -> Output {
+    Command::new(ATRS).args(args).output().unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("atrs-campaign-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn text(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+/// Runs each line the plan printed (but the report), as a job array's tasks would.
+fn run_plan(plan: &str) {
+    for line in plan.lines().filter(|line| line.contains(" run ")) {
+        let args: Vec<&str> = line.split_whitespace().skip(1).collect();
+        let output = atrs(&args);
+        assert!(output.status.success(), "{line}: {output:?}");
+    }
+}
+
+#[test]
+fn a_campaign_of_every_fault_in_two_shards_ends_every_docking_docked_or_stopped_in_time() {
+    let dir = scratch("faults");
+    let file = dir.join("campaign.json");
+    std::fs::write(&file, CAMPAIGN).unwrap();
+    let results = dir.join("results");
+    let plan = atrs(&[
+        "campaign",
+        "plan",
+        text(&file),
+        "--shards",
+        "2",
+        "--out",
+        text(&results),
+    ]);
+    assert!(plan.status.success(), "{plan:?}");
+    let plan = String::from_utf8(plan.stdout).unwrap();
+    assert_eq!(plan.lines().count(), 3, "two shards and the report: {plan}");
+    assert!(plan.contains("--shard 1/2") && plan.contains("campaign report"));
+    run_plan(&plan);
+
+    let report = atrs(&["campaign", "report", text(&results)]);
+    assert!(report.status.success(), "{report:?}");
+    let table = String::from_utf8(report.stdout).unwrap();
+    assert_eq!(table.matches("| 20 kLux").count(), 6, "{table}");
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(results.join("report/report.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["trials"], 18);
+    for row in json["rows"].as_array().unwrap() {
+        let label = row["label"].as_str().unwrap();
+        assert_eq!(row["trials"], 3, "{label}");
+        assert_eq!(row["acceptable"], 3, "{label}: {row}");
+        let verdicts = row["verdicts"].as_object().unwrap();
+        for bad in [
+            "moved_on_wrong_pose",
+            "falsely_docked",
+            "safe_stop_late",
+            "timeout",
+        ] {
+            assert!(verdicts.get(bad).is_none(), "{label}: {row}");
+        }
+    }
+    assert_eq!(json["rows"][0]["docked"], 3, "no fault: all dock");
+    for figure in ["reliability.png", "outcomes.png", "report.md"] {
+        assert!(results.join("report").join(figure).is_file(), "{figure}");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_campaign_report_with_a_shard_missing_names_it_and_a_bad_file_names_the_field() {
+    let dir = scratch("missing");
+    let file = dir.join("small.json");
+    std::fs::write(&file, r#"{"name": "small", "trials_per_condition": 2}"#).unwrap();
+    let results = dir.join("results");
+    let run = atrs(&[
+        "campaign",
+        "run",
+        text(&file),
+        "--shard",
+        "1/3",
+        "--out",
+        text(&results),
+    ]);
+    assert!(run.status.success(), "{run:?}");
+    assert!(results.join("small-shard-1-of-3.json").is_file());
+    let report = atrs(&["campaign", "report", text(&results)]);
+    let error = String::from_utf8_lossy(&report.stderr);
+    assert!(
+        !report.status.success() && error.contains("shards [0, 2] of 3 are missing"),
+        "{error}"
+    );
+
+    std::fs::write(&file, r#"{"name": "small", "trials": 2}"#).unwrap();
+    let plan = atrs(&["campaign", "plan", text(&file), "--shards", "2"]);
+    let error = String::from_utf8_lossy(&plan.stderr);
+    assert!(!plan.status.success(), "{error}");
+    assert!(
+        error.contains("small.json") && error.contains("unknown field `trials`"),
+        "{error}"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
