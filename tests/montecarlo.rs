@@ -5,7 +5,8 @@
 
 use atrs::calib::Calibration;
 use atrs::study::montecarlo::{
-    ControllerKind, Gains, NoisePreset, RecoveryKind, Row, StudyConfig, run_study,
+    ControllerKind, Gains, NoisePreset, RecoveryKind, Row, RowTally, StudyConfig, TrialDraws,
+    run_rows, run_study, run_trial,
 };
 use std::process::Command;
 
@@ -34,6 +35,24 @@ fn run_on(threads: usize, config: &StudyConfig) -> Vec<Row> {
         .build()
         .unwrap();
     pool.install(|| run_study(config, &|_| {}))
+}
+
+#[test]
+fn rows_stepped_in_lockstep_on_shared_draws_count_what_each_row_gives_alone() {
+    for controller in [ControllerKind::Pd, ControllerKind::Hybrid] {
+        let mut config = study(controller, &[0.1, 0.5, 1.0, 2.0], 40);
+        config.noise = NoisePreset::Harsh.model();
+        let mut together = vec![RowTally::default(); config.gains.len()];
+        let mut alone = together.clone();
+        for trial in 0..config.trials {
+            run_rows(&config, &mut TrialDraws::new(&config, trial), &mut together);
+            for (row, tally) in alone.iter_mut().enumerate() {
+                tally.add(&run_trial(&config, row, trial, false));
+            }
+        }
+        assert_eq!(together, alone, "{controller:?}");
+        assert!(together.iter().all(|t| t.trials == config.trials));
+    }
 }
 
 #[test]

@@ -112,8 +112,10 @@ fn rotated_sin_cos((sin_a, cos_a): (f64, f64), turn: f64) -> Option<(f64, f64)> 
         return None;
     }
     let d2 = turn * turn;
-    let sin_d = turn * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0));
-    let cos_d = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+    // Multiplications by the reciprocals, not divisions: this sits in the chain of dependent
+    // arithmetic from one pose to the next, where a division's latency is paid in full.
+    let sin_d = turn * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0)));
+    let cos_d = 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0)));
     Some((sin_a * cos_d + cos_a * sin_d, cos_a * cos_d - sin_a * sin_d))
 }
 

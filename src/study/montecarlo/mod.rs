@@ -18,10 +18,10 @@ pub use plots::write_plots;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 pub use tally::RowTally;
-pub use trial::{TrialOutcome, TrialResult, run_trial};
+pub use trial::{TrialDraws, TrialOutcome, TrialResult, run_rows, run_trial, run_trial_with};
 
-/// Trials per unit of parallel work (and per progress tick).
-const TRIALS_PER_CHUNK: usize = 1000;
+/// Trials per unit of parallel work (and per progress tick), each run on every row.
+const TRIALS_PER_CHUNK: usize = 100;
 /// Two-sided 95 % normal quantile for the Wilson interval.
 const Z_95: f64 = 1.959_963_984_540_054;
 /// The docking-time percentile reported.
@@ -223,31 +223,30 @@ pub fn run_study(config: &StudyConfig, progress: &(dyn Fn(usize) + Sync)) -> Vec
 }
 
 /// Runs shard `shard`'s trials of every row on the current rayon pool, and tallies each row;
-/// `progress(trials_done)` is called per chunk.
+/// `progress(trials_done)` is called per chunk. A unit of work is a chunk of trials, each run
+/// on every row in lockstep, so a trial's draws are made once (see [`TrialDraws`], [`run_rows`]).
 pub fn run_tallies(
     config: &StudyConfig,
     shard: Shard,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<RowTally> {
+    let rows = config.gains.len();
     let mine: Vec<usize> = shard.trials(config.trials).collect();
-    let units: Vec<(usize, &[usize])> = (0..config.gains.len())
-        .flat_map(|row| mine.chunks(TRIALS_PER_CHUNK).map(move |chunk| (row, chunk)))
-        .collect();
-    let tallies: Vec<(usize, RowTally)> = units
-        .par_iter()
-        .map(|&(row, chunk)| {
-            let mut tally = RowTally::default();
+    let chunks: Vec<Vec<RowTally>> = mine
+        .par_chunks(TRIALS_PER_CHUNK)
+        .map(|chunk| {
+            let mut tallies = vec![RowTally::default(); rows];
             for &trial in chunk {
-                tally.add(&run_trial(config, row, trial, false));
+                run_rows(config, &mut TrialDraws::new(config, trial), &mut tallies);
             }
-            progress(chunk.len());
-            (row, tally)
+            progress(chunk.len() * rows);
+            tallies
         })
         .collect();
-    (0..config.gains.len())
+    (0..rows)
         .map(|row| {
-            let mine = tallies.iter().filter(|(r, _)| *r == row);
-            mine.fold(RowTally::default(), |acc, (_, t)| acc.merge(t))
+            let parts = chunks.iter().map(|tallies| &tallies[row]);
+            parts.fold(RowTally::default(), |acc, t| acc.merge(t))
         })
         .collect()
 }

@@ -1,7 +1,7 @@
 //! One Monte Carlo trial: the chair from a random start under the chosen controller, with
 //! localisation noise, latency and actuation noise, to x = 0 (or a timeout or an abort).
 
-use super::{ControllerKind, MAX_LATENCY_FRAMES, RecoveryKind, StudyConfig};
+use super::{ControllerKind, MAX_LATENCY_FRAMES, RecoveryKind, RowTally, StudyConfig};
 use crate::control::{
     Command, DockingState, PathFollower, SpeedProfile, Supervisor, SupervisorConfig, advance,
     sin_cos_of_sum,
@@ -95,114 +95,238 @@ impl Controller {
     }
 }
 
+/// A trial's random draws: its start pose and, per control step, the five Gaussians the step
+/// uses, in the order the generator yields them. Every row of the study meets the same draws
+/// (common random numbers), so they are drawn once a trial and shared by the rows: the draws
+/// cost as much as the controller, and a sweep has twenty rows.
+pub struct TrialDraws {
+    rng: SmallRng,
+    start: Pose,
+    steps: Vec<StepDraws>,
+}
+
+/// One control step's standard normal draws.
+#[derive(Debug, Clone, Copy)]
+struct StepDraws {
+    heading: f64,
+    x: f64,
+    y: f64,
+    speed: f64,
+    turn: f64,
+}
+
+impl TrialDraws {
+    /// The draws of trial `trial` of the study: its start now, the steps' draws when first asked.
+    pub fn new(config: &StudyConfig, trial: usize) -> Self {
+        let mut rng = trial_rng(config.seed, trial);
+        let start_box = &config.start_box;
+        let heading = Normal::new(0.0, start_box.heading_sigma_rad.max(0.0))
+            .map_or(0.0, |n| n.sample(&mut rng));
+        let start = Pose::new(
+            rng.random_range(start_box.x_m[0]..=start_box.x_m[1]),
+            rng.random_range(start_box.y_m[0]..=start_box.y_m[1]),
+            heading,
+        );
+        Self {
+            rng,
+            start,
+            steps: Vec::new(),
+        }
+    }
+
+    /// Step `step`'s draws, drawing every step up to it that no row has reached yet.
+    fn step(&mut self, step: usize) -> StepDraws {
+        while self.steps.len() <= step {
+            let mut gaussian = || -> f64 { StandardNormal.sample(&mut self.rng) };
+            self.steps.push(StepDraws {
+                heading: gaussian(),
+                x: gaussian(),
+                y: gaussian(),
+                speed: gaussian(),
+                turn: gaussian(),
+            });
+        }
+        self.steps[step]
+    }
+}
+
 /// Runs trial `trial` of row `row` of the study.
 pub fn run_trial(config: &StudyConfig, row: usize, trial: usize, record_path: bool) -> TrialResult {
-    let mut rng = trial_rng(config.seed, trial);
-    let start_box = &config.start_box;
-    let heading =
-        Normal::new(0.0, start_box.heading_sigma_rad.max(0.0)).map_or(0.0, |n| n.sample(&mut rng));
-    let start = Pose::new(
-        rng.random_range(start_box.x_m[0]..=start_box.x_m[1]),
-        rng.random_range(start_box.y_m[0]..=start_box.y_m[1]),
-        heading,
-    );
-    let dt_s = 1.0 / config.rate_hz;
-    let noise = config.noise;
-    let mut sin_cos = start.theta_rad.sin_cos();
-    let latency = noise.latency_frames.min(MAX_LATENCY_FRAMES);
-    // Estimates with (sin, cos) of their heading.
-    let mut delayed = [(start, sin_cos); MAX_LATENCY_FRAMES + 1];
-    let mut controller = Controller::new(config, row);
-    let mut pose = start;
-    // Ring of the last latency + 1 estimates: written at `newest`, read one slot later.
-    let mut newest = 0;
-    let mut path = Vec::new();
-    let steps = (config.max_time_s * config.rate_hz).ceil() as usize;
-    let mut recovered = false;
-    let mut turned_on_the_spot = false;
-    let result =
-        |outcome, arrival, path, step: usize, (recovered, turned_on_the_spot)| TrialResult {
-            outcome,
-            duration_s: step as f64 * dt_s,
-            steps: step,
-            recovered,
-            turned_on_the_spot,
+    run_trial_with(
+        config,
+        row,
+        &mut TrialDraws::new(config, trial),
+        record_path,
+    )
+}
+
+/// Runs row `row` of the study on a trial's `draws` (shared with the trial's other rows).
+pub fn run_trial_with(
+    config: &StudyConfig,
+    row: usize,
+    draws: &mut TrialDraws,
+    record_path: bool,
+) -> TrialResult {
+    let mut run = TrialRun::new(config, row, draws.start, record_path);
+    for step in 0..max_steps(config) {
+        if let Some(result) = run.step(config, draws.step(step)) {
+            return result;
+        }
+    }
+    run.timed_out(config)
+}
+
+/// Runs a trial on every row of the study, stepping the rows in lockstep on its `draws`, and
+/// counts each row's result in its tally. A chair's steps form one long chain of dependent
+/// arithmetic (each pose needs the last); the rows' chains are independent, so interleaving
+/// them lets the processor overlap one row's divisions with another's instead of waiting.
+pub fn run_rows(config: &StudyConfig, draws: &mut TrialDraws, tallies: &mut [RowTally]) {
+    let mut runs: Vec<TrialRun> = (0..tallies.len())
+        .map(|row| TrialRun::new(config, row, draws.start, false))
+        .collect();
+    let mut running = vec![true; runs.len()];
+    let mut left = runs.len();
+    for step in 0..max_steps(config) {
+        let drawn = draws.step(step);
+        for ((run, tally), running) in runs.iter_mut().zip(tallies.iter_mut()).zip(&mut running) {
+            if !*running {
+                continue;
+            }
+            if let Some(result) = run.step(config, drawn) {
+                tally.add(&result);
+                *running = false;
+                left -= 1;
+            }
+        }
+        if left == 0 {
+            return;
+        }
+    }
+    let unfinished = runs.iter_mut().zip(tallies).zip(running);
+    for ((run, tally), _) in unfinished.filter(|(_, running)| *running) {
+        tally.add(&run.timed_out(config));
+    }
+}
+
+/// Control steps before a trial times out.
+fn max_steps(config: &StudyConfig) -> usize {
+    (config.max_time_s * config.rate_hz).ceil() as usize
+}
+
+/// One row's trial in progress: the chair's true pose, the estimates on their way to the
+/// controller, and the controller; [`TrialRun::step`] advances it one control step.
+struct TrialRun {
+    start: Pose,
+    pose: Pose,
+    /// (sin, cos) of the true heading, carried along instead of recomputed.
+    sin_cos: (f64, f64),
+    /// Ring of the last latency + 1 estimates with (sin, cos) of their heading: written at
+    /// `newest`, read one slot later.
+    delayed: [(Pose, (f64, f64)); MAX_LATENCY_FRAMES + 1],
+    newest: usize,
+    latency: usize,
+    controller: Controller,
+    steps_done: usize,
+    recovered: bool,
+    turned_on_the_spot: bool,
+    path: Option<Vec<Pose>>,
+}
+
+impl TrialRun {
+    fn new(config: &StudyConfig, row: usize, start: Pose, record_path: bool) -> Self {
+        let sin_cos = start.theta_rad.sin_cos();
+        Self {
             start,
-            arrival,
-            path,
-        };
-    for step in 0..steps {
-        if record_path {
+            pose: start,
+            sin_cos,
+            delayed: [(start, sin_cos); MAX_LATENCY_FRAMES + 1],
+            newest: 0,
+            latency: config.noise.latency_frames.min(MAX_LATENCY_FRAMES),
+            controller: Controller::new(config, row),
+            steps_done: 0,
+            recovered: false,
+            turned_on_the_spot: false,
+            path: record_path.then(Vec::new),
+        }
+    }
+
+    /// One control step on its draws; the result once the trial has ended.
+    fn step(&mut self, config: &StudyConfig, drawn: StepDraws) -> Option<TrialResult> {
+        let (noise, dt_s, pose) = (config.noise, 1.0 / config.rate_hz, self.pose);
+        if let Some(path) = &mut self.path {
             path.push(pose);
         }
-        let mut gaussian = || -> f64 { StandardNormal.sample(&mut rng) };
-        let heading_error = noise.heading_sigma_rad * gaussian();
+        let heading_error = noise.heading_sigma_rad * drawn.heading;
         let estimate = Pose::new(
-            pose.x_m + noise.position_sigma_m * gaussian(),
-            pose.y_m + noise.position_sigma_m * gaussian(),
+            pose.x_m + noise.position_sigma_m * drawn.x,
+            pose.y_m + noise.position_sigma_m * drawn.y,
             pose.theta_rad + heading_error,
         );
-        delayed[newest] = (
+        self.delayed[self.newest] = (
             estimate,
-            sin_cos_of_sum(pose.theta_rad, sin_cos, heading_error),
+            sin_cos_of_sum(pose.theta_rad, self.sin_cos, heading_error),
         );
-        newest = if newest == latency { 0 } else { newest + 1 };
+        self.newest = if self.newest == self.latency {
+            0
+        } else {
+            self.newest + 1
+        };
         // Before `latency` frames have passed, the slot still holds the start pose.
-        let (used, used_sin_cos) = delayed[newest];
-        let command = controller.step(&used, used_sin_cos, dt_s);
-        match controller.state() {
+        let (used, used_sin_cos) = self.delayed[self.newest];
+        let command = self.controller.step(&used, used_sin_cos, dt_s);
+        match self.controller.state() {
             Some(DockingState::Aborted(_)) => {
-                return result(
-                    TrialOutcome::Aborted,
-                    None,
-                    path,
-                    step,
-                    (recovered, turned_on_the_spot),
-                );
+                return Some(self.finish(config, TrialOutcome::Aborted, None));
             }
             Some(DockingState::Docked) => {
-                return result(
-                    judge(config, &pose),
-                    Some(pose),
-                    path,
-                    step,
-                    (recovered, turned_on_the_spot),
-                );
+                return Some(self.finish(config, judge(config, &pose), Some(pose)));
             }
             Some(DockingState::Recovery(phase)) => {
-                recovered = true;
-                turned_on_the_spot |= phase.turns_on_the_spot();
+                self.recovered = true;
+                self.turned_on_the_spot |= phase.turns_on_the_spot();
             }
             _ => {}
         }
         let executed = Command::new(
-            command.speed_mps * (1.0 + noise.actuation_sigma * gaussian()),
-            command.turn_rate_radps * (1.0 + noise.actuation_sigma * gaussian()),
+            command.speed_mps * (1.0 + noise.actuation_sigma * drawn.speed),
+            command.turn_rate_radps * (1.0 + noise.actuation_sigma * drawn.turn),
         );
-        let (next, next_sin_cos) = advance(pose, sin_cos, executed, dt_s);
+        let (next, next_sin_cos) = advance(pose, self.sin_cos, executed, dt_s);
+        self.steps_done += 1;
         if next.x_m >= 0.0 {
             let arrival = crossing(&pose, &next);
-            if record_path {
+            if let Some(path) = &mut self.path {
                 path.push(arrival);
             }
-            return result(
-                judge(config, &arrival),
-                Some(arrival),
-                path,
-                step + 1,
-                (recovered, turned_on_the_spot),
-            );
+            return Some(self.finish(config, judge(config, &arrival), Some(arrival)));
         }
-        pose = next;
-        sin_cos = next_sin_cos;
+        self.pose = next;
+        self.sin_cos = next_sin_cos;
+        None
     }
-    result(
-        TrialOutcome::Timeout,
-        None,
-        path,
-        steps,
-        (recovered, turned_on_the_spot),
-    )
+
+    /// The result of a trial that ran out of time.
+    fn timed_out(&mut self, config: &StudyConfig) -> TrialResult {
+        self.finish(config, TrialOutcome::Timeout, None)
+    }
+
+    fn finish(
+        &mut self,
+        config: &StudyConfig,
+        outcome: TrialOutcome,
+        arrival: Option<Pose>,
+    ) -> TrialResult {
+        TrialResult {
+            outcome,
+            duration_s: self.steps_done as f64 * (1.0 / config.rate_hz),
+            steps: self.steps_done,
+            recovered: self.recovered,
+            turned_on_the_spot: self.turned_on_the_spot,
+            start: self.start,
+            arrival,
+            path: self.path.take().unwrap_or_default(),
+        }
+    }
 }
 
 /// The pose where the step from `before` to `after` crosses x = 0 (linear within the step).
