@@ -117,7 +117,8 @@ impl ChairModel {
             return (part.albedo, false);
         };
         let [fx, fy] = self.fiducials_chair_m[index];
-        let radius = (x - fx).hypot(y - fy);
+        // Not `hypot`: no overflow to guard against at these sizes, and this runs once a ray.
+        let radius = ((x - fx).powi(2) + (y - fy).powi(2)).sqrt();
         let on_print = radius <= PRINT_ZONE_PER_RADIUS * self.rings[0].radius_m;
         (
             ring_albedo(&self.rings, radius).unwrap_or(part.albedo),
@@ -125,98 +126,132 @@ impl ChairModel {
         )
     }
 
-    /// Nearest hit of a chair-frame ray `origin + t dir` with t in (0, t_max) (slab test). A
-    /// ray that misses the chair's whole extent misses every part (each lies within it, and the
-    /// slab bounds are monotonic in the box's), so it is told apart with one test, not one a part.
-    pub fn intersect(
+    /// What a chair-frame ray from `origin` along `dir` sees where it enters `part` at `t`
+    /// through a face normal to `entry_axis`.
+    fn hit(
         &self,
+        part: usize,
         origin: Vector3<f64>,
         dir: Vector3<f64>,
-        t_max: f64,
-    ) -> Option<ChairHit> {
-        let inverse = Vector3::new(1.0 / dir.x, 1.0 / dir.y, 1.0 / dir.z);
-        let (mut t_near, mut t_far) = (0.0f64, t_max);
-        for axis in 0..3 {
-            let t0 = (self.extent_min[axis] - origin[axis]) * inverse[axis];
-            let t1 = (self.extent_max[axis] - origin[axis]) * inverse[axis];
-            t_near = t_near.max(t0.min(t1));
-            t_far = t_far.min(t0.max(t1));
+        (t, entry_axis): (f64, usize),
+    ) -> ChairHit {
+        let face = &self.boxes[part];
+        let point = origin + dir * t;
+        let (albedo, on_print) = if entry_axis == 2 && dir.z < 0.0 {
+            self.top_albedo(face, point.x, point.y)
+        } else {
+            (face.albedo * side_shading(entry_axis), false)
+        };
+        ChairHit {
+            t,
+            albedo,
+            part,
+            on_print,
         }
-        if t_near > t_far {
-            return None;
-        }
-        let mut best: Option<ChairHit> = None;
-        for (index, part) in self.boxes.iter().enumerate() {
-            let (mut t_near, mut t_far) = (0.0f64, best.map_or(t_max, |b| b.t));
-            let mut entry_axis = usize::MAX;
-            for axis in 0..3 {
-                let t0 = (part.min[axis] - origin[axis]) * inverse[axis];
-                let t1 = (part.max[axis] - origin[axis]) * inverse[axis];
-                let (lo, hi) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
-                if lo > t_near {
-                    t_near = lo;
-                    entry_axis = axis;
-                }
-                t_far = t_far.min(hi);
-            }
-            if t_near >= t_far || entry_axis == usize::MAX {
-                continue;
-            }
-            let hit = origin + dir * t_near;
-            let (albedo, on_print) = if entry_axis == 2 && dir.z < 0.0 {
-                self.top_albedo(part, hit.x, hit.y)
-            } else {
-                (part.albedo * side_shading(entry_axis), false)
-            };
-            best = Some(ChairHit {
-                t: t_near,
-                albedo,
-                part: index,
-                on_print,
-            });
-        }
-        best
     }
 }
 
-/// The chair at one pose as the camera's rays meet it: the camera centre in the chair's frame and
-/// the rotation into that frame, computed once a pose instead of once a ray.
+/// A box's bounds less the camera centre, in the chair frame: what the slab test subtracts,
+/// done once a pose instead of once a ray.
 #[derive(Debug, Clone, Copy)]
+struct RelativeBox {
+    low: [f64; 3],
+    high: [f64; 3],
+}
+
+impl RelativeBox {
+    fn new(min: &Vector3<f64>, max: &Vector3<f64>, origin: &Vector3<f64>) -> Self {
+        Self {
+            low: [min.x - origin.x, min.y - origin.y, min.z - origin.z],
+            high: [max.x - origin.x, max.y - origin.y, max.z - origin.z],
+        }
+    }
+
+    /// Where a ray from the camera centre with inverse direction `inverse` enters the box,
+    /// before `t_far`, and the axis of the face it enters by (slab test: the ray is inside the
+    /// box for `t` in the intersection of each axis' `[low, high] / dir`). A NaN bound (a ray
+    /// parallel to a face, starting in its plane) constrains nothing.
+    #[inline]
+    #[allow(clippy::needless_range_loop)] // three arrays indexed by one axis read plainest
+    fn entry(&self, inverse: &[f64; 3], mut t_far: f64) -> Option<(f64, usize)> {
+        let (mut t_near, mut entry_axis) = (0.0, usize::MAX);
+        for axis in 0..3 {
+            let t0 = self.low[axis] * inverse[axis];
+            let t1 = self.high[axis] * inverse[axis];
+            let (near, far) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
+            if near > t_near {
+                t_near = near;
+                entry_axis = axis;
+            }
+            if far < t_far {
+                t_far = far;
+            }
+        }
+        (t_near < t_far).then_some((t_near, entry_axis))
+    }
+}
+
+/// The chair at one pose as the camera's rays meet it: the camera centre in the chair's frame,
+/// the rotation into that frame and the parts' bounds from the centre, computed once a pose
+/// instead of once a ray.
+#[derive(Debug, Clone)]
 pub struct ChairPlacement {
     origin_in_chair: Vector3<f64>,
     sin_theta: f64,
     cos_theta: f64,
+    extent: RelativeBox,
+    parts: Vec<RelativeBox>,
 }
 
 impl ChairPlacement {
-    /// The chair at `pose`, seen from the camera centre `centre` (world frame).
-    pub fn new(centre: Vector3<f64>, pose: Pose) -> Self {
+    /// `chair` at `pose`, seen from the camera centre `centre` (world frame).
+    pub fn new(chair: &ChairModel, centre: Vector3<f64>, pose: Pose) -> Self {
         let (sin_theta, cos_theta) = pose.theta_rad.sin_cos();
-        let mut placement = Self {
-            origin_in_chair: Vector3::zeros(),
+        let (s, c) = (sin_theta, cos_theta);
+        let w = centre - Vector3::new(pose.x_m, pose.y_m, 0.0);
+        let origin = Vector3::new(c * w.x + s * w.y, -s * w.x + c * w.y, w.z);
+        Self {
+            origin_in_chair: origin,
             sin_theta,
             cos_theta,
-        };
-        placement.origin_in_chair =
-            placement.in_chair_frame(centre - Vector3::new(pose.x_m, pose.y_m, 0.0));
-        placement
+            extent: RelativeBox::new(&chair.extent_min, &chair.extent_max, &origin),
+            parts: chair
+                .boxes
+                .iter()
+                .map(|b| RelativeBox::new(&b.min, &b.max, &origin))
+                .collect(),
+        }
     }
 
-    /// A world-frame direction (or offset from the chair's origin) in the chair's frame.
+    /// A world-frame direction in the chair's frame.
     fn in_chair_frame(&self, w: Vector3<f64>) -> Vector3<f64> {
         let (s, c) = (self.sin_theta, self.cos_theta);
         Vector3::new(c * w.x + s * w.y, -s * w.x + c * w.y, w.z)
     }
 
-    /// Nearest hit of the world ray from the camera centre along `ray` with `chair`, before
-    /// `t_max`.
+    /// Nearest hit of the world ray from the camera centre along `ray` with `chair` (the model
+    /// this placement was made of), before `t_max`. A ray that misses the chair's whole extent
+    /// misses every part (each lies within it), so it is told apart with one test, not one a
+    /// part.
     pub fn intersect(
         &self,
         chair: &ChairModel,
         ray: &Vector3<f64>,
         t_max: f64,
     ) -> Option<ChairHit> {
-        chair.intersect(self.origin_in_chair, self.in_chair_frame(*ray), t_max)
+        let dir = self.in_chair_frame(*ray);
+        let inverse = [1.0 / dir.x, 1.0 / dir.y, 1.0 / dir.z];
+        self.extent.entry(&inverse, t_max)?;
+        let mut nearest: Option<(usize, (f64, usize))> = None;
+        for (part, bounds) in self.parts.iter().enumerate() {
+            let t_far = nearest.map_or(t_max, |(_, (t, _))| t);
+            if let Some(entry) = bounds.entry(&inverse, t_far)
+                && entry.1 != usize::MAX
+            {
+                nearest = Some((part, entry));
+            }
+        }
+        nearest.map(|(part, entry)| chair.hit(part, self.origin_in_chair, dir, entry))
     }
 }
 

@@ -3,40 +3,24 @@
 //!
 //! The static site (textured ground, lift platform with rails, the vehicle's bumper) is ray cast
 //! once per renderer. Per frame only the pixels that can change — the chair's image footprint and
-//! any ground look-alikes — are ray cast again, 3 x 3 samples a pixel (antialiased, and spread
-//! over the exposure for motion blur); light, shade, optics and sensor then apply to the frame.
+//! any ground look-alikes — are ray cast again: one sample a pixel, and 3 x 3 samples (antialiased,
+//! and spread over the exposure for motion blur) where a pixel straddles an edge; light, shade,
+//! optics and sensor then apply to the frame.
 
 pub mod board;
 mod chair;
 mod ground;
+mod sampling;
 mod scene;
 mod sensor;
 
 use crate::calib::{Calibration, Ring};
 use crate::camera::CameraModel;
 use crate::geometry::Pose;
-use chair::{ChairModel, ChairPlacement, ring_albedo};
+use chair::{ChairModel, ChairPlacement};
 use ground::{PaintedMark, light_factor, site_albedo};
+use sampling::SUBSAMPLE_OFFSETS;
 
-/// Whether [`Renderer::shade`] computes the ground's albedo or only recognises it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Ground {
-    Classify,
-    Shade,
-}
-
-/// What a ray sees, to decide where a pixel needs more than its centre sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Surface {
-    Sky,
-    Ground,
-    /// A ground look-alike ring.
-    Ring,
-    /// A chair part (box index).
-    Part(usize),
-    /// The printed fiducial zone of a chair part.
-    Print(usize),
-}
 use image::GrayImage;
 use nalgebra::Vector3;
 pub use scene::{GroundRing, Motion, Occluder, Scene, ShadowEdge};
@@ -46,8 +30,11 @@ pub use sensor::ResponseCurve;
 const SAMPLES_PER_SIDE: usize = 3;
 /// Pixels added around a projected bounding box (box edges bow under lens distortion).
 const FOOTPRINT_MARGIN_PX: f64 = 8.0;
-/// Around a ground ring, this multiple of its outer radius is sampled finely.
-const RING_ZONE_PER_RADIUS: f64 = 1.3;
+/// Points projected along each side of a window's outline (its sides bow under distortion).
+const OUTLINE_SAMPLES: usize = 16;
+/// Pixels added around a window's projected outline: the bilinear interpolation that reads a
+/// point needs the pixels on both sides of it, and the bounds round down.
+const WINDOW_MARGIN_PX: f64 = 2.0;
 /// Albedo of the sky, seen above the horizon.
 const SKY_ALBEDO: f32 = 1.0;
 
@@ -187,7 +174,7 @@ impl Renderer {
         let dynamic = self.dynamic_regions(scene, &chair, &poses);
         let placements: Vec<ChairPlacement> = poses
             .iter()
-            .map(|pose| ChairPlacement::new(self.centre, *pose))
+            .map(|pose| ChairPlacement::new(&chair, self.centre, *pose))
             .collect();
         for (index, rect) in rects
             .iter()
@@ -202,9 +189,8 @@ impl Renderer {
             sensor::gaussian_blur(&mut radiance, width, height, scene.defocus_sigma_px);
             let vignetting = scene.vignetting.clamp(0.0, 1.0) as f32;
             let exposure = scene.lux_klux.max(0.0) as f32 * sensor::EXPOSURE_DN_PER_KLUX;
-            for (local, value) in radiance.iter_mut().enumerate() {
-                let cos4 = self.cos4[self.frame_index(rect, local)];
-                *value *= exposure * (1.0 - vignetting * (1.0 - cos4));
+            for (value, index) in radiance.iter_mut().zip(self.frame_indices(rect)) {
+                *value *= exposure * (1.0 - vignetting * (1.0 - self.cos4[index]));
             }
             sensor::bloom(&mut radiance, width, height);
             let seed = scene
@@ -225,30 +211,34 @@ impl Renderer {
         })
     }
 
-    /// The frame index of the `local`-th pixel (row-major) of `rect`.
-    fn frame_index(&self, rect: PixelRect, local: usize) -> usize {
-        let width = rect.u1 - rect.u0;
-        (rect.v0 + local / width) * self.width + rect.u0 + local % width
+    /// The frame indices of `rect`'s pixels, row-major.
+    fn frame_indices(&self, rect: PixelRect) -> impl Iterator<Item = usize> + use<> {
+        let width = self.width;
+        (rect.v0..rect.v1).flat_map(move |v| v * width + rect.u0..v * width + rect.u1)
     }
 
-    /// The pixel rectangle that sees a world rectangle of the horizontal plane z = `plane_z_m`
-    /// (with a margin for lens curvature), clipped to the image.
+    /// The pixel rectangle that sees a world rectangle of the horizontal plane z = `plane_z_m`,
+    /// clipped to the image: its outline projected at [`OUTLINE_SAMPLES`] points a side (lens
+    /// distortion bows the sides), and [`WINDOW_MARGIN_PX`] around for the interpolation that
+    /// reads it.
     pub fn footprint_of(
         &self,
         min_xy_m: [f64; 2],
         max_xy_m: [f64; 2],
         plane_z_m: f64,
     ) -> Option<PixelRect> {
-        let corners: Vec<Vector3<f64>> = (0..4)
-            .map(|k| {
-                Vector3::new(
-                    if k & 1 == 0 { min_xy_m[0] } else { max_xy_m[0] },
-                    if k & 2 == 0 { min_xy_m[1] } else { max_xy_m[1] },
-                    plane_z_m,
-                )
-            })
+        let at = |fx: f64, fy: f64| {
+            Vector3::new(
+                min_xy_m[0] + fx * (max_xy_m[0] - min_xy_m[0]),
+                min_xy_m[1] + fy * (max_xy_m[1] - min_xy_m[1]),
+                plane_z_m,
+            )
+        };
+        let outline: Vec<Vector3<f64>> = (0..=OUTLINE_SAMPLES)
+            .map(|k| k as f64 / OUTLINE_SAMPLES as f64)
+            .flat_map(|f| [at(f, 0.0), at(f, 1.0), at(0.0, f), at(1.0, f)])
             .collect();
-        self.footprint(&corners)
+        self.footprint(&outline, WINDOW_MARGIN_PX)
     }
 
     /// The static site, 3 x 3 samples a pixel at ground points interpolated between the pixel
@@ -267,8 +257,9 @@ impl Renderer {
                 };
                 let right = neighbour((u + 1).min(self.width - 1), v);
                 let down = neighbour(u, (v + 1).min(self.height - 1));
-                let sum: f32 = subsample_offsets()
-                    .map(|(du, dv)| {
+                let sum: f32 = SUBSAMPLE_OFFSETS
+                    .iter()
+                    .map(|&(du, dv)| {
                         let (du, dv) = (du as f32, dv as f32);
                         let x =
                             centre[0] + du * (right[0] - centre[0]) + dv * (down[0] - centre[0]);
@@ -284,10 +275,8 @@ impl Renderer {
 
     /// The static site's lit albedo inside `rect`, row-major.
     fn lit_background(&self, rect: PixelRect, shadow: Option<ShadowEdge>) -> Vec<f32> {
-        let count = (rect.u1 - rect.u0) * (rect.v1 - rect.v0);
-        (0..count)
-            .map(|local| {
-                let index = self.frame_index(rect, local);
+        self.frame_indices(rect)
+            .map(|index| {
                 let (albedo, xy) = (self.background[index], self.ground_xy[index]);
                 if xy[0].is_nan() {
                     albedo
@@ -296,16 +285,6 @@ impl Renderer {
                 }
             })
             .collect()
-    }
-
-    /// The ray through a sub-pixel position, interpolated from neighbouring pixel rays.
-    fn subsample_ray(&self, u: usize, v: usize, du: f64, dv: f64) -> Vector3<f64> {
-        let index = |uu: usize, vv: usize| vv * self.width + uu;
-        let (ul, ur) = (u.saturating_sub(1), (u + 1).min(self.width - 1));
-        let (vu, vd) = (v.saturating_sub(1), (v + 1).min(self.height - 1));
-        let d_du = (self.rays[index(ur, v)] - self.rays[index(ul, v)]) / (ur - ul).max(1) as f64;
-        let d_dv = (self.rays[index(u, vd)] - self.rays[index(u, vu)]) / (vd - vu).max(1) as f64;
-        (self.rays[index(u, v)] + d_du * du + d_dv * dv).normalize()
     }
 
     /// Image footprints of the chair over the exposure and of each ground look-alike.
@@ -326,7 +305,7 @@ impl Renderer {
                     corners.push(Vector3::new(x, y, pick(2)));
                 }
             }
-            regions.extend(self.footprint(&corners));
+            regions.extend(self.footprint(&corners, FOOTPRINT_MARGIN_PX));
         }
         for ring in &scene.ground_rings {
             let r = self.rings[0].radius_m * ring.scale;
@@ -339,13 +318,13 @@ impl Renderer {
                     )
                 })
                 .collect();
-            regions.extend(self.footprint(&corners));
+            regions.extend(self.footprint(&corners, FOOTPRINT_MARGIN_PX));
         }
         regions
     }
 
     /// Pixel bounding box of projected points, with a margin, clipped to the image.
-    fn footprint(&self, points: &[Vector3<f64>]) -> Option<PixelRect> {
+    fn footprint(&self, points: &[Vector3<f64>], margin_px: f64) -> Option<PixelRect> {
         let full = PixelRect {
             u0: 0,
             v0: 0,
@@ -365,153 +344,13 @@ impl Renderer {
         }
         let clip = |value: f64, limit: usize| value.clamp(0.0, limit as f64) as usize;
         let rect = PixelRect {
-            u0: clip(min[0] - FOOTPRINT_MARGIN_PX, self.width),
-            v0: clip(min[1] - FOOTPRINT_MARGIN_PX, self.height),
-            u1: clip(max[0] + FOOTPRINT_MARGIN_PX, self.width),
-            v1: clip(max[1] + FOOTPRINT_MARGIN_PX, self.height),
+            u0: clip(min[0] - margin_px, self.width),
+            v0: clip(min[1] - margin_px, self.height),
+            u1: clip(max[0] + margin_px, self.width),
+            v1: clip(max[1] + margin_px, self.height),
         };
         (rect.u0 < rect.u1 && rect.v0 < rect.v1).then_some(rect)
     }
-
-    /// Re-renders a region: one centre sample a pixel to see what is there, then 3 x 3 samples
-    /// where it matters — across edges between surfaces, on print and look-alike rings, and on
-    /// the chair when it moves during the exposure. Plain ground keeps the static background.
-    fn render_region(
-        &self,
-        region: PixelRect,
-        within: PixelRect,
-        scene: &Scene,
-        chair: &ChairModel,
-        placements: &[ChairPlacement],
-        radiance: &mut [f32],
-    ) {
-        let region_width = region.u1 - region.u0;
-        let placement = scene.chair.map(|_| &placements[0]);
-        let centre: Vec<(f32, Surface)> = (region.v0..region.v1)
-            .flat_map(|v| (region.u0..region.u1).map(move |u| (u, v)))
-            .map(|(u, v)| {
-                self.shade(
-                    &self.rays[v * self.width + u],
-                    scene,
-                    chair,
-                    placement,
-                    Ground::Classify,
-                )
-            })
-            .collect();
-        let moving = placements.len() > 1;
-        let surface_at = |u: isize, v: isize| {
-            let inside = u >= region.u0 as isize
-                && u < region.u1 as isize
-                && v >= region.v0 as isize
-                && v < region.v1 as isize;
-            inside
-                .then(|| centre[(v as usize - region.v0) * region_width + u as usize - region.u0].1)
-        };
-        for v in region.v0..region.v1 {
-            for u in region.u0..region.u1 {
-                let (value, surface) = centre[(v - region.v0) * region_width + (u - region.u0)];
-                let (ui, vi) = (u as isize, v as isize);
-                let on_edge = [(-1, 0), (1, 0), (0, -1), (0, 1)]
-                    .iter()
-                    .any(|(du, dv)| surface_at(ui + du, vi + dv).is_some_and(|s| s != surface));
-                let fine = on_edge
-                    || matches!(surface, Surface::Print(_) | Surface::Ring)
-                    || (moving && matches!(surface, Surface::Part(_)));
-                let index = (v - within.v0) * (within.u1 - within.u0) + (u - within.u0);
-                radiance[index] = match (fine, surface) {
-                    (true, _) => self.supersample(u, v, scene, chair, placements),
-                    (false, Surface::Ground | Surface::Sky) => radiance[index],
-                    (false, _) => value,
-                };
-            }
-        }
-    }
-
-    /// The mean of 3 x 3 samples of a pixel, spread over the exposure's poses.
-    fn supersample(
-        &self,
-        u: usize,
-        v: usize,
-        scene: &Scene,
-        chair: &ChairModel,
-        placements: &[ChairPlacement],
-    ) -> f32 {
-        let sum: f32 = subsample_offsets()
-            .enumerate()
-            .map(|(sample, (du, dv))| {
-                let placement = scene.chair.map(|_| &placements[sample % placements.len()]);
-                self.shade(
-                    &self.subsample_ray(u, v, du, dv),
-                    scene,
-                    chair,
-                    placement,
-                    Ground::Shade,
-                )
-                .0
-            })
-            .sum();
-        sum / (SAMPLES_PER_SIDE * SAMPLES_PER_SIDE) as f32
-    }
-
-    /// Lit albedo seen along one world ray, and what was hit: the chair if it is nearer than
-    /// the ground. With [`Ground::Classify`] plain ground is only recognised, not shaded (the
-    /// static background already holds it).
-    fn shade(
-        &self,
-        ray: &Vector3<f64>,
-        scene: &Scene,
-        chair: &ChairModel,
-        placement: Option<&ChairPlacement>,
-        ground: Ground,
-    ) -> (f32, Surface) {
-        let ground_t = if ray.z < 0.0 {
-            -self.centre.z / ray.z
-        } else {
-            f64::INFINITY
-        };
-        if let Some(hit) = placement.and_then(|p| p.intersect(chair, ray, ground_t)) {
-            let point = self.centre + ray * hit.t;
-            let surface = if hit.on_print {
-                Surface::Print(hit.part)
-            } else {
-                Surface::Part(hit.part)
-            };
-            return (
-                hit.albedo * light_factor(scene.shadow, [point.x, point.y]),
-                surface,
-            );
-        }
-        if !ground_t.is_finite() {
-            return (SKY_ALBEDO, Surface::Sky);
-        }
-        let hit = self.centre + ray * ground_t;
-        let near_ring = scene.ground_rings.iter().find_map(|ring| {
-            let radius = (hit.x - ring.xy_m[0]).hypot(hit.y - ring.xy_m[1]) / ring.scale;
-            let zone = radius <= RING_ZONE_PER_RADIUS * self.rings[0].radius_m;
-            zone.then(|| {
-                ring_albedo(&self.rings, radius)
-                    .unwrap_or_else(|| site_albedo(&self.marks, hit.x, hit.y))
-            })
-        });
-        let (albedo, surface) = match (near_ring, ground) {
-            (Some(albedo), _) => (albedo, Surface::Ring),
-            (None, Ground::Classify) => return (0.0, Surface::Ground),
-            (None, Ground::Shade) => (site_albedo(&self.marks, hit.x, hit.y), Surface::Ground),
-        };
-        (albedo * light_factor(scene.shadow, [hit.x, hit.y]), surface)
-    }
-}
-
-/// Sub-pixel sample offsets of a pixel, a regular 3 x 3 grid.
-fn subsample_offsets() -> impl Iterator<Item = (f64, f64)> {
-    let n = SAMPLES_PER_SIDE;
-    (0..n * n).map(move |k| {
-        (
-            ((k % n) as f64 + 0.5) / n as f64 - 0.5,
-            ((k / n) as f64 + 0.5) / n as f64 - 0.5,
-        )
-    })
 }
 
 /// The chair's poses over the exposure (one without motion), for motion blur.

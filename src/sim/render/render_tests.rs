@@ -92,3 +92,42 @@ fn shadow_edge_darkens_the_shaded_side_only() {
         - i32::from(lit.get_pixel(u as u32, v as u32)[0]);
     assert!(diff.abs() < 12);
 }
+
+#[test]
+fn a_window_footprint_holds_every_pixel_the_bilinear_warp_reads_inside_the_window() {
+    let r = renderer();
+    let (min, max, plane_z_m) = ([-2.1, -0.45], [-1.8, -0.15], 0.75);
+    let rect = r.footprint_of(min, max, plane_z_m).unwrap();
+    let steps = 60;
+    for i in 0..=steps {
+        for j in 0..=steps {
+            let x = min[0] + (max[0] - min[0]) * f64::from(i) / f64::from(steps);
+            let y = min[1] + (max[1] - min[1]) * f64::from(j) / f64::from(steps);
+            let [u, v] = r.camera().project(Vector3::new(x, y, plane_z_m)).unwrap();
+            let (u0, v0) = (u.floor() as usize, v.floor() as usize);
+            assert!(
+                u0 >= rect.u0 && u0 + 1 < rect.u1 && v0 >= rect.v0 && v0 + 1 < rect.v1,
+                "({x}, {y}) reads pixels ({u0}, {v0})-({}, {}) outside {rect:?}",
+                u0 + 1,
+                v0 + 1
+            );
+        }
+    }
+    let area = (rect.u1 - rect.u0) * (rect.v1 - rect.v0);
+    let corners = [
+        [min[0], min[1]],
+        [max[0], max[1]],
+        [min[0], max[1]],
+        [max[0], min[1]],
+    ]
+    .map(|[x, y]| r.camera().project(Vector3::new(x, y, plane_z_m)).unwrap());
+    let span = |axis: usize| {
+        let values = corners.map(|c| c[axis]);
+        values.iter().cloned().fold(f64::MIN, f64::max)
+            - values.iter().cloned().fold(f64::MAX, f64::min)
+    };
+    assert!(
+        (area as f64) < (span(0) + 8.0) * (span(1) + 8.0),
+        "a tight footprint, not a padded one: {rect:?}"
+    );
+}

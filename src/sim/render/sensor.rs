@@ -132,6 +132,10 @@ fn blur_line(
 /// half downwards, filling the neighbours in turn, so that whites grow with the light; a smaller
 /// share spreads isotropically (lens glare).
 pub fn bloom(signal_dn: &mut [f32], width: usize, height: usize) {
+    // Most frames saturate nowhere: told by one pass, with nothing allocated.
+    if signal_dn.iter().all(|s| *s <= FULL_SCALE_DN) {
+        return;
+    }
     let mut glare: Vec<f32> = signal_dn
         .iter()
         .map(|s| (s - FULL_SCALE_DN).max(0.0))
