@@ -121,3 +121,30 @@ fn a_campaign_report_with_a_shard_missing_names_it_and_a_bad_file_names_the_fiel
     );
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// The one docking of the 10,000-docking fault campaign that once ended falsely docked: the
+/// vision read the chair at x >= 0 0.14 mm short of the end stop, the chair was stopped there,
+/// never touched the stop (so the lock never engaged), and the lock sensor lied in the wait.
+#[test]
+fn a_chair_read_at_the_dock_a_hair_short_of_the_end_stop_still_docks_locked() {
+    let dir = scratch("hair-short");
+    let campaign = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/campaigns/faults-10k.json");
+    let calib = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
+    let output = atrs(&[
+        "campaign",
+        "run",
+        text(&campaign),
+        "--calib",
+        text(&calib),
+        "--shard",
+        "9723/10000",
+        "--out",
+        text(&dir),
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let shard = dir.join("faults-10k-shard-9723-of-10000.json");
+    let shard: Value = serde_json::from_str(&std::fs::read_to_string(shard).unwrap()).unwrap();
+    let record = &shard["records"][0];
+    assert_eq!(record["trial"], 9723);
+    assert_eq!(record["verdict"], "docked_before_fault", "{record}");
+}

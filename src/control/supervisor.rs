@@ -189,6 +189,8 @@ pub struct Supervisor {
     last_prediction_s: f64,
     /// The pose it steers by ([`super::fusion`]).
     fusion: PoseFusion,
+    /// The dock's lock has reported engaged since the chair reached the dock.
+    lock_reported: bool,
 }
 
 impl Supervisor {
@@ -202,6 +204,7 @@ impl Supervisor {
             progress_mark: (0.0, f64::NEG_INFINITY),
             last_prediction_s: 0.0,
             fusion: PoseFusion::new(config.estimate_gain),
+            lock_reported: false,
         }
     }
 
@@ -230,11 +233,13 @@ impl Supervisor {
         self.enter(DockingState::Undocking);
     }
 
-    /// The dock's lock sensor confirms the arrival (the vision's x may read a hair short of 0).
+    /// The dock's lock sensor confirms the arrival (the vision's x may read a hair short of 0):
+    /// the chair is docked and held still.
     pub fn lock_confirmed(&mut self) {
         if self.state == DockingState::PathFollowing {
             self.enter(DockingState::Docked);
         }
+        self.lock_reported = self.state == DockingState::Docked;
     }
 
     /// Backs off along the docking line to the staging pose; once there, docks again from
@@ -269,6 +274,7 @@ impl Supervisor {
         self.progress_mark = (0.0, f64::NEG_INFINITY);
         self.corridor_violations = 0;
         self.last_prediction_s = 0.0;
+        self.lock_reported = false;
         if !matches!(state, DockingState::Recovery(_)) {
             self.recovery = None;
         }
@@ -284,10 +290,9 @@ impl Supervisor {
         };
         let pose = self.fusion.fuse(&measured, dt_s);
         let command = match self.state {
-            DockingState::Idle
-            | DockingState::Docked
-            | DockingState::Undocked
-            | DockingState::Aborted(_) => Command::STOP,
+            DockingState::Idle | DockingState::Undocked | DockingState::Aborted(_) => Command::STOP,
+            DockingState::Docked if self.lock_reported => Command::STOP,
+            DockingState::Docked => self.press_home(&pose),
             DockingState::Localising => self.choose_approach(&pose),
             DockingState::Recovery(_) => self.recover(&pose),
             DockingState::PathFollowing => self.follow(&pose),
@@ -409,10 +414,20 @@ impl Supervisor {
         }
     }
 
+    /// At the dock, until its lock reports: drive straight on at the docking speed. The vision
+    /// reads x >= 0 with the chair as much as its noise short of the end stop (a fraction of a
+    /// millimetre); a chair stopped there never touches the stop, and the lock engages only on an
+    /// arrival with momentum. The end stop holds a chair that is there; the engine stops the
+    /// chair once the lock reports with the chair seen held at the dock, or backs off when it
+    /// does not report.
+    fn press_home(&self, pose: &Pose) -> Command {
+        Command::new(self.config.follower.profile.speed_mps(pose), 0.0)
+    }
+
     fn follow(&mut self, pose: &Pose) -> Command {
         if pose.x_m >= 0.0 {
             self.enter(DockingState::Docked);
-            return Command::STOP;
+            return self.press_home(pose);
         }
         if let Some(reason) = self.safety_abort(pose) {
             self.enter(DockingState::Aborted(reason));

@@ -248,6 +248,32 @@ fn the_lock_sensor_confirms_docking_when_vision_reads_short_of_the_dock() {
 }
 
 #[test]
+fn a_chair_the_vision_reads_at_the_dock_drives_on_into_the_end_stop_until_the_lock_reports() {
+    let mut s = unfused_supervisor();
+    s.start_docking();
+    s.step(Some(Pose::new(-0.02, 0.0, 0.0)), DT_S);
+    // The vision's noise reads x >= 0 a fraction of a millimetre short of the stop: stopping
+    // there would leave the chair short, unlocked.
+    let at_dock = Pose::new(0.00001, 0.0, 0.0);
+    for _ in 0..3 {
+        let command = s.step(Some(at_dock), DT_S);
+        assert_eq!(s.state(), DockingState::Docked);
+        assert!(
+            command.speed_mps >= 0.25 && command.turn_rate_radps == 0.0,
+            "{command:?}"
+        );
+    }
+    s.lock_confirmed();
+    assert_eq!(s.step(Some(at_dock), DT_S), Command::STOP);
+    s.start_backing_off();
+    assert_ne!(
+        s.step(Some(at_dock), DT_S),
+        Command::STOP,
+        "a back-off moves again"
+    );
+}
+
+#[test]
 fn every_state_reads_as_plain_language() {
     assert_eq!(DockingState::PathFollowing.to_string(), "docking");
     let aborted = DockingState::Aborted(AbortReason::LeftCorridor {

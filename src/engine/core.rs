@@ -146,6 +146,9 @@ pub struct Engine {
     pub(super) frozen: super::frozen::FrozenWatch,
     /// The vision's chair x on the last step that had an estimate, metres (the lock check).
     pub(super) previous_x_m: Option<f64>,
+    /// Whether this period's estimate shows the chair held at the dock (at rest within a
+    /// centimetre of it, though driven on).
+    pub(super) held_at_dock: bool,
 }
 
 impl Engine {
@@ -188,6 +191,7 @@ impl Engine {
             calibration_id: calib.camera.id(),
             frozen: Default::default(),
             previous_x_m: None,
+            held_at_dock: false,
             offered_calibration: Arc::new(LatestSlot::new()),
         };
         if let Err(error) = engine.outside.chair.send(ChairCommand {

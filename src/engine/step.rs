@@ -225,9 +225,12 @@ impl Engine {
             self.stop_now(Some(why));
             return Command::STOP;
         }
-        let held = seen_held_at_dock(self.previous_x_m, estimate);
+        self.held_at_dock = seen_held_at_dock(self.previous_x_m, estimate);
         self.previous_x_m = estimate.map(|pose| pose.x_m);
-        if self.mode == DriveMode::Dock && self.outside.lift.status().lock_engaged && held {
+        if self.mode == DriveMode::Dock
+            && self.outside.lift.status().lock_engaged
+            && self.held_at_dock
+        {
             self.supervisor.lock_confirmed();
         }
         let command = match self.mode {
@@ -273,13 +276,15 @@ impl Engine {
         let state = self.supervisor.state();
         let lock_engaged = self.outside.lift.status().lock_engaged;
         let finished = match state {
-            DockingState::Docked => lock_engaged,
+            // The lock counts only with the chair seen held at the dock (see
+            // [`seen_held_at_dock`]): the supervisor presses on until then.
+            DockingState::Docked => lock_engaged && self.held_at_dock,
             DockingState::Undocked => true,
             _ => false,
         };
         if finished {
             self.mode = DriveMode::Stopped;
-            return command;
+            return Command::STOP;
         }
         if self.mode != DriveMode::Dock {
             return command;

@@ -207,30 +207,14 @@ pub fn run_campaign_shard(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::Overruns;
     use crate::engine::StopReason;
     use crate::engine::links::LinkError;
-    use crate::engine::retries::RetryCounts;
     use crate::geometry::Pose;
 
     const ALLOWED_S: f64 = 0.1;
 
     fn run(outcome: DockingOutcome, duration_s: f64) -> DockingRun {
-        DockingRun {
-            trial: 0,
-            lux_klux: 20.0,
-            start: Pose::default(),
-            outcome,
-            false_poses: 0,
-            wrong_pose_moves: 0,
-            falsely_docked: false,
-            frames: 0,
-            track_step_ms: Vec::new(),
-            locate_step_ms: Vec::new(),
-            duration_s,
-            retries: RetryCounts::default(),
-            overruns: Overruns::default(),
-        }
+        DockingRun::ended(0, 20.0, Pose::default(), outcome, duration_s)
     }
 
     fn verdict(run: &DockingRun, onset_s: Option<f64>) -> TrialVerdict {

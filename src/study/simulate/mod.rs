@@ -228,18 +228,30 @@ pub fn run_docking(
 
 impl DockingRun {
     fn not_started(trial: usize, lux_klux: f64, start: Pose, why: Failure) -> Self {
+        Self::ended(trial, lux_klux, start, DockingOutcome::Failed(why), 0.0)
+    }
+
+    /// A docking that ended with `outcome` after `duration_s`, with no frames or counts
+    /// recorded (one that never started, or a made-up one for a verdict's test).
+    pub(crate) fn ended(
+        trial: usize,
+        lux_klux: f64,
+        start: Pose,
+        outcome: DockingOutcome,
+        duration_s: f64,
+    ) -> Self {
         Self {
             trial,
             lux_klux,
             start,
-            outcome: DockingOutcome::Failed(why),
+            outcome,
             false_poses: 0,
             wrong_pose_moves: 0,
             falsely_docked: false,
             frames: 0,
             track_step_ms: Vec::new(),
             locate_step_ms: Vec::new(),
-            duration_s: 0.0,
+            duration_s,
             retries: RetryCounts::default(),
             overruns: Overruns::default(),
         }
