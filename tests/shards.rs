@@ -182,6 +182,11 @@ fn merge_names_a_file_that_is_not_a_shard_or_whose_records_were_cut() {
         !output.status.success() && text.contains("unsharded.json is not a shard"),
         "{text}"
     );
+    assert_eq!(
+        text.matches("missing field").count(),
+        1,
+        "the cause told once: {text}"
+    );
 
     let mut cut: Value = serde_json::from_slice(&std::fs::read(&shards[1]).unwrap()).unwrap();
     cut["records"].as_array_mut().unwrap().pop();

@@ -104,16 +104,16 @@ pub enum ShardError {
     #[error("shard {index}/{count} does not exist: the index must be below the count")]
     OutOfRange { index: usize, count: usize },
     /// A file could not be read.
-    #[error("cannot read {}: {source}", path.display())]
+    #[error("cannot read {}: {cause}", path.display())]
     Read {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A file is not a shard document of a study (a field missing or of the wrong type).
-    #[error("{} is not a shard document: {source}", path.display())]
+    #[error("{} is not a shard document: {cause}", path.display())]
     NotAShard {
         path: PathBuf,
-        source: serde_json::Error,
+        cause: serde_json::Error,
     },
     /// No file was given.
     #[error("no shard documents to merge")]
@@ -173,18 +173,18 @@ pub struct ShardFile {
 impl ShardFile {
     /// Reads and parses `path`.
     pub fn read(path: &Path) -> Result<Self, ShardError> {
-        let bytes = std::fs::read(path).map_err(|source| ShardError::Read {
+        let bytes = std::fs::read(path).map_err(|cause| ShardError::Read {
             path: path.to_owned(),
-            source,
+            cause,
         })?;
         Self::from_bytes(path, &bytes)
     }
 
     /// Parses the shard document `path` holds `bytes`.
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, ShardError> {
-        let not_a_shard = |source| ShardError::NotAShard {
+        let not_a_shard = |cause| ShardError::NotAShard {
             path: path.to_owned(),
-            source,
+            cause,
         };
         let document: serde_json::Value = serde_json::from_slice(bytes).map_err(not_a_shard)?;
         let header = ShardHeader::deserialize(&document).map_err(not_a_shard)?;
@@ -200,9 +200,9 @@ impl ShardFile {
 
     /// The part of the document merging needs, as `T`.
     pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, ShardError> {
-        T::deserialize(&self.document).map_err(|source| ShardError::NotAShard {
+        T::deserialize(&self.document).map_err(|cause| ShardError::NotAShard {
             path: self.path.clone(),
-            source,
+            cause,
         })
     }
 }

@@ -142,16 +142,16 @@ const MAX_ONSET_S: f64 = 120.0;
 #[derive(Debug, thiserror::Error)]
 pub enum CampaignError {
     /// The file could not be read.
-    #[error("cannot read {}: {source}", path.display())]
+    #[error("cannot read {}: {cause}", path.display())]
     Read {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The file is not a campaign (bad JSON, an unknown or mistyped field).
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Parse {
         path: PathBuf,
-        source: serde_json::Error,
+        cause: serde_json::Error,
     },
     /// A field's value is out of its range.
     #[error("{}: `{field}` {why}", path.display())]
@@ -197,18 +197,18 @@ impl Condition {
 impl CampaignFile {
     /// Reads and checks a campaign file.
     pub fn load(path: &Path) -> Result<Self, CampaignError> {
-        let bytes = std::fs::read(path).map_err(|source| CampaignError::Read {
+        let bytes = std::fs::read(path).map_err(|cause| CampaignError::Read {
             path: path.to_owned(),
-            source,
+            cause,
         })?;
         Self::parse(path, &bytes)
     }
 
     /// Parses and checks the campaign file `path` holds `bytes`.
     pub fn parse(path: &Path, bytes: &[u8]) -> Result<Self, CampaignError> {
-        let file: Self = serde_json::from_slice(bytes).map_err(|source| CampaignError::Parse {
+        let file: Self = serde_json::from_slice(bytes).map_err(|cause| CampaignError::Parse {
             path: path.to_owned(),
-            source,
+            cause,
         })?;
         file.check()
             .map_err(|(field, why)| CampaignError::Invalid {
