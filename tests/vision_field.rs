@@ -68,24 +68,36 @@ fn mjpeg_artefacts_and_vignetting_still_localise() {
 fn a_strap_over_part_of_a_fiducial_is_never_a_wrong_pose() {
     for covered_fraction in [0.2, 0.5, 1.0] {
         run_condition("occlusion", |scene| Scene {
-            occluder: Some(Occluder {
-                fiducial: 0,
-                covered_fraction,
-            }),
+            occluder: Some(Occluder::strap(0, covered_fraction)),
             ..scene
         });
     }
     // Fully covered: one fiducial cannot make a pair.
     assert_eq!(
         run_condition("full cover", |scene| Scene {
-            occluder: Some(Occluder {
-                fiducial: 1,
-                covered_fraction: 1.0
-            }),
+            occluder: Some(Occluder::strap(1, 1.0)),
             ..scene
         }),
         0
     );
+}
+
+/// A hand or a sticker lying flat over a fiducial, from each side: up to half covered, the
+/// fiducial's remaining half is a few pixels in this camera, so it is not found; it must never
+/// pair into a wrong pose either. (Half templates were tried and not kept: on these frames
+/// they matched the cover's corners at ZNCC 0.9, 4-5 cm from the print.)
+#[test]
+fn a_flat_cover_over_part_of_a_fiducial_from_any_side_is_never_a_wrong_pose() {
+    use atrs::sim::render::CoverSide;
+    use strum::IntoEnumIterator;
+    for from in CoverSide::iter() {
+        for covered_fraction in [0.3, 0.5] {
+            run_condition("flat cover", |scene| Scene {
+                occluder: Some(Occluder::flat(0, covered_fraction, from)),
+                ..scene
+            });
+        }
+    }
 }
 
 #[test]
@@ -126,4 +138,49 @@ fn a_ring_look_alike_on_the_ground_is_not_chosen() {
             "look-alike at {xy_m:?} pulled the pose {metres} m"
         );
     }
+}
+
+/// The painted-mark site an earlier session found wrong poses on: the site's four painted
+/// squares moved to two rows, one behind the other, at the fiducials' spacing as the camera sees
+/// it on the armrest plane, 7 cm a side (the light ring's size there). The two marks of a row
+/// match the fiducial template (ZNCC up to 0.97) and paired crosswise they gave a pose a quarter
+/// turn off in 15 of 18 empty frames.
+#[test]
+fn painted_marks_one_behind_the_other_are_never_a_chair() {
+    let mut calib = atrs::calib::Calibration::nominal().unwrap();
+    let rows = [[-1.4, 1.0], [-1.4, -1.0], [-2.4, 1.0], [-2.4, -1.0]];
+    let painted = calib
+        .site
+        .landmarks
+        .iter_mut()
+        .filter(|landmark| landmark.painted_side_m.is_some());
+    for (landmark, [x_m, y_m]) in painted.zip(rows) {
+        landmark.world_m = [x_m, y_m, 0.0];
+        landmark.painted_side_m = Some(0.07);
+    }
+    let renderer = atrs::sim::render::Renderer::new(&calib);
+    let mut vision = atrs::vision::Vision::new(&calib);
+    let mut turned = 0;
+    for lux in [5.0, 20.0, 95.0] {
+        for (seed, defocus_sigma_px) in [(1, 0.0), (2, 1.2), (3, 0.0)] {
+            let scene = Scene {
+                defocus_sigma_px,
+                response: atrs::sim::render::ResponseCurve::Srgb,
+                ..Scene::empty(lux, seed)
+            };
+            let outcome = vision
+                .locate(&renderer.render(&scene).unwrap(), SearchPrior::Handoff)
+                .unwrap();
+            let reason = match outcome {
+                Ok(found) => panic!("{lux} kLux, seed {seed}: a chair at {:?}", found.pose),
+                Err(reason) => reason.to_string(),
+            };
+            turned += usize::from(reason.contains("facing too far from the expected heading"));
+        }
+    }
+    // The marks were seen, and paired, and the pair refused for its heading.
+    assert!(
+        turned >= 6,
+        "only {turned} of 9 frames refused a turned pair"
+    );
 }

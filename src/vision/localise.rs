@@ -39,6 +39,12 @@ pub struct DetectConfig {
     /// curve maps both fiducials' print levels alike (measured: without this test, 2 of 96
     /// half-covered frames paired the visible fiducial with texture).
     pub pair_max_modulation_ratio: f64,
+    /// A pair's pose may turn this much past the prior box's heading half-width (the chair is
+    /// placed at the handoff facing the van, within its tolerance): two look-alikes at the
+    /// spacing but crosswise, such as two marks painted on the ground one behind the other,
+    /// give a pose a quarter turn off and are no chair (measured: every wrong pose on the
+    /// painted-mark site of `tests/vision_field.rs` was 90 degrees off).
+    pub prior_heading_slack_rad: f64,
     /// Window expansions (by one subregion on every side) before giving up (the paper: two).
     pub max_expansions: usize,
     /// Poses sampled per axis of the prior box to bound the search window.
@@ -55,6 +61,7 @@ impl Default for DetectConfig {
             min_margin: 0.03,
             min_contrast_ratio: 1.5,
             pair_max_modulation_ratio: 1.6,
+            prior_heading_slack_rad: 0.35,
             max_expansions: 2,
             window_samples_per_axis: 7,
         }
@@ -267,7 +274,7 @@ impl Localiser {
         let min_separation_m =
             views.fine_template_side_px() as f64 * views.fine_grid().metres_per_px;
         let mut best: Option<(f64, Candidate, Candidate)> = None;
-        let (mut closest_spacing_error_m, mut unlike_pairs) = (None::<f64>, 0);
+        let (mut closest_spacing_error_m, mut unlike_pairs, mut turned_pairs) = (None::<f64>, 0, 0);
         for (i, a) in accepted.iter().enumerate() {
             for b in &accepted[i + 1..] {
                 let distance = distance_m(a.matched.world_xy_m, b.matched.world_xy_m);
@@ -285,6 +292,10 @@ impl Localiser {
                     unlike_pairs += 1;
                     continue;
                 }
+                if !self.faces_as_expected(&self.pair_pose(a, b, reference).0, reference) {
+                    turned_pairs += 1;
+                    continue;
+                }
                 let summed_nid = a.matched.nid + b.matched.nid;
                 if best.as_ref().is_none_or(|(s, _, _)| summed_nid < *s) {
                     best = Some((summed_nid, *a, *b));
@@ -295,6 +306,7 @@ impl Localiser {
             candidates: accepted.len(),
             closest_spacing_error_m,
             unlike_pairs,
+            turned_pairs,
             expansions,
         })?;
         Ok(self.assemble(views, &a, &b, reference))
@@ -359,7 +371,35 @@ impl Localiser {
             && matched.contrast_ratio >= self.config.min_contrast_ratio
     }
 
-    /// The pose from a pair, choosing which fiducial is the left one.
+    /// Whether a pose faces within the prior box's heading tolerance, plus
+    /// [`DetectConfig::prior_heading_slack_rad`].
+    fn faces_as_expected(&self, pose: &Pose, reference: Pose) -> bool {
+        let [_, _, heading_tolerance_rad] = self.site.handoff_tolerance;
+        wrap_angle(pose.theta_rad - reference.theta_rad).abs()
+            <= heading_tolerance_rad + self.config.prior_heading_slack_rad
+    }
+
+    /// The pose from a pair, choosing which fiducial is the left one: the assignment whose
+    /// heading is closer to the reference's. Returns the pose and the (left, right) matches.
+    fn pair_pose<'a>(
+        &self,
+        a: &'a Candidate,
+        b: &'a Candidate,
+        reference: Pose,
+    ) -> (Pose, &'a Candidate, &'a Candidate) {
+        let [left, right] = self.site.fiducials_chair_m;
+        let as_given =
+            pose_from_point_pair(left, right, a.matched.world_xy_m, b.matched.world_xy_m);
+        let swapped = pose_from_point_pair(left, right, b.matched.world_xy_m, a.matched.world_xy_m);
+        let heading_error = |p: &Pose| wrap_angle(p.theta_rad - reference.theta_rad).abs();
+        if heading_error(&as_given) <= heading_error(&swapped) {
+            (as_given, a, b)
+        } else {
+            (swapped, b, a)
+        }
+    }
+
+    /// The localisation of a pair, left fiducial first.
     pub(crate) fn assemble(
         &self,
         views: &MatchViews,
@@ -367,16 +407,7 @@ impl Localiser {
         b: &Candidate,
         reference: Pose,
     ) -> Localisation {
-        let [left, right] = self.site.fiducials_chair_m;
-        let as_given =
-            pose_from_point_pair(left, right, a.matched.world_xy_m, b.matched.world_xy_m);
-        let swapped = pose_from_point_pair(left, right, b.matched.world_xy_m, a.matched.world_xy_m);
-        let heading_error = |p: &Pose| wrap_angle(p.theta_rad - reference.theta_rad).abs();
-        let (pose, first, second) = if heading_error(&as_given) <= heading_error(&swapped) {
-            (as_given, a, b)
-        } else {
-            (swapped, b, a)
-        };
+        let (pose, first, second) = self.pair_pose(a, b, reference);
         Localisation {
             pose,
             fiducials: [

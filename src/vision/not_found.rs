@@ -65,11 +65,13 @@ pub enum NotFound {
     },
     /// Candidates passed but no two form a valid pair: none at the site's spacing (the closest
     /// pair's spacing error is given), or the pairs at that spacing differ in modulation (a
-    /// fiducial and texture).
+    /// fiducial and texture), or they give a pose turned past the prior's heading tolerance
+    /// (look-alikes one behind the other).
     NoValidPair {
         candidates: usize,
         closest_spacing_error_m: Option<f64>,
         unlike_pairs: usize,
+        turned_pairs: usize,
         expansions: usize,
     },
     /// Tracking: a fiducial's score fell below the threshold (`zncc` is `None` when the window
@@ -116,6 +118,7 @@ impl fmt::Display for NotFound {
                 candidates,
                 closest_spacing_error_m,
                 unlike_pairs,
+                turned_pairs,
                 expansions,
             } => {
                 write!(f, "{candidates} fiducial candidates but no valid pair")?;
@@ -125,6 +128,12 @@ impl fmt::Display for NotFound {
                         write!(
                             f,
                             "; {unlike_pairs} at the spacing too unalike in modulation"
+                        )?;
+                    }
+                    if *turned_pairs > 0 {
+                        write!(
+                            f,
+                            "; {turned_pairs} at the spacing facing too far from the expected heading"
                         )?;
                     }
                     write!(f, ")")?;
@@ -201,10 +210,15 @@ mod tests {
             candidates: 3,
             closest_spacing_error_m: Some(0.052),
             unlike_pairs: 1,
+            turned_pairs: 2,
             expansions: 0,
         }
         .to_string();
         assert!(reason.contains("52 mm off"), "{reason}");
         assert!(reason.contains("1 at the spacing too unalike"), "{reason}");
+        assert!(
+            reason.contains("2 at the spacing facing too far from the expected heading"),
+            "{reason}"
+        );
     }
 }
