@@ -3,15 +3,22 @@
 //! frame. Each condition is a 15 Hz sequence through the tracker, as the engine runs it, so both
 //! single-frame accepts and *confirmed* ones (what the engine would act on) are counted.
 //!
-//! `cargo run --release --example false_accepts -- FRAMES_PER_CONDITION [THREADS]`
+//! A scene's noise-free signal is rendered once ([`Renderer::signal`]) and every frame draws
+//! only its own sensor noise, exactly as a full render with that seed would: millions of frames
+//! are then a matter of hours, not days.
+//!
+//! `cargo run --release --example false_accepts -- FRAMES_PER_CONDITION [THREADS] [FIRST_SEED]`
+//! (runs with different `FIRST_SEED`s, e.g. 1, 1001, 2001, draw different noise and add up).
 // A measurement tool: it prints its table and stops on a broken set-up.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
 
 use atrs::calib::Calibration;
 use atrs::geometry::{Pose, wrap_angle};
 use atrs::sim::render::{Renderer, ResponseCurve, Scene};
-use atrs::vision::{TrackConfig, Tracker, Vision};
+use atrs::vision::search::{MatchViews, ViewConfig};
+use atrs::vision::{DetectConfig, TrackConfig, Tracker, Vision};
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// A pose further than this from the truth is wrong (tests/common's bounds).
 const WRONG_POSE_M: f64 = 0.03;
@@ -27,27 +34,36 @@ struct Count {
     wrong_confirmed: usize,
 }
 
+/// What every job shares: the calibration, its renderer and its vision's views.
+struct Site {
+    calib: Calibration,
+    renderer: Renderer,
+    views: Arc<MatchViews>,
+}
+
 fn run(
-    calib: &Calibration,
-    renderer: &Renderer,
+    site: &Site,
     chair: Option<Pose>,
     lux: f64,
     response: ResponseCurve,
     frames: usize,
     seed: u64,
 ) -> Count {
-    let mut tracker = Tracker::new(Vision::new(calib), TrackConfig::default());
+    let vision = Vision::with_views(site.views.clone(), &site.calib, DetectConfig::default());
+    let mut tracker = Tracker::new(vision, TrackConfig::default());
     let mut count = Count::default();
+    let scene = Scene {
+        chair,
+        response,
+        ..Scene::chair_at(Pose::default(), lux, 0)
+    };
+    let signal = site.renderer.signal(&scene);
     for k in 0..frames {
         if k % SEQUENCE_FRAMES == 0 {
             tracker.reset();
         }
-        let scene = Scene {
-            chair,
-            response,
-            ..Scene::chair_at(Pose::default(), lux, seed * 10_000_019 + k as u64)
-        };
-        let report = tracker.step(&renderer.render(&scene).unwrap()).unwrap();
+        let frame = signal.exposed(seed * 10_000_019 + k as u64, response);
+        let report = tracker.step(&frame).unwrap();
         count.frames += 1;
         if let Ok(found) = &report.outcome {
             count.accepted += 1;
@@ -65,13 +81,18 @@ fn run(
 fn main() {
     let frames: usize = std::env::args().nth(1).map_or(1000, |s| s.parse().unwrap());
     let threads: usize = std::env::args().nth(2).map_or(1, |s| s.parse().unwrap());
+    let first_seed: u64 = std::env::args().nth(3).map_or(1, |s| s.parse().unwrap());
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build_global()
         .unwrap();
     let calib = Calibration::nominal().unwrap();
-    let renderer = Renderer::new(&calib);
-    let handoff = calib.site.handoff_pose;
+    let site = Site {
+        renderer: Renderer::new(&calib),
+        views: Arc::new(MatchViews::new(&calib, ViewConfig::default())),
+        calib,
+    };
+    let handoff = site.calib.site.handoff_pose;
     let mut conditions = Vec::new();
     for response in [
         ResponseCurve::Linear,
@@ -99,13 +120,12 @@ fn main() {
             (
                 *c,
                 run(
-                    &calib,
-                    &renderer,
+                    &site,
                     chair,
                     lux,
                     response,
                     chunk,
-                    1 + *c as u64 * 1000 + j,
+                    first_seed + *c as u64 * 1_000_000 + j,
                 ),
             )
         })
@@ -138,4 +158,11 @@ fn main() {
         "\nall: {} frames, {} wrong, {} wrong and confirmed",
         total.frames, total.wrong, total.wrong_confirmed
     );
+    if total.wrong == 0 {
+        // With no event in n independent trials, the rate is below 3 / n at 95 % confidence.
+        println!(
+            "a wrong pose per frame: below {:.1e} at 95 % confidence",
+            3.0 / total.frames as f64
+        );
+    }
 }

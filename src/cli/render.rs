@@ -4,7 +4,7 @@ use super::{CalibArg, bounds};
 use crate::geometry::Pose;
 use crate::sim::bump::CameraBump;
 use crate::sim::render::{
-    GroundRing, Motion, Occluder, Renderer, ResponseCurve, Scene, ShadowEdge,
+    CoverSide, GroundRing, Motion, Occluder, Renderer, ResponseCurve, Scene, ShadowEdge,
 };
 use anyhow::Context;
 use std::path::PathBuf;
@@ -47,9 +47,16 @@ pub struct RenderArgs {
     /// Vignetting strength, 0-1.
     #[arg(long, default_value_t = 0.0, value_parser = bounds::fraction)]
     vignetting: f64,
-    /// Cover this fraction (0-1) of the left fiducial with a strap.
+    /// Cover this fraction (0-1) of the left fiducial's diameter with a 2 cm strap (or, with
+    /// --occlude-flat, a flat cover such as a hand).
     #[arg(long, value_parser = bounds::fraction)]
     occlude: Option<f64>,
+    /// The side of the fiducial the cover comes from, in the chair's frame.
+    #[arg(long, value_enum, default_value = "front", requires = "occlude")]
+    occlude_from: CoverSide,
+    /// The cover lies flat on the print (a hand, a sticker) instead of a 2 cm strap.
+    #[arg(long, requires = "occlude")]
+    occlude_flat: bool,
     /// A shadow edge across the site at this world x (shade towards +x), -20 to 20 m.
     #[arg(long, allow_hyphen_values = true, value_parser = bounds::site_coordinate_m)]
     shadow_x: Option<f64>,
@@ -90,9 +97,15 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
         response: args.response,
         jpeg_quality: args.jpeg,
         vignetting: args.vignetting,
-        occluder: args.occlude.map(|covered_fraction| Occluder {
-            fiducial: 0,
-            covered_fraction,
+        occluder: args.occlude.map(|covered_fraction| {
+            if args.occlude_flat {
+                Occluder::flat(0, covered_fraction, args.occlude_from)
+            } else {
+                Occluder {
+                    from: args.occlude_from,
+                    ..Occluder::strap(0, covered_fraction)
+                }
+            }
         }),
         shadow: args.shadow_x.map(|offset_m| ShadowEdge {
             normal_rad: 0.0,

@@ -1,6 +1,7 @@
 //! The chair's geometry as axis-aligned boxes in the chair frame (axle centre, x forward, z up),
 //! with the armrest tops at the site's fiducial height carrying the printed rings.
 
+use super::scene::{CoverSide, Occluder};
 use crate::calib::{Ring, SiteCalib};
 use crate::geometry::Pose;
 use nalgebra::Vector3;
@@ -11,6 +12,12 @@ const ARMREST_ALBEDO: f32 = 0.05;
 const PRINT_BLACK_ALBEDO: f32 = 0.03;
 /// Albedo of a strap or hand over a fiducial.
 pub const OCCLUDER_ALBEDO: f32 = 0.45;
+/// How far a cover reaches past the fiducial's edge on its side, metres.
+const OCCLUDER_OVERHANG_M: f64 = 0.04;
+/// Half the width of a cover across its direction, metres.
+const OCCLUDER_HALF_WIDTH_M: f64 = 0.06;
+/// Gap between the print and a cover's underside, metres.
+const OCCLUDER_GAP_M: f64 = 0.001;
 /// Around a fiducial, this multiple of its outer radius counts as print (sampled finely).
 const PRINT_ZONE_PER_RADIUS: f64 = 1.3;
 /// Armrest pad width as a multiple of the fiducial's outer radius.
@@ -91,22 +98,38 @@ impl ChairModel {
         }
     }
 
-    /// Adds a strap over part of a fiducial, just above its surface.
-    pub fn with_occluder(&self, fiducial: usize, covered_fraction: f64) -> Self {
+    /// Adds a cover over part of a fiducial, just above its surface: `covered_fraction` of the
+    /// diameter from the `from` side, its top `top_above_print_m` above the print.
+    pub fn with_occluder(&self, occluder: &Occluder) -> Self {
         let mut model = self.clone();
-        let [fx, fy] = self.fiducials_chair_m[fiducial.min(1)];
+        let centre = self.fiducials_chair_m[occluder.fiducial.min(1)];
         let radius = self.rings[0].radius_m;
         let top = self
             .boxes
             .iter()
             .filter_map(|b| b.fiducial.map(|_| b.max.z))
             .fold(0.0, f64::max);
-        let back_edge = fx + radius - 2.0 * radius * covered_fraction.clamp(0.0, 1.0);
-        model.boxes.push(part(
-            [back_edge, fy - 0.06, top + 0.002],
-            [fx + radius + 0.04, fy + 0.06, top + 0.02],
-            OCCLUDER_ALBEDO,
-        ));
+        // Along the covered axis: from beyond the edge on the `from` side to the cover's own
+        // edge; across it, wider than the fiducial.
+        let (axis, sign) = match occluder.from {
+            CoverSide::Front => (0, 1.0),
+            CoverSide::Back => (0, -1.0),
+            CoverSide::Left => (1, 1.0),
+            CoverSide::Right => (1, -1.0),
+        };
+        let inner_edge = centre[axis]
+            + sign * (radius - 2.0 * radius * occluder.covered_fraction.clamp(0.0, 1.0));
+        let outer_edge = centre[axis] + sign * (radius + OCCLUDER_OVERHANG_M);
+        let mut min = [0.0; 3];
+        let mut max = [0.0; 3];
+        min[axis] = inner_edge.min(outer_edge);
+        max[axis] = inner_edge.max(outer_edge);
+        let across = 1 - axis;
+        min[across] = centre[across] - OCCLUDER_HALF_WIDTH_M;
+        max[across] = centre[across] + OCCLUDER_HALF_WIDTH_M;
+        min[2] = top + OCCLUDER_GAP_M;
+        max[2] = top + occluder.top_above_print_m.max(2.0 * OCCLUDER_GAP_M);
+        model.boxes.push(part(min, max, OCCLUDER_ALBEDO));
         model
     }
 

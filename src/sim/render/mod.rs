@@ -23,7 +23,7 @@ use sampling::SUBSAMPLE_OFFSETS;
 
 use image::GrayImage;
 use nalgebra::Vector3;
-pub use scene::{GroundRing, Motion, Occluder, Scene, ShadowEdge};
+pub use scene::{CoverSide, GroundRing, Motion, Occluder, Scene, ShadowEdge};
 pub use sensor::ResponseCurve;
 
 /// Samples per pixel side in the re-rendered regions.
@@ -76,7 +76,33 @@ pub struct PixelRect {
     pub v1: usize,
 }
 
+/// A frame's noise-free sensor signal ([`Renderer::signal`]).
+#[derive(Debug, Clone)]
+pub struct SensorSignal {
+    rect: PixelRect,
+    signal_dn: Vec<f32>,
+}
+
+impl SensorSignal {
+    /// A frame of this signal with the sensor noise of `seed` and the camera's response curve:
+    /// what [`Renderer::render`] gives for the scene with that seed and no JPEG stage.
+    pub fn exposed(&self, seed: u64, response: ResponseCurve) -> GrayImage {
+        self.rect.exposed(&self.signal_dn, seed, response)
+    }
+}
+
 impl PixelRect {
+    /// The 8-bit patch of this rectangle's signal with the noise of `seed`.
+    fn exposed(&self, signal_dn: &[f32], seed: u64, response: ResponseCurve) -> GrayImage {
+        sensor::quantise_with_noise(
+            signal_dn,
+            (self.u1 - self.u0) as u32,
+            (self.v1 - self.v0) as u32,
+            seed,
+            response,
+        )
+    }
+
     fn intersection(&self, other: &PixelRect) -> Option<PixelRect> {
         let r = PixelRect {
             u0: self.u0.max(other.u0),
@@ -166,49 +192,65 @@ impl Renderer {
         rects: &[PixelRect],
     ) -> Result<GrayImage, RenderError> {
         let mut frame = GrayImage::new(self.width as u32, self.height as u32);
-        let chair = scene.occluder.map_or_else(
-            || self.chair.clone(),
-            |o| self.chair.with_occluder(o.fiducial, o.covered_fraction),
-        );
-        let poses = exposure_poses(scene);
-        let dynamic = self.dynamic_regions(scene, &chair, &poses);
-        let placements: Vec<ChairPlacement> = poses
-            .iter()
-            .map(|pose| ChairPlacement::new(&chair, self.centre, *pose))
-            .collect();
-        for (index, rect) in rects
-            .iter()
-            .filter_map(|r| r.clipped(self.width, self.height))
-            .enumerate()
-        {
-            let mut radiance = self.lit_background(rect, scene.shadow);
-            for region in dynamic.iter().filter_map(|d| d.intersection(&rect)) {
-                self.render_region(region, rect, scene, &chair, &placements, &mut radiance);
-            }
-            let (width, height) = (rect.u1 - rect.u0, rect.v1 - rect.v0);
-            sensor::gaussian_blur(&mut radiance, width, height, scene.defocus_sigma_px);
-            let vignetting = scene.vignetting.clamp(0.0, 1.0) as f32;
-            let exposure = scene.lux_klux.max(0.0) as f32 * sensor::EXPOSURE_DN_PER_KLUX;
-            for (value, index) in radiance.iter_mut().zip(self.frame_indices(rect)) {
-                *value *= exposure * (1.0 - vignetting * (1.0 - self.cos4[index]));
-            }
-            sensor::bloom(&mut radiance, width, height);
+        let signal = self.signal_within(scene, rects);
+        for (index, (rect, signal_dn)) in signal.iter().enumerate() {
             let seed = scene
                 .seed
                 .wrapping_add((index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let patch = sensor::quantise_with_noise(
-                &radiance,
-                width as u32,
-                height as u32,
-                seed,
-                scene.response,
-            );
+            let patch = rect.exposed(signal_dn, seed, scene.response);
             image::imageops::replace(&mut frame, &patch, rect.u0 as i64, rect.v0 as i64);
         }
         Ok(match scene.jpeg_quality {
             Some(quality) => sensor::jpeg_round_trip(&frame, quality).map_err(RenderError::Jpeg)?,
             None => frame,
         })
+    }
+
+    /// The whole frame's sensor signal before noise, gray levels, row-major: the expensive,
+    /// noise-free part of a render, so that a study of many frames of one scene (`examples/
+    /// false_accepts.rs`) draws only fresh noise per frame ([`SensorSignal::exposed`]).
+    pub fn signal(&self, scene: &Scene) -> SensorSignal {
+        let full = PixelRect {
+            u0: 0,
+            v0: 0,
+            u1: self.width,
+            v1: self.height,
+        };
+        let mut signal = self.signal_within(scene, &[full]);
+        let (rect, signal_dn) = signal.pop().unwrap_or((full, Vec::new()));
+        SensorSignal { rect, signal_dn }
+    }
+
+    /// The noise-free signal of each rectangle (clipped to the frame): light, optics, bloom.
+    fn signal_within(&self, scene: &Scene, rects: &[PixelRect]) -> Vec<(PixelRect, Vec<f32>)> {
+        let chair = scene
+            .occluder
+            .map_or_else(|| self.chair.clone(), |o| self.chair.with_occluder(&o));
+        let poses = exposure_poses(scene);
+        let dynamic = self.dynamic_regions(scene, &chair, &poses);
+        let placements: Vec<ChairPlacement> = poses
+            .iter()
+            .map(|pose| ChairPlacement::new(&chair, self.centre, *pose))
+            .collect();
+        rects
+            .iter()
+            .filter_map(|r| r.clipped(self.width, self.height))
+            .map(|rect| {
+                let mut radiance = self.lit_background(rect, scene.shadow);
+                for region in dynamic.iter().filter_map(|d| d.intersection(&rect)) {
+                    self.render_region(region, rect, scene, &chair, &placements, &mut radiance);
+                }
+                let (width, height) = (rect.u1 - rect.u0, rect.v1 - rect.v0);
+                sensor::gaussian_blur(&mut radiance, width, height, scene.defocus_sigma_px);
+                let vignetting = scene.vignetting.clamp(0.0, 1.0) as f32;
+                let exposure = scene.lux_klux.max(0.0) as f32 * sensor::EXPOSURE_DN_PER_KLUX;
+                for (value, index) in radiance.iter_mut().zip(self.frame_indices(rect)) {
+                    *value *= exposure * (1.0 - vignetting * (1.0 - self.cos4[index]));
+                }
+                sensor::bloom(&mut radiance, width, height);
+                (rect, radiance)
+            })
+            .collect()
     }
 
     /// The frame indices of `rect`'s pixels, row-major.

@@ -18,6 +18,24 @@ fn same_scene_and_seed_render_the_same_frame() {
 }
 
 #[test]
+fn a_cached_signal_exposed_with_a_seed_is_the_frame_rendered_with_that_seed() {
+    let r = renderer();
+    let scene = Scene {
+        response: ResponseCurve::Srgb,
+        ..Scene::chair_at(Pose::new(-1.7, -0.2, 0.1), 12.0, 31)
+    };
+    let signal = r.signal(&scene);
+    assert_eq!(
+        signal.exposed(31, ResponseCurve::Srgb),
+        r.render(&scene).unwrap()
+    );
+    assert_ne!(
+        signal.exposed(32, ResponseCurve::Srgb),
+        r.render(&scene).unwrap()
+    );
+}
+
+#[test]
 fn fiducial_centres_render_dark_inside_a_gray_ring() {
     let r = renderer();
     let pose = Pose::new(-1.0, 0.0, 0.0);

@@ -20,8 +20,50 @@ pub struct ShadowEdge {
 pub struct Occluder {
     /// Which fiducial (index into `fiducials_chair_m`).
     pub fiducial: usize,
-    /// Fraction of the fiducial's diameter covered, from its front edge.
+    /// Fraction of the fiducial's diameter covered, from its edge on the `from` side.
     pub covered_fraction: f64,
+    /// The side of the fiducial the cover comes from, in the chair's frame.
+    pub from: CoverSide,
+    /// Height of the cover's top above the print, metres. A thick strap (2 cm) hides more of
+    /// the print in the image than it covers, because the camera looks down at a slant; a
+    /// hand or a sticker lying flat hides what it covers.
+    pub top_above_print_m: f64,
+}
+
+/// Height of a strap's top above the print, metres.
+pub const STRAP_TOP_M: f64 = 0.02;
+/// Height of a flat cover's top (a hand, a sticker) above the print, metres.
+pub const FLAT_COVER_TOP_M: f64 = 0.003;
+
+impl Occluder {
+    /// A 2 cm strap over the fiducial's front (the side towards the van).
+    pub fn strap(fiducial: usize, covered_fraction: f64) -> Self {
+        Self {
+            fiducial,
+            covered_fraction,
+            from: CoverSide::Front,
+            top_above_print_m: STRAP_TOP_M,
+        }
+    }
+
+    /// A flat cover (a hand, a sticker) over the fiducial from `from`.
+    pub fn flat(fiducial: usize, covered_fraction: f64, from: CoverSide) -> Self {
+        Self {
+            fiducial,
+            covered_fraction,
+            from,
+            top_above_print_m: FLAT_COVER_TOP_M,
+        }
+    }
+}
+
+/// A side of a fiducial, in the chair's frame (x forward, y to the left).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, strum::EnumIter)]
+pub enum CoverSide {
+    Front,
+    Back,
+    Left,
+    Right,
 }
 
 /// A printed ring (the site's design, scaled) lying on the ground: a look-alike for the matcher.
