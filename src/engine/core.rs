@@ -144,6 +144,8 @@ pub struct Engine {
     pub(super) drift: DriftWatch,
     /// The frozen-camera watchdog.
     pub(super) frozen: super::frozen::FrozenWatch,
+    /// The motion-consistency watchdog (a still pose while the chair is driven).
+    pub(super) motion: super::motion_watch::MotionWatch,
     /// The vision's chair x on the last step that had an estimate, metres (the lock check).
     pub(super) previous_x_m: Option<f64>,
     /// Whether this period's estimate shows the chair held at the dock (at rest within a
@@ -190,6 +192,7 @@ impl Engine {
             views_sequence: 0,
             calibration_id: calib.camera.id(),
             frozen: Default::default(),
+            motion: Default::default(),
             previous_x_m: None,
             held_at_dock: false,
             offered_calibration: Arc::new(LatestSlot::new()),

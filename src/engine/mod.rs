@@ -9,6 +9,7 @@ mod frozen;
 pub mod interlocks;
 pub mod links;
 pub mod messages;
+mod motion_watch;
 pub mod reasons;
 pub mod retries;
 mod status;

@@ -77,6 +77,12 @@ pub enum StopReason {
     /// covered so that every pixel clips) while the chair drove itself.
     #[error("Camera picture not changing (frozen or covered): chair stopped")]
     FrozenFrame,
+    /// While the chair drove itself, the vision saw it move far less than it was commanded to
+    /// (a pose that is not the chair's, or a chair that does not move): `engine::motion_watch`.
+    #[error(
+        "The camera does not see the chair move as driven ({seen_m:.2} m of {commanded_m:.2} m over the last second): chair stopped. Check that the chair is the one at the handoff and free to move"
+    )]
+    NoMotionSeen { commanded_m: f64, seen_m: f64 },
     /// The frame does not fit the calibration (size).
     #[error("Camera image unusable ({detail}): chair stopped")]
     ImageUnusable { detail: String },
@@ -124,6 +130,7 @@ impl Reason for StopReason {
             Self::CameraFailed(_) => "camera_failed",
             Self::StaleFrame { .. } => "stale_frame",
             Self::FrozenFrame => "frozen_frame",
+            Self::NoMotionSeen { .. } => "vision_sees_no_motion",
             Self::ImageUnusable { .. } => "image_unusable",
             Self::Overrun { .. } => "overrun",
             Self::ChairLinkSilent { .. } => "chair_link_silent",

@@ -225,6 +225,13 @@ impl Engine {
             self.stop_now(Some(why));
             return Command::STOP;
         }
+        if let Some(found) = self.watch_motion(estimate) {
+            self.stop_now(Some(StopReason::NoMotionSeen {
+                commanded_m: found.commanded_m,
+                seen_m: found.seen_m,
+            }));
+            return Command::STOP;
+        }
         self.held_at_dock = seen_held_at_dock(self.previous_x_m, estimate);
         self.previous_x_m = estimate.map(|pose| pose.x_m);
         if self.mode == DriveMode::Dock
@@ -243,7 +250,38 @@ impl Engine {
             DriveMode::Manual => self.teleop,
             DriveMode::Dock | DriveMode::Undock => self.autonomous(estimate),
         };
-        command.limited(&self.config.supervisor.limits)
+        let command = command.limited(&self.config.supervisor.limits);
+        if self.drives_itself() {
+            self.motion.sent(self.outside.clock.now_s(), command);
+        }
+        command
+    }
+
+    /// Whether the chair is meant to be moving by itself now: docking or undocking, in a state
+    /// that drives it (not localising, which holds it, nor docked, which pushes it into the end
+    /// stop until the lock reports).
+    fn drives_itself(&self) -> bool {
+        matches!(self.mode, DriveMode::Dock | DriveMode::Undock)
+            && matches!(
+                self.supervisor.state(),
+                DockingState::PathFollowing
+                    | DockingState::Recovery(_)
+                    | DockingState::BackingOff
+                    | DockingState::Undocking
+            )
+    }
+
+    /// The motion-consistency watchdog's finding on this period's estimate, while the chair
+    /// drives itself (`engine::motion_watch`).
+    fn watch_motion(
+        &mut self,
+        estimate: Option<Pose>,
+    ) -> Option<super::motion_watch::NoMotionSeen> {
+        if !self.drives_itself() {
+            self.motion.reset();
+            return None;
+        }
+        self.motion.seen(self.outside.clock.now_s(), estimate)
     }
 
     /// Docking or undocking: the supervisor's command, with the retries around it.
