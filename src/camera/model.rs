@@ -103,6 +103,8 @@ impl CameraModel {
     }
 
     /// Projects a world point to pixel coordinates (eqs. 2-6); `None` behind the camera.
+    /// (Inlined: the warp tables call it for every virtual pixel.)
+    #[inline]
     pub fn project(&self, point_in_world: Vector3<f64>) -> Option<[f64; 2]> {
         let point_in_camera = self.camera_from_world * point_in_world + self.translation;
         if point_in_camera.z <= f64::EPSILON {
