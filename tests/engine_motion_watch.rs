@@ -23,18 +23,10 @@ const OUT_OF_VIEW: Pose = Pose {
 /// there: with no chair in view, the localiser cannot tell them from one (a single view cannot
 /// tell a print on the ground from one at armrest height) and reports the handoff pose.
 fn painted_decoy_site() -> Calibration {
-    let mut calib = Calibration::nominal().unwrap();
-    let decoys = [[-2.6, 0.508], [-2.6, -0.508], [-3.3, 0.508], [-3.3, -0.508]];
-    let painted = calib
-        .site
-        .landmarks
-        .iter_mut()
-        .filter(|landmark| landmark.painted_side_m.is_some());
-    for (landmark, [x_m, y_m]) in painted.zip(decoys) {
-        landmark.world_m = [x_m, y_m, 0.0];
-        landmark.painted_side_m = Some(0.07);
-    }
-    calib
+    common::with_painted_marks(
+        [[-2.6, 0.508], [-2.6, -0.508], [-3.3, 0.508], [-3.3, -0.508]],
+        0.07,
+    )
 }
 
 #[test]

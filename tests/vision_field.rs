@@ -147,17 +147,8 @@ fn a_ring_look_alike_on_the_ground_is_not_chosen() {
 /// turn off in 15 of 18 empty frames.
 #[test]
 fn painted_marks_one_behind_the_other_are_never_a_chair() {
-    let mut calib = atrs::calib::Calibration::nominal().unwrap();
-    let rows = [[-1.4, 1.0], [-1.4, -1.0], [-2.4, 1.0], [-2.4, -1.0]];
-    let painted = calib
-        .site
-        .landmarks
-        .iter_mut()
-        .filter(|landmark| landmark.painted_side_m.is_some());
-    for (landmark, [x_m, y_m]) in painted.zip(rows) {
-        landmark.world_m = [x_m, y_m, 0.0];
-        landmark.painted_side_m = Some(0.07);
-    }
+    let calib =
+        common::with_painted_marks([[-1.4, 1.0], [-1.4, -1.0], [-2.4, 1.0], [-2.4, -1.0]], 0.07);
     let renderer = atrs::sim::render::Renderer::new(&calib);
     let mut vision = atrs::vision::Vision::new(&calib);
     let mut turned = 0;

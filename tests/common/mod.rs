@@ -55,6 +55,22 @@ pub fn assert_not_wrong(outcome: &Outcome, truth: Pose, what: &str) -> bool {
     }
 }
 
+/// The nominal calibration with its four painted ground squares moved to `centres_m` (x, y on
+/// the ground) and made `side_m` a side: look-alikes placed where a test wants them.
+pub fn with_painted_marks(centres_m: [[f64; 2]; 4], side_m: f64) -> Calibration {
+    let mut calib = Calibration::nominal().expect("nominal calibration");
+    let painted = calib
+        .site
+        .landmarks
+        .iter_mut()
+        .filter(|landmark| landmark.painted_side_m.is_some());
+    for (landmark, [x_m, y_m]) in painted.zip(centres_m) {
+        landmark.world_m = [x_m, y_m, 0.0];
+        landmark.painted_side_m = Some(side_m);
+    }
+    calib
+}
+
 pub fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
     values[values.len() / 2]
