@@ -148,3 +148,35 @@ fn a_chair_read_at_the_dock_a_hair_short_of_the_end_stop_still_docks_locked() {
     assert_eq!(record["trial"], 9723);
     assert_eq!(record["verdict"], "docked_before_fault", "{record}");
 }
+
+/// A camera knocked since it was calibrated: the drift check on the first frame refuses the
+/// docking (`calibration_drift`), and the campaign says so rather than "timeout".
+#[test]
+fn a_docking_refused_for_a_knocked_camera_is_reported_refused_with_its_code() {
+    let dir = scratch("knocked");
+    let campaign = dir.join("knocked.json");
+    std::fs::write(
+        &campaign,
+        r#"{"name": "knocked", "trials_per_condition": 2, "camera_bumps_deg": [[0.5, 0.5]]}"#,
+    )
+    .unwrap();
+    let calib = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
+    let output = atrs(&[
+        "campaign",
+        "run",
+        text(&campaign),
+        "--calib",
+        text(&calib),
+        "--shard",
+        "0/1",
+        "--out",
+        text(&dir),
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let shard = dir.join("knocked-shard-0-of-1.json");
+    let shard: Value = serde_json::from_str(&std::fs::read_to_string(shard).unwrap()).unwrap();
+    for record in shard["records"].as_array().unwrap() {
+        assert_eq!(record["verdict"], "refused", "{record}");
+        assert_eq!(record["code"], "calibration_drift", "{record}");
+    }
+}

@@ -309,15 +309,17 @@ fn drive_docking(mut engine: Engine, period_s: f64, lux_klux: f64, start: Pose) 
             run.wrong_pose_moves += usize::from(off && telemetry.command != Command::STOP);
         }
         if telemetry.mode == DriveMode::Stopped {
-            run.outcome = match telemetry.safe_stop {
-                Some(why) => DockingOutcome::Failed(Failure::Stopped(why)),
-                None if telemetry.docking == DockingState::Docked
-                    && telemetry.lift.lock_engaged =>
+            run.outcome = match (telemetry.safe_stop, telemetry.refusal) {
+                (Some(why), _) => DockingOutcome::Failed(Failure::Stopped(why)),
+                (None, _)
+                    if telemetry.docking == DockingState::Docked && telemetry.lift.lock_engaged =>
                 {
                     run.falsely_docked = engine.true_lock_engaged() == Some(false);
                     DockingOutcome::Docked
                 }
-                None => DockingOutcome::Failed(Failure::Timeout),
+                // Refused once under way: the drift check on the first frame after Dock.
+                (None, Some(refusal)) => DockingOutcome::Failed(Failure::Refused(refusal)),
+                (None, None) => DockingOutcome::Failed(Failure::Timeout),
             };
             break;
         }
