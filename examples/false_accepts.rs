@@ -10,7 +10,12 @@
 //! `cargo run --release --example false_accepts -- FRAMES_PER_CONDITION [THREADS] [FIRST_SEED]`
 //! (runs with different `FIRST_SEED`s, e.g. 1, 1001, 2001, draw different noise and add up).
 // A measurement tool: it prints its table and stops on a broken set-up.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::print_stdout,
+    clippy::print_stderr
+)]
 
 use atrs::calib::Calibration;
 use atrs::geometry::{Pose, wrap_angle};
@@ -19,6 +24,7 @@ use atrs::vision::search::{MatchViews, ViewConfig};
 use atrs::vision::{DetectConfig, TrackConfig, Tracker, Vision};
 use rayon::prelude::*;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A pose further than this from the truth is wrong (tests/common's bounds).
 const WRONG_POSE_M: f64 = 0.03;
@@ -113,21 +119,28 @@ fn main() {
         .enumerate()
         .flat_map(|(c, _)| (0..frames.div_ceil(chunk)).map(move |j| (c, j as u64)))
         .collect();
+    let (finished, wrong_so_far) = (AtomicUsize::new(0), AtomicUsize::new(0));
     let results: Vec<(usize, Count)> = jobs
         .par_iter()
         .map(|(c, j)| {
             let (chair, lux, response) = conditions[*c];
-            (
-                *c,
-                run(
-                    &site,
-                    chair,
-                    lux,
-                    response,
-                    chunk,
-                    first_seed + *c as u64 * 1_000_000 + j,
-                ),
-            )
+            let count = run(
+                &site,
+                chair,
+                lux,
+                response,
+                chunk,
+                first_seed + *c as u64 * 1_000_000 + j,
+            );
+            // Progress, and what a run cut short has already shown.
+            let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
+            let wrong = wrong_so_far.fetch_add(count.wrong, Ordering::Relaxed) + count.wrong;
+            eprintln!(
+                "{done}/{} jobs, {} frames, {wrong} wrong so far",
+                jobs.len(),
+                done * chunk
+            );
+            (*c, count)
         })
         .collect();
     println!("| scene | lux (kLux) | response | frames | accepted | wrong | wrong and confirmed |");
