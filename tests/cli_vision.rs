@@ -163,3 +163,30 @@ fn help_lists_the_commands() {
         assert!(help.contains(command), "{command} missing from the help");
     }
 }
+
+#[test]
+fn a_cover_is_rendered_from_the_side_asked_and_a_side_without_a_cover_is_refused() {
+    let dir = scratch_dir("covers");
+    let frame = |name: &str, extra: &[&str]| {
+        let out = dir.join(name);
+        render(Path::new("calib"), &out, extra);
+        image::open(&out).unwrap().to_luma8()
+    };
+    let plain = frame("plain.png", &[]);
+    let cover = ["--occlude", "0.5", "--occlude-flat", "--occlude-from"];
+    let left = frame("left.png", &[&cover[..], &["left"]].concat());
+    let right = frame("right.png", &[&cover[..], &["right"]].concat());
+    let strap = frame("strap.png", &["--occlude", "0.5"]);
+    assert_ne!(plain, left);
+    assert_ne!(left, right);
+    assert_ne!(left, strap);
+    let output = atrs(&[
+        "render",
+        "--occlude-from",
+        "left",
+        "--out",
+        dir.join("refused.png").to_str().unwrap(),
+    ]);
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--occlude"));
+}
