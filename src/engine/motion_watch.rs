@@ -11,9 +11,10 @@
 //! (`|delta p| + ARM_M |delta theta|`); less than [`MIN_SEEN_FRACTION`] of it, once at least
 //! [`MIN_COMMANDED_TRAVEL_M`] was commanded, stops the chair (`vision_sees_no_motion`).
 //!
-//! Half a second is long against the chair's response (it reaches a commanded speed within
-//! ~0.3 s) and the tracker's latency (one period), and the fraction is low, so a chair that
-//! obeys is never stopped (measured on every docking of the tests and studies).
+//! Half a second is several periods of the chair link's latency and the tracker's (one period
+//! each), and the fraction is low, so a chair that obeys is not stopped (measured: no such stop
+//! in the test suite, in 100 simulated dockings, in 1,000 faulted ones and in 3,200 over light,
+//! noise and gains; README).
 
 use crate::control::kinematics::Command;
 use crate::geometry::{Pose, wrap_angle};

@@ -80,7 +80,7 @@ pub enum StopReason {
     /// While the chair drove itself, the vision saw it move far less than it was commanded to
     /// (a pose that is not the chair's, or a chair that does not move): `engine::motion_watch`.
     #[error(
-        "The camera does not see the chair move as driven ({seen_m:.2} m of {commanded_m:.2} m over the last second): chair stopped. Check that the chair is the one at the handoff and free to move"
+        "The camera does not see the chair move as driven ({seen_m:.2} m seen of {commanded_m:.2} m commanded): chair stopped. Check that the chair is the one at the handoff and free to move"
     )]
     NoMotionSeen { commanded_m: f64, seen_m: f64 },
     /// The frame does not fit the calibration (size).
