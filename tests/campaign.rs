@@ -122,6 +122,27 @@ fn a_campaign_report_with_a_shard_missing_names_it_and_a_bad_file_names_the_fiel
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// Runs shard `index`/`count` of `campaign` (named `name`) on the nominal calibration into
+/// `dir`, and returns the shard document it wrote.
+fn run_one_shard(campaign: &Path, name: &str, index: usize, count: usize, dir: &Path) -> Value {
+    let calib = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
+    let shard = format!("{index}/{count}");
+    let output = atrs(&[
+        "campaign",
+        "run",
+        text(campaign),
+        "--calib",
+        text(&calib),
+        "--shard",
+        &shard,
+        "--out",
+        text(dir),
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let path = dir.join(format!("{name}-shard-{index}-of-{count}.json"));
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
 /// The one docking of the 10,000-docking fault campaign that once ended falsely docked: the
 /// vision read the chair at x >= 0 0.14 mm short of the end stop, the chair was stopped there,
 /// never touched the stop (so the lock never engaged), and the lock sensor lied in the wait.
@@ -129,21 +150,7 @@ fn a_campaign_report_with_a_shard_missing_names_it_and_a_bad_file_names_the_fiel
 fn a_chair_read_at_the_dock_a_hair_short_of_the_end_stop_still_docks_locked() {
     let dir = scratch("hair-short");
     let campaign = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/campaigns/faults-10k.json");
-    let calib = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
-    let output = atrs(&[
-        "campaign",
-        "run",
-        text(&campaign),
-        "--calib",
-        text(&calib),
-        "--shard",
-        "9723/10000",
-        "--out",
-        text(&dir),
-    ]);
-    assert!(output.status.success(), "{output:?}");
-    let shard = dir.join("faults-10k-shard-9723-of-10000.json");
-    let shard: Value = serde_json::from_str(&std::fs::read_to_string(shard).unwrap()).unwrap();
+    let shard = run_one_shard(&campaign, "faults-10k", 9723, 10_000, &dir);
     let record = &shard["records"][0];
     assert_eq!(record["trial"], 9723);
     assert_eq!(record["verdict"], "docked_before_fault", "{record}");
@@ -160,21 +167,7 @@ fn a_docking_refused_for_a_knocked_camera_is_reported_refused_with_its_code() {
         r#"{"name": "knocked", "trials_per_condition": 2, "camera_bumps_deg": [[0.5, 0.5]]}"#,
     )
     .unwrap();
-    let calib = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
-    let output = atrs(&[
-        "campaign",
-        "run",
-        text(&campaign),
-        "--calib",
-        text(&calib),
-        "--shard",
-        "0/1",
-        "--out",
-        text(&dir),
-    ]);
-    assert!(output.status.success(), "{output:?}");
-    let shard = dir.join("knocked-shard-0-of-1.json");
-    let shard: Value = serde_json::from_str(&std::fs::read_to_string(shard).unwrap()).unwrap();
+    let shard = run_one_shard(&campaign, "knocked", 0, 1, &dir);
     for record in shard["records"].as_array().unwrap() {
         assert_eq!(record["verdict"], "refused", "{record}");
         assert_eq!(record["code"], "calibration_drift", "{record}");
