@@ -7,6 +7,7 @@ pub mod calibrate;
 pub mod camera;
 pub mod cli;
 pub mod control;
+pub mod diagnose;
 pub mod drift;
 pub mod engine;
 pub mod geometry;

@@ -31,6 +31,8 @@ pub const BENCH_FRAMES: RangeInclusive<u64> = 1..=1000;
 pub const BENCH_REPEATS: RangeInclusive<u64> = 1..=100;
 /// A fraction, such as vignetting strength or the share of a ring covered.
 pub const FRACTION: RangeInclusive<f64> = 0.0..=1.0;
+/// Exposure relative to the camera's nominal one.
+pub const EXPOSURE_SCALE: RangeInclusive<f64> = 0.01..=100.0;
 /// Defocus blur sigma, pixels.
 pub const DEFOCUS_SIGMA_PX: RangeInclusive<f64> = 0.0..=20.0;
 /// A response curve's gamma exponent (0.4 lifts the dark tones strongly, 1 is linear).
@@ -110,6 +112,11 @@ pub fn site_coordinate_m(text: &str) -> Result<f64, String> {
 /// `--vignetting`, `--occlude`: a fraction.
 pub fn fraction(text: &str) -> Result<f64, String> {
     number_in(text, FRACTION)
+}
+
+/// `atrs render --exposure`.
+pub fn exposure_scale(text: &str) -> Result<f64, String> {
+    number_in(text, EXPOSURE_SCALE)
 }
 
 /// `--seconds` of the emulators.

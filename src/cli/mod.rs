@@ -10,6 +10,7 @@ mod bounds;
 mod calibrate;
 mod cameras;
 mod campaign;
+mod diagnose;
 mod drift;
 mod emulate;
 mod merge;
@@ -49,6 +50,8 @@ enum Command {
     Locate(vision_cmds::LocateArgs),
     /// Track a 15 Hz sequence of frames (PNG files of a folder, by name): one JSON line per frame.
     Track(vision_cmds::TrackArgs),
+    /// Why frames failed: `locate` / `track` with the cause, a hint and the measurements.
+    Diagnose(diagnose::DiagnoseArgs),
     /// Render one camera frame of the simulated site.
     Render(render::RenderArgs),
     /// Time localisation and tracking on rendered frames.
@@ -138,6 +141,7 @@ pub fn run() -> ExitCode {
         Some(Command::App(args)) => run_app(&args),
         Some(Command::Locate(args)) => vision_cmds::locate(&args),
         Some(Command::Track(args)) => vision_cmds::track(&args),
+        Some(Command::Diagnose(args)) => diagnose::run(&args),
         Some(Command::Render(args)) => render::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::Montecarlo(args)) => montecarlo::run(&args),

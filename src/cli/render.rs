@@ -47,6 +47,14 @@ pub struct RenderArgs {
     /// Vignetting strength, 0-1.
     #[arg(long, default_value_t = 0.0, value_parser = bounds::fraction)]
     vignetting: f64,
+    /// Veiling glare, 0-1: the share of the light that is a uniform veil (haze, fog, a dirty
+    /// window), which flattens the print's contrast.
+    #[arg(long, default_value_t = 0.0, value_parser = bounds::fraction)]
+    haze: f64,
+    /// Exposure relative to the camera's nominal one (0.01 to 100): over 1 brightens the frame
+    /// and clips the whites sooner.
+    #[arg(long, default_value_t = 1.0, value_parser = bounds::exposure_scale)]
+    exposure: f64,
     /// Cover this fraction (0-1) of the left fiducial's diameter with a 2 cm strap (or, with
     /// --occlude-flat, a flat cover such as a hand).
     #[arg(long, value_parser = bounds::fraction)]
@@ -97,6 +105,8 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
         response: args.response,
         jpeg_quality: args.jpeg,
         vignetting: args.vignetting,
+        haze: args.haze,
+        exposure_scale: args.exposure,
         occluder: args.occlude.map(|covered_fraction| {
             if args.occlude_flat {
                 Occluder::flat(0, covered_fraction, args.occlude_from)

@@ -2,7 +2,7 @@
 //! the handoff site (or a prior), the best candidate of each subregion, pair validation, lowest
 //! summed NID, up to two window expansions, then not-found with a reason.
 
-pub use super::not_found::{Gate, NotFound, Rejected};
+pub use super::not_found::{Gate, NotFound, Rejected, Strongest};
 use super::search::{CoarsePeak, CoarseScan, Match, MatchViews, SearchScratch, WorldRect};
 use crate::calib::SiteCalib;
 use crate::geometry::{Pose, pose_from_point_pair, wrap_angle};
@@ -302,8 +302,9 @@ impl Localiser {
                 }
             }
         }
-        let (_, a, b) = best.ok_or(NotFound::NoValidPair {
+        let (_, a, b) = best.ok_or_else(|| NotFound::NoValidPair {
             candidates: accepted.len(),
+            strongest: strongest(&accepted),
             closest_spacing_error_m,
             unlike_pairs,
             turned_pairs,
@@ -323,6 +324,7 @@ impl Localiser {
         let matched = &candidate.matched;
         let rejected = |gate: Gate, threshold: f64, margin: Option<f64>| Rejected {
             zncc: matched.zncc,
+            contrast_dn: matched.contrast_dn,
             modulation: matched.modulation,
             contrast_ratio: matched.contrast_ratio,
             margin,
@@ -473,4 +475,17 @@ fn merge_candidate(candidates: &mut Vec<Candidate>, candidate: Candidate, radius
 
 pub(crate) fn distance_m(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// The highest-scoring of the candidates that passed the gates (the diagnosis's numbers).
+fn strongest(accepted: &[Candidate]) -> Strongest {
+    accepted
+        .iter()
+        .max_by(|a, b| a.matched.zncc.total_cmp(&b.matched.zncc))
+        .map(|c| Strongest {
+            zncc: c.matched.zncc,
+            margin: c.margin,
+            contrast_dn: c.matched.contrast_dn,
+        })
+        .unwrap_or_default()
 }

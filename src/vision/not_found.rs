@@ -32,6 +32,8 @@ impl fmt::Display for Gate {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Rejected {
     pub zncc: f64,
+    /// The matched block's standard deviation, gray levels.
+    pub contrast_dn: f64,
     pub modulation: f64,
     /// Its contrast over the window's typical block contrast.
     pub contrast_ratio: f64,
@@ -54,6 +56,15 @@ impl Rejected {
     }
 }
 
+/// The best candidate that passed every per-candidate gate (when no pair was found).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Strongest {
+    pub zncc: f64,
+    pub margin: f64,
+    /// The matched block's standard deviation, gray levels.
+    pub contrast_dn: f64,
+}
+
 /// Why no chair was reported.
 #[derive(Debug, Clone, PartialEq, strum::EnumIter)]
 pub enum NotFound {
@@ -69,6 +80,8 @@ pub enum NotFound {
     /// (look-alikes one behind the other).
     NoValidPair {
         candidates: usize,
+        /// The highest-scoring candidate that passed the gates.
+        strongest: Strongest,
         closest_spacing_error_m: Option<f64>,
         unlike_pairs: usize,
         turned_pairs: usize,
@@ -120,6 +133,7 @@ impl fmt::Display for NotFound {
                 unlike_pairs,
                 turned_pairs,
                 expansions,
+                ..
             } => {
                 write!(f, "{candidates} fiducial candidates but no valid pair")?;
                 if let Some(error_m) = closest_spacing_error_m {
@@ -177,6 +191,7 @@ mod tests {
         let reason = NotFound::NoCandidate {
             best: Some(Rejected {
                 zncc: 0.81,
+                contrast_dn: 12.0,
                 modulation: 0.4,
                 contrast_ratio: 1.2,
                 margin: None,
@@ -208,6 +223,7 @@ mod tests {
     fn an_unpaired_candidate_set_gives_the_closest_spacing_error() {
         let reason = NotFound::NoValidPair {
             candidates: 3,
+            strongest: Strongest::default(),
             closest_spacing_error_m: Some(0.052),
             unlike_pairs: 1,
             turned_pairs: 2,

@@ -37,6 +37,9 @@ const OUTLINE_SAMPLES: usize = 16;
 const WINDOW_MARGIN_PX: f64 = 2.0;
 /// Albedo of the sky, seen above the horizon.
 const SKY_ALBEDO: f32 = 1.0;
+/// The veil's radiance, as an albedo under the site's light ([`Scene::haze`]): bright, as
+/// scattered daylight is.
+const VEIL_ALBEDO: f32 = 0.9;
 
 /// Errors of the renderer.
 #[derive(Debug, thiserror::Error)]
@@ -241,9 +244,11 @@ impl Renderer {
                     self.render_region(region, rect, scene, &chair, &placements, &mut radiance);
                 }
                 let (width, height) = (rect.u1 - rect.u0, rect.v1 - rect.v0);
+                veil(&mut radiance, scene.haze);
                 sensor::gaussian_blur(&mut radiance, width, height, scene.defocus_sigma_px);
                 let vignetting = scene.vignetting.clamp(0.0, 1.0) as f32;
-                let exposure = scene.lux_klux.max(0.0) as f32 * sensor::EXPOSURE_DN_PER_KLUX;
+                let exposure = (scene.lux_klux * scene.exposure_scale).max(0.0) as f32
+                    * sensor::EXPOSURE_DN_PER_KLUX;
                 for (value, index) in radiance.iter_mut().zip(self.frame_indices(rect)) {
                     *value *= exposure * (1.0 - vignetting * (1.0 - self.cos4[index]));
                 }
@@ -423,6 +428,16 @@ fn ground_hit(centre: Vector3<f64>, ray: &Vector3<f64>) -> Option<[f64; 2]> {
         let t = -centre.z / ray.z;
         [centre.x + ray.x * t, centre.y + ray.y * t]
     })
+}
+
+/// Mixes the veil into the radiance ([`Scene::haze`]).
+fn veil(radiance: &mut [f32], haze: f64) {
+    let haze = haze.clamp(0.0, 1.0) as f32;
+    if haze > 0.0 {
+        for value in radiance {
+            *value = (1.0 - haze) * *value + haze * VEIL_ALBEDO;
+        }
+    }
 }
 
 #[cfg(test)]

@@ -100,6 +100,13 @@ pub struct Scene {
     pub jpeg_quality: Option<u8>,
     /// Vignetting strength in [0, 1]: the corner gain is `1 - s (1 - cos^4 a)`.
     pub vignetting: f64,
+    /// Veiling glare in [0, 1] (haze, fog, a dirty or sunlit window in front of the lens): the
+    /// share of each pixel's light that is a uniform veil instead of the scene, `(1 - h) L + h
+    /// L_veil`. It lifts the blacks and flattens the print's contrast.
+    pub haze: f64,
+    /// Exposure relative to the camera's fixed nominal one (1): the collected light, so the
+    /// signal and its shot noise, scale with it (an auto-exposure's choice, or a wrong setting).
+    pub exposure_scale: f64,
     pub occluder: Option<Occluder>,
     pub ground_rings: Vec<GroundRing>,
 }
@@ -117,6 +124,8 @@ impl Scene {
             response: ResponseCurve::Linear,
             jpeg_quality: None,
             vignetting: 0.0,
+            haze: 0.0,
+            exposure_scale: 1.0,
             occluder: None,
             ground_rings: Vec::new(),
         }

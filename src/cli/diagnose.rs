@@ -1,0 +1,76 @@
+//! `atrs diagnose` (CONTRACT.md): the fields of `locate` / `track` for each frame, plus the
+//! cause of a failure, its hint and the measurements behind it.
+
+use super::CalibArg;
+use super::output::{FrameLine, emit, file_name};
+use super::vision_cmds::{png_frames, read_frame};
+use crate::diagnose::{Diagnoser, Diagnosis};
+use crate::vision::{TrackConfig, Tracker, Vision};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Debug, clap::Args)]
+pub struct DiagnoseArgs {
+    #[command(flatten)]
+    calib: CalibArg,
+    /// Images (each a still, localised afresh) or folders of PNG frames (each a 15 Hz sequence
+    /// in file-name order, as `atrs track`).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+}
+
+/// One JSON line: `locate`'s fields, then the diagnosis's.
+#[derive(Debug, Serialize)]
+struct DiagnoseLine<'a> {
+    #[serde(flatten)]
+    frame: FrameLine<'a>,
+    #[serde(flatten)]
+    diagnosis: &'a Diagnosis,
+}
+
+pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
+    let calib = args.calib.load()?;
+    let tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
+    let mut diagnoser = Diagnoser::new(tracker, &calib);
+    let size = (calib.camera.image_width, calib.camera.image_height);
+    let mut unreadable = 0;
+    for input in &args.inputs {
+        diagnoser.reset();
+        let frames = match input.is_dir() {
+            true => png_frames(input)?,
+            false => vec![input.clone()],
+        };
+        for path in &frames {
+            match read_frame(path, size.0, size.1) {
+                Ok(frame) => diagnose_one(&mut diagnoser, path, &frame)?,
+                Err(error) => {
+                    eprintln!("atrs: {error:#}");
+                    unreadable += 1;
+                    diagnoser.tracker_mut().forget_motion();
+                }
+            }
+        }
+    }
+    Ok(if unreadable == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+fn diagnose_one(
+    diagnoser: &mut Diagnoser,
+    path: &Path,
+    frame: &image::GrayImage,
+) -> anyhow::Result<()> {
+    let start = Instant::now();
+    let (report, diagnosis) = diagnoser.step(frame)?;
+    let ms = start.elapsed().as_secs_f64() * 1e3;
+    let name = file_name(path);
+    emit(&DiagnoseLine {
+        frame: FrameLine::new(&name, &report.outcome, Some(report.mode), ms),
+        diagnosis: &diagnosis,
+    })
+}

@@ -1,0 +1,213 @@
+//! Field diagnosis of failed frames (CONTRACT `atrs diagnose`): per frame, what the picture
+//! looks like where the vision searched ([`metrics`]), what the vision made of it, and the
+//! cause that explains a failure best, with a hint in plain words ([`cause`]).
+//!
+//! [`Diagnoser`] is a plain struct over a [`Tracker`] and, when the calibration has one, the
+//! drift check's reference: `step` takes a frame and gives the tracker's report with its
+//! diagnosis. The CLI, the engine's recordings and the diagnosis screen share it.
+
+pub mod cause;
+pub mod metrics;
+
+use crate::calib::Calibration;
+use crate::drift::{DriftCheck, DriftVerdict};
+use crate::vision::search::WorldRect;
+use crate::vision::{FrameReport, NotFound, SearchPrior, Tracker, VisionError};
+pub use cause::{Cause, DriftSay, VisionVerdict};
+use image::GrayImage;
+pub use metrics::{PictureMetrics, Region};
+use serde::Serialize;
+
+/// The numbers of a diagnosis (CONTRACT `metrics`; fields not measured are `null`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DiagnosisMetrics {
+    pub mean_dn: f64,
+    pub saturated_fraction: f64,
+    /// The matched block's standard deviation at the best fiducial candidate, gray levels.
+    pub fiducial_contrast_dn: Option<f64>,
+    /// The best fiducial candidate's fine ZNCC.
+    pub best_zncc: Option<f64>,
+    /// The strongest rival peak about it (`best_zncc - margin`).
+    pub second_zncc: Option<f64>,
+    pub margin: Option<f64>,
+    pub sharpness: Option<f64>,
+    pub spread_dn: f64,
+    pub bright_dn: f64,
+    pub noise_dn: f64,
+    /// The drift check's displacement of the fixed parts, when the calibration has a reference.
+    pub drift_px: Option<f64>,
+    /// Exposure time and analogue gain, when the source knows them (recordings, V4L2).
+    pub exposure_s: Option<f64>,
+    pub gain: Option<f64>,
+    /// The pixel region measured (the search window's view).
+    pub region: Region,
+}
+
+/// One frame's diagnosis.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Diagnosis {
+    pub cause: Cause,
+    pub hint: String,
+    pub metrics: DiagnosisMetrics,
+}
+
+/// The vision's candidate numbers behind an outcome.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct CandidateNumbers {
+    zncc: Option<f64>,
+    margin: Option<f64>,
+    contrast_dn: Option<f64>,
+}
+
+/// Diagnoses a sequence frame by frame (a still is a sequence of one).
+pub struct Diagnoser {
+    tracker: Tracker,
+    drift: Option<DriftCheck>,
+    calibration_id: u32,
+    fiducial_height_m: f64,
+}
+
+impl Diagnoser {
+    /// A diagnoser of frames taken with `calib`; its drift reference, when it has one, enables
+    /// the `calibration_drift` cause.
+    pub fn new(tracker: Tracker, calib: &Calibration) -> Self {
+        Self {
+            tracker,
+            drift: calib
+                .drift_reference
+                .as_deref()
+                .map(|r| DriftCheck::new(calib, r)),
+            calibration_id: calib.camera.id(),
+            fiducial_height_m: calib.site.fiducial_height_m,
+        }
+    }
+
+    /// Forgets the sequence: the next frame is localised afresh (a new still, a gap).
+    pub fn reset(&mut self) {
+        self.tracker.reset();
+    }
+
+    pub fn tracker_mut(&mut self) -> &mut Tracker {
+        &mut self.tracker
+    }
+
+    /// Runs the tracker on `frame` and diagnoses its outcome.
+    pub fn step(&mut self, frame: &GrayImage) -> Result<(FrameReport, Diagnosis), VisionError> {
+        let window = self.window();
+        let report = self.tracker.step(frame)?;
+        let diagnosis = self.diagnose(frame, &report, &window);
+        Ok((report, diagnosis))
+    }
+
+    /// The window the next step searches first: the tracker's windows, or the handoff's.
+    fn window(&self) -> WorldRect {
+        match self.tracker.next_search_windows() {
+            Some([a, b]) => WorldRect {
+                min_xy_m: [0, 1].map(|i| a.min_xy_m[i].min(b.min_xy_m[i])),
+                max_xy_m: [0, 1].map(|i| a.max_xy_m[i].max(b.max_xy_m[i])),
+            },
+            None => self.tracker.vision().search_window(SearchPrior::Handoff),
+        }
+    }
+
+    fn diagnose(&self, frame: &GrayImage, report: &FrameReport, window: &WorldRect) -> Diagnosis {
+        let camera = &self.tracker.vision().views().camera;
+        let region = Region::seeing(camera, window, self.fiducial_height_m)
+            .unwrap_or_else(|| Region::whole(frame));
+        let picture = metrics::measure(frame, region);
+        let numbers = candidate_numbers(&report.outcome);
+        let drift = match (&self.drift, report.outcome.is_ok()) {
+            (Some(check), false) => drift_say(check, frame, self.calibration_id),
+            _ => (DriftSay::CannotTell, None),
+        };
+        let verdict = vision_verdict(&report.outcome, numbers);
+        let cause = cause::decide(&picture, &verdict, drift.0);
+        Diagnosis {
+            cause,
+            hint: cause::hint(cause, &picture, drift.0),
+            metrics: DiagnosisMetrics {
+                mean_dn: picture.mean_dn,
+                saturated_fraction: picture.saturated_fraction,
+                fiducial_contrast_dn: numbers.contrast_dn,
+                best_zncc: numbers.zncc,
+                second_zncc: numbers.zncc.zip(numbers.margin).map(|(z, m)| z - m),
+                margin: numbers.margin,
+                sharpness: picture.sharpness,
+                spread_dn: picture.spread_dn,
+                bright_dn: picture.bright_dn,
+                noise_dn: picture.noise_dn,
+                drift_px: drift.1,
+                exposure_s: None,
+                gain: None,
+                region,
+            },
+        }
+    }
+}
+
+fn drift_say(
+    check: &DriftCheck,
+    frame: &GrayImage,
+    calibration_id: u32,
+) -> (DriftSay, Option<f64>) {
+    let Ok(report) = check.check(frame, calibration_id) else {
+        return (DriftSay::CannotTell, None);
+    };
+    let say = match (report.verdict, report.drift_px) {
+        (DriftVerdict::Drifted, Some(drift_px)) => DriftSay::Moved { drift_px },
+        (DriftVerdict::Steady, _) => DriftSay::InPlace,
+        _ => DriftSay::CannotTell,
+    };
+    (say, report.drift_px)
+}
+
+/// The best candidate's numbers: found, the stronger fiducial of the pair; not found, the best
+/// candidate the search saw.
+fn candidate_numbers(outcome: &crate::vision::Outcome) -> CandidateNumbers {
+    match outcome {
+        Ok(found) => {
+            let best = found
+                .fiducials
+                .iter()
+                .max_by(|a, b| a.zncc.total_cmp(&b.zncc))
+                .unwrap_or(&found.fiducials[0]);
+            CandidateNumbers {
+                zncc: Some(best.zncc),
+                margin: Some(best.margin),
+                contrast_dn: Some(best.contrast_dn),
+            }
+        }
+        Err(NotFound::NoCandidate { best: Some(r), .. }) => CandidateNumbers {
+            zncc: Some(r.zncc),
+            margin: r.margin,
+            contrast_dn: Some(r.contrast_dn),
+        },
+        Err(NotFound::NoValidPair { strongest, .. }) => CandidateNumbers {
+            zncc: Some(strongest.zncc),
+            margin: Some(strongest.margin),
+            contrast_dn: Some(strongest.contrast_dn),
+        },
+        Err(NotFound::TrackScoreLow { zncc, .. }) => CandidateNumbers {
+            zncc: *zncc,
+            ..CandidateNumbers::default()
+        },
+        Err(_) => CandidateNumbers::default(),
+    }
+}
+
+fn vision_verdict(outcome: &crate::vision::Outcome, numbers: CandidateNumbers) -> VisionVerdict {
+    let (fiducials_seen, lost_track) = match outcome {
+        Ok(_) => (2, false),
+        Err(NotFound::NoValidPair { candidates, .. }) => (*candidates, false),
+        Err(NotFound::NoCandidate { .. }) => (0, false),
+        // One fiducial's score fell: the other still held (covered, or left the view).
+        Err(NotFound::TrackScoreLow { .. } | NotFound::TrackWashedOut { .. }) => (1, false),
+        Err(NotFound::TrackPairDistance { .. } | NotFound::TrackUnlike { .. }) => (2, true),
+    };
+    VisionVerdict {
+        found: outcome.is_ok(),
+        fiducials_seen,
+        lost_track,
+        margin: numbers.margin,
+    }
+}

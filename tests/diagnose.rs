@@ -1,0 +1,208 @@
+//! `atrs diagnose`'s causes on rendered frames made to show each one: the right cause on
+//! nearly every frame, `ok` on normal ones, across response curves, JPEG and vignetting (a
+//! real camera, not our linear renderer).
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use atrs::calib::Calibration;
+use atrs::diagnose::{Cause, Diagnoser};
+use atrs::geometry::Pose;
+use atrs::sim::bump::CameraBump;
+use atrs::sim::render::{CoverSide, Occluder, Renderer, ResponseCurve, Scene};
+use atrs::sim::sequences::random_handoff_poses;
+use atrs::vision::{TrackConfig, Tracker, Vision};
+use common::cli_kit::{atrs, json_lines, render};
+
+/// Frames per condition.
+const FRAMES: usize = 12;
+/// Of them, at least this many must get the cause (nearly all; a frame near a threshold may
+/// honestly read as the neighbouring cause).
+const MIN_RIGHT: usize = 11;
+
+/// How a camera of the field encodes frame `index`: three response curves, half of the frames
+/// through MJPEG at q75, a third with vignetting.
+fn camera_like(scene: Scene, index: usize) -> Scene {
+    let response = [
+        ResponseCurve::Linear,
+        ResponseCurve::Srgb,
+        ResponseCurve::Gamma(0.5),
+    ][index % 3];
+    Scene {
+        response,
+        jpeg_quality: (index % 2 == 1).then_some(75),
+        vignetting: if index % 3 == 1 { 0.4 } else { 0.0 },
+        ..scene
+    }
+}
+
+/// The causes of [`FRAMES`] frames of `variant` (each a still, at a random handoff pose and
+/// daylight level), rendered through `renderer` and diagnosed with `calib`.
+fn causes_with(
+    calib: &Calibration,
+    renderer: &Renderer,
+    variant: impl Fn(Scene) -> Scene,
+) -> Vec<Cause> {
+    let tracker = Tracker::new(Vision::new(calib), TrackConfig::default());
+    let mut diagnoser = Diagnoser::new(tracker, calib);
+    random_handoff_poses(&calib.site, FRAMES, 31)
+        .into_iter()
+        .enumerate()
+        .map(|(index, (pose, lux))| {
+            let scene = camera_like(
+                variant(Scene::chair_at(pose, lux, 700 + index as u64)),
+                index,
+            );
+            let frame = renderer.render(&scene).unwrap();
+            diagnoser.reset();
+            diagnoser.step(&frame).unwrap().1.cause
+        })
+        .collect()
+}
+
+fn causes(variant: impl Fn(Scene) -> Scene) -> Vec<Cause> {
+    let (calib, renderer, _) = common::nominal();
+    causes_with(&calib, &renderer, variant)
+}
+
+fn assert_mostly(causes: &[Cause], expected: Cause) {
+    let right = causes.iter().filter(|c| **c == expected).count();
+    assert!(
+        right >= MIN_RIGHT,
+        "{right} of {} read {expected:?}: {causes:?}",
+        causes.len()
+    );
+}
+
+#[test]
+fn normal_daylight_frames_are_ok() {
+    assert_mostly(&causes(|scene| scene), Cause::Ok);
+}
+
+#[test]
+fn dusk_frames_are_too_dark() {
+    assert_mostly(
+        &causes(|scene| Scene {
+            lux_klux: 0.05 + 0.5 * (scene.seed % 4) as f64 / 4.0,
+            ..scene
+        }),
+        Cause::TooDark,
+    );
+}
+
+#[test]
+fn an_overexposed_frame_is_saturated() {
+    assert_mostly(
+        &causes(|scene| Scene {
+            exposure_scale: 1200.0 / scene.lux_klux,
+            ..scene
+        }),
+        Cause::Saturated,
+    );
+}
+
+#[test]
+fn a_veiled_frame_has_low_contrast() {
+    assert_mostly(
+        // Under 40 kLux: above it this veil clips the fixed-exposure camera (saturated).
+        &causes(|scene| Scene {
+            haze: 0.75,
+            lux_klux: 5.0 + scene.lux_klux % 30.0,
+            ..scene
+        }),
+        Cause::LowContrast,
+    );
+}
+
+#[test]
+fn a_badly_defocused_frame_is_blurred() {
+    assert_mostly(
+        &causes(|scene| Scene {
+            defocus_sigma_px: 4.0,
+            ..scene
+        }),
+        Cause::Blurred,
+    );
+}
+
+#[test]
+fn a_covered_fiducial_is_occluded() {
+    let sides = [
+        CoverSide::Front,
+        CoverSide::Back,
+        CoverSide::Left,
+        CoverSide::Right,
+    ];
+    assert_mostly(
+        &causes(|scene| Scene {
+            occluder: Some(Occluder::flat(
+                (scene.seed % 2) as usize,
+                1.0,
+                sides[scene.seed as usize % 4],
+            )),
+            ..scene
+        }),
+        Cause::Occluded,
+    );
+}
+
+#[test]
+fn an_empty_site_or_a_chair_elsewhere_is_out_of_view() {
+    assert_mostly(
+        &causes(|scene| Scene {
+            chair: (scene.seed % 2 == 0).then_some(Pose::new(-4.5, 1.6, 0.4)),
+            ..scene
+        }),
+        Cause::OutOfView,
+    );
+}
+
+#[test]
+fn a_knocked_camera_is_calibration_drift() {
+    let calib = Calibration::nominal().unwrap();
+    let knocked = Calibration {
+        camera: CameraBump::degrees(2.0, 2.0).applied_to(&calib.camera),
+        ..calib.clone()
+    };
+    let causes = causes_with(&calib, &Renderer::new(&knocked), |scene| scene);
+    assert_mostly(&causes, Cause::CalibrationDrift);
+}
+
+#[test]
+fn the_command_prints_the_cause_hint_and_metrics_on_each_line() {
+    let dir = std::env::temp_dir().join(format!("atrs-diagnose-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (dark, normal) = (dir.join("dark.png"), dir.join("normal.png"));
+    render("calib".as_ref(), &dark, &["--lux", "0.2"]);
+    render("calib".as_ref(), &normal, &["--lux", "20"]);
+    let output = atrs(&[
+        "diagnose",
+        "--calib",
+        "calib",
+        dark.to_str().unwrap(),
+        normal.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let lines = json_lines(&output);
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["frame"], "dark.png");
+    assert_eq!(lines[0]["found"], false);
+    assert_eq!(lines[0]["cause"], "too_dark");
+    assert!(lines[0]["hint"].as_str().unwrap().contains("too dark"));
+    for field in [
+        "mean_dn",
+        "saturated_fraction",
+        "fiducial_contrast_dn",
+        "best_zncc",
+        "second_zncc",
+        "sharpness",
+    ] {
+        assert!(lines[0]["metrics"].get(field).is_some(), "metrics.{field}");
+    }
+    assert!(lines[0]["metrics"]["mean_dn"].as_f64().unwrap() < 10.0);
+    assert_eq!(lines[1]["found"], true);
+    assert_eq!(lines[1]["cause"], "ok");
+    assert!(lines[1]["pose"]["x_m"].is_number());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
