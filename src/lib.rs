@@ -14,6 +14,7 @@ pub mod geometry;
 pub mod inputs;
 pub mod io;
 pub mod plots;
+pub mod record;
 pub mod sim;
 pub mod sites;
 pub mod study;

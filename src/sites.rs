@@ -77,6 +77,7 @@ pub fn simulated_engine(calib: &Calibration) -> EngineSetup {
         outside: simulated_site(calib, Arc::new(Renderer::new(calib)), site),
         config: EngineConfig::for_site(calib),
         pacing: Pacing::RealTime,
+        sink: None,
     }
 }
 
@@ -94,6 +95,7 @@ fn emulated_engine(calib: &Calibration) -> Result<EngineSetup, SiteError> {
         outside,
         config: EngineConfig::for_site(calib),
         pacing: Pacing::ByCamera,
+        sink: None,
     })
 }
 
@@ -112,5 +114,6 @@ fn vehicle_engine(calib: &Calibration, path: &Path) -> Result<EngineSetup, SiteE
             ..EngineConfig::for_site(calib)
         },
         pacing: Pacing::ByCamera,
+        sink: None,
     })
 }

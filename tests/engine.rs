@@ -34,6 +34,7 @@ fn spawn_back_to_back(engine: Engine) -> atrs::engine::EngineHandle {
         Pacing::AsFastAsPossible,
         1.0 / 15.0,
         Arc::new(|| {}),
+        None,
     )
     .unwrap()
 }

@@ -72,7 +72,7 @@ fn stop_reaches_the_chair_while_the_frame_source_is_still_blocked() {
         EngineConfig::headless,
     );
     let sent = rig.sent.clone();
-    let handle = spawn(rig.engine, Pacing::ByCamera, PERIOD_S, Arc::new(|| {})).unwrap();
+    let handle = spawn(rig.engine, Pacing::ByCamera, PERIOD_S, Arc::new(|| {}), None).unwrap();
     assert!(handle.send(EngineCommand::SetMode(DriveMode::Dock)));
     // Dock until the chair is commanded to move.
     let moving = || {
@@ -206,6 +206,7 @@ fn a_slow_ui_sees_the_newest_telemetry_and_every_event() {
         Pacing::AsFastAsPossible,
         PERIOD_S,
         Arc::new(|| {}),
+        None,
     )
     .unwrap();
     let first = handle.next_telemetry(PATIENCE).expect("telemetry");

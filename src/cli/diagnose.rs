@@ -3,7 +3,7 @@
 
 use super::CalibArg;
 use super::output::{FrameLine, emit, file_name};
-use super::vision_cmds::{png_frames, read_frame};
+use super::vision_cmds::{is_recording, png_frames, read_frame, recorded_frame_name};
 use crate::diagnose::{Diagnoser, Diagnosis};
 use crate::vision::{TrackConfig, Tracker, Vision};
 use serde::Serialize;
@@ -15,8 +15,9 @@ use std::time::Instant;
 pub struct DiagnoseArgs {
     #[command(flatten)]
     calib: CalibArg,
-    /// Images (each a still, localised afresh) or folders of PNG frames (each a 15 Hz sequence
-    /// in file-name order, as `atrs track`).
+    /// Images (each a still, localised afresh), folders of PNG frames (each a 15 Hz sequence
+    /// in file-name order, as `atrs track`) or recordings (`.mcap`, diagnosed with the
+    /// calibration each carries).
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
 }
@@ -37,6 +38,10 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     let size = (calib.camera.image_width, calib.camera.image_height);
     let mut unreadable = 0;
     for input in &args.inputs {
+        if is_recording(input) {
+            diagnose_recording(input)?;
+            continue;
+        }
         diagnoser.reset();
         let frames = match input.is_dir() {
             true => png_frames(input)?,
@@ -44,7 +49,7 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
         };
         for path in &frames {
             match read_frame(path, size.0, size.1) {
-                Ok(frame) => diagnose_one(&mut diagnoser, path, &frame)?,
+                Ok(frame) => diagnose_one(&mut diagnoser, &file_name(path), &frame)?,
                 Err(error) => {
                     eprintln!("atrs: {error:#}");
                     unreadable += 1;
@@ -60,17 +65,28 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
+/// A recording, frame by frame, with its own calibration (and its drift reference).
+fn diagnose_recording(path: &Path) -> anyhow::Result<()> {
+    let recording = crate::record::Recording::read(path)?;
+    let calib = recording.calibration()?;
+    let tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
+    let mut diagnoser = Diagnoser::new(tracker, &calib);
+    for (index, frame) in recording.frames.iter().enumerate() {
+        diagnose_one(&mut diagnoser, &recorded_frame_name(path, index), &frame.image)?;
+    }
+    Ok(())
+}
+
 fn diagnose_one(
     diagnoser: &mut Diagnoser,
-    path: &Path,
+    name: &str,
     frame: &image::GrayImage,
 ) -> anyhow::Result<()> {
     let start = Instant::now();
     let (report, diagnosis) = diagnoser.step(frame)?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
-    let name = file_name(path);
     emit(&DiagnoseLine {
-        frame: FrameLine::new(&name, &report.outcome, Some(report.mode), ms),
+        frame: FrameLine::new(name, &report.outcome, Some(report.mode), ms),
         diagnosis: &diagnosis,
     })
 }

@@ -99,6 +99,24 @@ pub struct AppArgs {
     /// of the simulated site. The camera needs a build with `--features v4l`.
     #[arg(long)]
     hardware: Option<PathBuf>,
+    /// Replay this recording (`.mcap`) as the camera, with the calibration it carries, on the
+    /// simulated site's links (nothing is recorded).
+    #[arg(long, value_name = "FILE", conflicts_with = "hardware")]
+    replay: Option<PathBuf>,
+    /// The recordings folder: every docking attempt whole, and the last minutes while idle
+    /// (CONTRACT.md "Recordings").
+    #[arg(long, value_name = "DIR", default_value = "recordings")]
+    recordings: PathBuf,
+    /// Record nothing.
+    #[arg(long, conflicts_with = "replay")]
+    no_recording: bool,
+}
+
+/// `atrs` with no subcommand: the app with every default.
+#[derive(Debug, Parser)]
+struct AppOnly {
+    #[command(flatten)]
+    app: AppArgs,
 }
 
 /// `atrs app --screen`.
@@ -119,6 +137,11 @@ pub struct CalibArg {
 }
 
 impl CalibArg {
+    /// The calibration folder.
+    pub fn dir(&self) -> &std::path::Path {
+        &self.calib
+    }
+
     fn load(&self) -> anyhow::Result<Calibration> {
         Calibration::load(&self.calib)
             .with_context(|| format!("bad calibration in {}", self.calib.display()))
@@ -129,15 +152,7 @@ impl CalibArg {
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => run_app(&AppArgs {
-            calib: CalibArg {
-                calib: PathBuf::from("calib"),
-            },
-            dock: false,
-            screen: StartScreen::Dashboard,
-            links: SiteLinks::Simulated,
-            hardware: None,
-        }),
+        None => run_app(&AppOnly::parse_from(["atrs"]).app),
         Some(Command::App(args)) => run_app(&args),
         Some(Command::Locate(args)) => vision_cmds::locate(&args),
         Some(Command::Track(args)) => vision_cmds::track(&args),
@@ -172,13 +187,37 @@ fn run_app(_args: &AppArgs) -> anyhow::Result<ExitCode> {
 
 #[cfg(feature = "gui")]
 fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
-    let calib = args.calib.load()?;
+    let recording = args
+        .replay
+        .as_deref()
+        .map(crate::record::Recording::read)
+        .transpose()?;
+    let calib = match &recording {
+        Some(recording) => recording.calibration()?,
+        None => args.calib.load()?,
+    };
     let site = match (&args.hardware, args.links) {
         (Some(path), _) => Site::Vehicle(path.clone()),
         (None, SiteLinks::Simulated) => Site::Simulated,
         (None, SiteLinks::Serial) => Site::Emulated,
     };
-    let setup = engine_setup(&calib, &site).context("the engine's site did not start")?;
+    let mut setup = engine_setup(&calib, &site).context("the engine's site did not start")?;
+    match recording {
+        Some(recording) => {
+            crate::record::replay::replay_into(&mut setup.outside, recording.frames);
+        }
+        None if !args.no_recording => {
+            let config = crate::record::thread::RecorderConfig::new(
+                args.recordings.clone(),
+                args.calib.calib.clone(),
+            );
+            let recorder = crate::record::thread::spawn(config, calib.clone()).with_context(|| {
+                format!("cannot record into {}", args.recordings.display())
+            })?;
+            setup.sink = Some(Box::new(recorder));
+        }
+        None => {}
+    }
     let screen = match args.screen {
         StartScreen::Dashboard => crate::ui::Screen::Dashboard,
         StartScreen::Calibration => crate::ui::Screen::Calibration,

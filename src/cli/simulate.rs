@@ -2,12 +2,14 @@
 //! `--json`; a table by light level otherwise; progress on stderr).
 
 use super::{CalibArg, bounds};
+use crate::record::FrameFormat;
 use crate::study::shard::Shard;
 use crate::study::simulate::{
-    SimulationKit, SimulationStudy, SimulationSummary, SiteLinks, run_document,
+    SimulationKit, SimulationStudy, SimulationSummary, SiteLinks, TrialRecordings, run_document,
 };
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -38,6 +40,13 @@ pub struct SimulateArgs {
     /// Print the CONTRACT.md JSON document on stdout (the table goes to stderr).
     #[arg(long)]
     json: bool,
+    /// Record each trial into this folder (created): `trial-NNNNNN.mcap`, one a trial
+    /// (CONTRACT.md "Recordings").
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
+    /// How recorded frames are stored: png (exact, smaller) or raw mono8.
+    #[arg(long, value_enum, default_value_t = FrameFormat::Png, requires = "record")]
+    record_format: FrameFormat,
 }
 
 /// A figure that may be absent, for the table.
@@ -103,7 +112,16 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     }
     let pool = pool.build().context("cannot start the worker threads")?;
     let start = Instant::now();
-    let kit = SimulationKit::new(&calib);
+    let mut kit = SimulationKit::new(&calib);
+    if let Some(dir) = &args.record {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the recordings folder {}", dir.display()))?;
+        kit.recordings = Some(TrialRecordings {
+            dir: dir.clone(),
+            calib_dir: args.calib.dir().to_path_buf(),
+            format: args.record_format,
+        });
+    }
     let bar = ProgressBar::new(args.shard.share(args.trials) as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} dockings {elapsed_precise}")

@@ -27,8 +27,20 @@ pub struct LocateArgs {
 pub struct TrackArgs {
     #[command(flatten)]
     calib: CalibArg,
-    /// Folder of PNG frames, one 15 Hz sequence in file-name order.
+    /// Folder of PNG frames, one 15 Hz sequence in file-name order, or a recording (`.mcap`,
+    /// tracked with the calibration it carries).
     frames_dir: PathBuf,
+}
+
+/// A recording's path (`.mcap`).
+pub fn is_recording(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case(crate::record::thread::EXTENSION))
+}
+
+/// The name of frame `index` of a recording in the JSON lines: `FILE.mcap#000017`.
+pub fn recorded_frame_name(path: &Path, index: usize) -> String {
+    format!("{}#{index:06}", file_name(path))
 }
 
 /// Reads an image as 8-bit gray and checks its size against the calibration.
@@ -91,6 +103,9 @@ pub fn png_frames(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 pub fn track(args: &TrackArgs) -> anyhow::Result<ExitCode> {
+    if is_recording(&args.frames_dir) {
+        return track_recording(&args.frames_dir);
+    }
     let calib = args.calib.load()?;
     let frames = png_frames(&args.frames_dir)?;
     let mut tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
@@ -121,4 +136,26 @@ pub fn track(args: &TrackArgs) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::FAILURE
     })
+}
+
+/// `atrs track FILE.mcap`: the recorded frames with the recorded calibration.
+fn track_recording(path: &Path) -> anyhow::Result<ExitCode> {
+    let recording = crate::record::Recording::read(path)?;
+    let calib = recording.calibration()?;
+    let mut tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
+    for (index, frame) in recording.frames.iter().enumerate() {
+        let start = Instant::now();
+        let report = tracker.step(&frame.image)?;
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        let name = recorded_frame_name(path, index);
+        emit(&FrameLine::new(&name, &report.outcome, Some(report.mode), ms))?;
+    }
+    if recording.truncated {
+        eprintln!(
+            "atrs: {} was cut short: read its {} complete frames",
+            path.display(),
+            recording.frames.len()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -85,8 +85,11 @@ pub struct Telemetry {
     pub time_s: f64,
     pub mode: DriveMode,
     pub docking: DockingState,
-    /// The vision's pose, when the chair was found this frame.
+    /// The vision's pose, when the chair was found this frame and confirmed (what the engine
+    /// acts on).
     pub estimate: Option<Pose>,
+    /// The pose found in this frame, confirmed or not (what a replay must reproduce).
+    pub found_pose: Option<Pose>,
     /// The simulated chair's true pose (simulation only).
     pub true_pose: Option<Pose>,
     pub vision_mode: Option<Mode>,

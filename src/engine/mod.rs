@@ -24,4 +24,4 @@ pub use messages::{
 };
 pub use reasons::{Reason, Refusal, RefusalReason, StopReason};
 pub use step::StepOutput;
-pub use thread::{EngineHandle, EngineSetup, Pacing, Waker, spawn};
+pub use thread::{EngineHandle, EngineSetup, Pacing, StepSink, Waker, spawn};

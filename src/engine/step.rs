@@ -49,6 +49,8 @@ fn seen_held_at_dock(previous_x_m: Option<f64>, estimate: Option<Pose>) -> bool 
 pub struct StepOutput {
     pub telemetry: Telemetry,
     pub views: Option<Views>,
+    /// The frame this step read (none when the capture failed): what a recording keeps.
+    pub frame: Option<Frame>,
 }
 
 impl Engine {
@@ -80,12 +82,12 @@ impl Engine {
             let why = StopReason::StaleFrame {
                 late_ms: age_s * MS_PER_S,
             };
-            return self.stopped_output(&frame.image, capture_ms, why);
+            return self.stopped_output(&frame, capture_ms, why);
         }
         let autonomous = matches!(self.mode, DriveMode::Dock | DriveMode::Undock);
         match self.frozen.news(&frame.image, frame.timestamp_s) {
             FrameNews::SamePicture if autonomous => {
-                return self.stopped_output(&frame.image, capture_ms, StopReason::FrozenFrame);
+                return self.stopped_output(&frame, capture_ms, StopReason::FrozenFrame);
             }
             FrameNews::SameFrame if autonomous => return self.held_output(&frame, capture_ms),
             _ => {}
@@ -97,7 +99,7 @@ impl Engine {
                 let why = StopReason::ImageUnusable {
                     detail: error.to_string(),
                 };
-                return self.stopped_output(&frame.image, capture_ms, why);
+                return self.stopped_output(&frame, capture_ms, why);
             }
         };
         if !self.config.make_views {
@@ -121,7 +123,7 @@ impl Engine {
             control_ms: (done_s - vision_done_s) * MS_PER_S,
             step_ms: (done_s - started_s) * MS_PER_S,
         };
-        self.output(Some(&frame.image), Some(report), timings, command)
+        self.output(Some(&frame), Some(report), timings, command)
     }
 
     /// Runs the drift check when it is due; a moved camera ends a docking that has just begun.
@@ -176,7 +178,7 @@ impl Engine {
     /// Stops the chair for `why` and reports the frame that caused it.
     fn stopped_output(
         &mut self,
-        image: &Arc<GrayImage>,
+        frame: &Frame,
         capture_ms: f64,
         why: StopReason,
     ) -> StepOutput {
@@ -185,7 +187,7 @@ impl Engine {
             capture_ms,
             ..Default::default()
         };
-        self.output(Some(image), None, timings, Command::STOP)
+        self.output(Some(frame), None, timings, Command::STOP)
     }
 
     /// A period with no new frame (the last one delivered again): nothing new is known of the
@@ -197,7 +199,7 @@ impl Engine {
             capture_ms,
             ..Default::default()
         };
-        self.output(Some(&frame.image), None, timings, Command::STOP)
+        self.output(Some(frame), None, timings, Command::STOP)
     }
 
     /// Why the chair must stop now whatever the mode, if it must.
@@ -374,7 +376,7 @@ impl Engine {
 
     fn output(
         &mut self,
-        image: Option<&Arc<GrayImage>>,
+        frame: Option<&Frame>,
         report: Option<FrameReport>,
         timings: StageTimings,
         command: Command,
@@ -396,6 +398,7 @@ impl Engine {
             mode: self.mode,
             docking: self.supervisor.state(),
             estimate,
+            found_pose: found.map(|f| f.pose),
             true_pose: self.outside.site.as_ref().and_then(|s| s.true_pose()),
             vision_mode: report.as_ref().map(|r| r.mode),
             detections: found.map(|f| f.fiducials.to_vec()).unwrap_or_default(),
@@ -430,7 +433,8 @@ impl Engine {
         };
         StepOutput {
             telemetry,
-            views: self.views_of(image),
+            views: self.views_of(frame.map(|f| &f.image)),
+            frame: frame.cloned(),
         }
     }
 

@@ -8,6 +8,7 @@
 
 use super::core::Engine;
 use super::core::{EngineConfig, Outside};
+use super::step::StepOutput;
 use super::links::{Clock, Frame, FrameSource, LinkError, RealClock};
 use super::messages::{EngineCommand, EngineEvent, LatestSlot, NewestWins, Telemetry, Views};
 use crate::calib::Calibration;
@@ -39,12 +40,19 @@ pub enum Pacing {
     ByCamera,
 }
 
-/// What an engine thread runs on besides the calibration: its outside world, its parameters and
-/// how its steps are paced.
+/// What keeps the engine's steps (the recorder): offered each step, it must never make the
+/// engine wait.
+pub trait StepSink: Send {
+    fn offer(&self, output: &StepOutput);
+}
+
+/// What an engine thread runs on besides the calibration: its outside world, its parameters,
+/// how its steps are paced, and what records them.
 pub struct EngineSetup {
     pub outside: Outside,
     pub config: EngineConfig,
     pub pacing: Pacing,
+    pub sink: Option<Box<dyn StepSink>>,
 }
 
 impl EngineSetup {
@@ -52,7 +60,7 @@ impl EngineSetup {
     pub fn start(self, calib: &Calibration, waker: Waker) -> std::io::Result<EngineHandle> {
         let period_s = self.config.period_s;
         let engine = Engine::new(calib, self.config, self.outside);
-        spawn(engine, self.pacing, period_s, waker)
+        spawn(engine, self.pacing, period_s, waker, self.sink)
     }
 }
 
@@ -127,6 +135,7 @@ struct Outlets {
     events: NewestWins<EngineEvent>,
     views: Arc<LatestSlot<Views>>,
     waker: Waker,
+    sink: Option<Box<dyn StepSink>>,
 }
 
 impl Outlets {
@@ -152,6 +161,7 @@ pub fn spawn(
     pacing: Pacing,
     period_s: f64,
     waker: Waker,
+    sink: Option<Box<dyn StepSink>>,
 ) -> std::io::Result<EngineHandle> {
     let (command_tx, command_rx) = bounded(COMMAND_QUEUE);
     let (telemetry, telemetry_rx) = NewestWins::bounded(1);
@@ -165,6 +175,7 @@ pub fn spawn(
         events,
         views: views.clone(),
         waker,
+        sink,
     };
     let thread = std::thread::Builder::new()
         .name("atrs-engine".into())
@@ -208,6 +219,9 @@ fn run(mut engine: Engine, commands: &Receiver<EngineCommand>, capture: Capture,
                 }
                 let output = engine.step_with(frame, 0.0);
                 capture.request_next();
+                if let Some(sink) = &out.sink {
+                    sink.offer(&output);
+                }
                 if let Some(images) = output.views {
                     out.views.put(images);
                 }

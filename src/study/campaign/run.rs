@@ -128,6 +128,7 @@ fn run_trial(
         views: kit.views.clone(),
         engine,
         step_timer: kit.step_timer.clone(),
+        recordings: kit.recordings.clone(),
     };
     let run = run_docking(&kit, SiteLinks::Simulated, file.seed, index, &conditions);
     let site = SiteConfig::at_handoff(&kit.calib);

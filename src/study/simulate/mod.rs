@@ -9,9 +9,11 @@
 //! the outcomes.
 
 mod merge;
+mod recording;
 mod summary;
 mod timing;
 
+pub use recording::{TrialRecorder, TrialRecordings};
 pub use merge::{SimulationShard, SimulationStudy, merge_simulation, run_document};
 pub use summary::{LuxRow, RetryTotals, SimulationSummary, StepTiming, Tally, TrialRecord};
 pub use timing::{Histogram, StepTimes};
@@ -144,6 +146,8 @@ pub struct SimulationKit {
     pub views: Arc<MatchViews>,
     pub engine: EngineConfig,
     pub step_timer: TimerFactory,
+    /// Record each trial (`atrs simulate --record DIR`).
+    pub recordings: Option<TrialRecordings>,
 }
 
 impl SimulationKit {
@@ -154,6 +158,7 @@ impl SimulationKit {
             views: Arc::new(MatchViews::new(calib, ViewConfig::default())),
             engine: EngineConfig::headless(calib),
             step_timer: Arc::new(|| Box::new(RealClock::default())),
+            recordings: None,
         }
     }
 }
@@ -221,7 +226,8 @@ pub fn run_docking(
     };
     outside.timer = (kit.step_timer)();
     let engine = Engine::with_views(&kit.calib, kit.engine, outside, kit.views.clone());
-    let mut run = drive_docking(engine, kit.engine.period_s, lux_klux, start);
+    let recorder = TrialRecorder::open(kit.recordings.as_ref(), &kit.calib, index);
+    let mut run = drive_docking(engine, kit.engine.period_s, lux_klux, start, recorder);
     run.trial = index;
     run
 }
@@ -282,15 +288,24 @@ pub fn start_docking(engine: &mut Engine) -> Result<(), Refusal> {
 /// Docks from wherever the engine's site has the chair, step by step, until docked and locked,
 /// stopped (by a watchdog, or handed to the driver after the engine's retries) or out of time,
 /// counting false poses against the site's truth.
-fn drive_docking(mut engine: Engine, period_s: f64, lux_klux: f64, start: Pose) -> DockingRun {
+fn drive_docking(
+    mut engine: Engine,
+    period_s: f64,
+    lux_klux: f64,
+    start: Pose,
+    mut recorder: TrialRecorder,
+) -> DockingRun {
     let mut run = DockingRun::not_started(0, lux_klux, start, Failure::Timeout);
     if let Err(refusal) = start_docking(&mut engine) {
         run.outcome = DockingOutcome::Failed(Failure::Refused(refusal));
+        recorder.finish(&run.outcome);
         return run;
     }
     let max_frames = (MAX_DOCKING_S / period_s) as usize;
     for _ in 0..max_frames {
-        let telemetry = engine.step().telemetry;
+        let output = engine.step();
+        recorder.step(&output);
+        let telemetry = output.telemetry;
         run.frames += 1;
         run.duration_s = telemetry.time_s;
         run.retries = telemetry.retries;
@@ -324,6 +339,7 @@ fn drive_docking(mut engine: Engine, period_s: f64, lux_klux: f64, start: Pose) 
             break;
         }
     }
+    recorder.finish(&run.outcome);
     run
 }
 

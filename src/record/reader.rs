@@ -1,0 +1,219 @@
+//! Reading a recording back: its frames, poses and calibration, up to its last complete chunk
+//! when it was cut short.
+
+use super::RecordError;
+use super::topics::{self, ImageMessage, PoseMessage};
+use crate::calib::Calibration;
+use base64::Engine as _;
+use image::GrayImage;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// One recorded camera frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedFrame {
+    /// Capture time, nanoseconds (the message's log time).
+    pub log_time_ns: u64,
+    pub image: GrayImage,
+}
+
+/// A recording read into memory.
+#[derive(Debug, Clone, Default)]
+pub struct Recording {
+    pub path: PathBuf,
+    pub frames: Vec<RecordedFrame>,
+    /// The vision's pose per step, as the engine found it.
+    pub poses: Vec<PoseMessage>,
+    /// Every message's topic, schema name and schema encoding, by channel (for checks).
+    pub channels: BTreeMap<u16, ChannelInfo>,
+    /// Messages per topic.
+    pub message_counts: BTreeMap<String, usize>,
+    /// The attached files, by name.
+    pub attachments: BTreeMap<String, Vec<u8>>,
+    /// The metadata records, by name.
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// The file ended before its summary (cut short): read up to the damage.
+    pub truncated: bool,
+}
+
+/// A channel's topic and schema.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChannelInfo {
+    pub topic: String,
+    pub schema_name: Option<String>,
+    pub schema_encoding: Option<String>,
+    pub schema_data: Vec<u8>,
+    pub message_encoding: String,
+}
+
+impl Recording {
+    /// Reads `path`: every message up to the first damaged record, the attachments and the
+    /// metadata.
+    pub fn read(path: &Path) -> Result<Self, RecordError> {
+        let bytes = std::fs::read(path).map_err(|source| RecordError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let mut recording = Self {
+            path: path.to_path_buf(),
+            ..Self::default()
+        };
+        recording.read_records(&bytes)?;
+        recording.read_messages(&bytes)?;
+        Ok(recording)
+    }
+
+    /// How the recording ended (`docked`, a reason code...), when it was finished.
+    pub fn outcome(&self) -> Option<&str> {
+        self.metadata
+            .get(topics::OUTCOME_METADATA)
+            .and_then(|m| m.get("outcome"))
+            .map(String::as_str)
+    }
+
+    /// The calibration the recording was made with, rebuilt from its attachments (and checked
+    /// as `Calibration::load` checks a folder's).
+    pub fn calibration(&self) -> Result<Calibration, RecordError> {
+        let no_calibration = |detail: String| RecordError::NoCalibration {
+            path: self.path.display().to_string(),
+            detail,
+        };
+        for needed in [topics::CAMERA_ATTACHMENT, "site.json"] {
+            if !self.attachments.contains_key(needed) {
+                return Err(no_calibration(format!("{needed} missing")));
+            }
+        }
+        let dir = std::env::temp_dir().join(format!(
+            "atrs-recording-calib-{}-{}",
+            std::process::id(),
+            unique_suffix()
+        ));
+        let unpacked = std::fs::create_dir_all(&dir).and_then(|()| {
+            self.attachments
+                .iter()
+                .try_for_each(|(name, data)| std::fs::write(dir.join(file_name_only(name)), data))
+        });
+        let loaded = unpacked
+            .map_err(|e| no_calibration(e.to_string()))
+            .and_then(|()| Calibration::load(&dir).map_err(|e| no_calibration(e.to_string())));
+        // The folder was only a way into the loader's checks.
+        let _ = std::fs::remove_dir_all(&dir);
+        loaded
+    }
+
+    /// Schemas, channels, attachments and metadata (outside chunks), up to the damage.
+    fn read_records(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
+        let reader =
+            mcap::read::LinearReader::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
+                .map_err(|source| self.mcap_error(source))?;
+        for record in reader {
+            let Ok(record) = record else {
+                self.truncated = true;
+                break;
+            };
+            match record {
+                mcap::records::Record::Attachment { header, data, .. } => {
+                    self.attachments.insert(header.name, data.into_owned());
+                }
+                mcap::records::Record::Metadata(metadata) => {
+                    self.metadata.insert(metadata.name, metadata.metadata);
+                }
+                mcap::records::Record::Footer(_) => return Ok(()),
+                _ => {}
+            }
+        }
+        self.truncated = true;
+        Ok(())
+    }
+
+    /// Every message in order, decoding the frames and poses, up to the damage.
+    fn read_messages(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
+        let stream =
+            mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
+                .map_err(|source| self.mcap_error(source))?;
+        for message in stream {
+            let Ok(message) = message else {
+                self.truncated = true;
+                break;
+            };
+            let channel = &message.channel;
+            self.channels.entry(channel.id).or_insert_with(|| ChannelInfo {
+                topic: channel.topic.clone(),
+                schema_name: channel.schema.as_ref().map(|s| s.name.clone()),
+                schema_encoding: channel.schema.as_ref().map(|s| s.encoding.clone()),
+                schema_data: channel.schema.as_ref().map(|s| s.data.to_vec()).unwrap_or_default(),
+                message_encoding: channel.message_encoding.clone(),
+            });
+            *self.message_counts.entry(channel.topic.clone()).or_default() += 1;
+            match channel.topic.as_str() {
+                topics::IMAGE => {
+                    let image = self.decode_image(&message.data, message.log_time)?;
+                    self.frames.push(RecordedFrame {
+                        log_time_ns: message.log_time,
+                        image,
+                    });
+                }
+                topics::POSE => {
+                    let pose = serde_json::from_slice(&message.data)
+                        .map_err(|e| self.message_error(topics::POSE, e.to_string()))?;
+                    self.poses.push(pose);
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    fn decode_image(&self, data: &[u8], log_time_ns: u64) -> Result<GrayImage, RecordError> {
+        let frame_error = |detail: String| RecordError::Frame {
+            path: self.path.display().to_string(),
+            log_time_ns,
+            detail,
+        };
+        let message: ImageMessage =
+            serde_json::from_slice(data).map_err(|e| frame_error(e.to_string()))?;
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(&message.data)
+            .map_err(|e| frame_error(e.to_string()))?;
+        match (message.format.as_deref(), message.encoding.as_deref()) {
+            (Some(_), _) => image::load_from_memory(&bytes)
+                .map(|image| image.to_luma8())
+                .map_err(|e| frame_error(e.to_string())),
+            (None, Some("mono8")) => {
+                let (width, height) = (message.width.unwrap_or(0), message.height.unwrap_or(0));
+                GrayImage::from_raw(width, height, bytes)
+                    .ok_or_else(|| frame_error(format!("{width}x{height} mono8 does not fit its data")))
+            }
+            (None, encoding) => Err(frame_error(format!("unsupported encoding {encoding:?}"))),
+        }
+    }
+
+    fn mcap_error(&self, source: mcap::McapError) -> RecordError {
+        RecordError::Mcap {
+            path: self.path.display().to_string(),
+            source,
+        }
+    }
+
+    fn message_error(&self, topic: &str, detail: String) -> RecordError {
+        RecordError::Message {
+            path: self.path.display().to_string(),
+            topic: topic.to_owned(),
+            detail,
+        }
+    }
+}
+
+/// An attachment's name as a plain file name (a recording from elsewhere must not write
+/// outside the folder).
+fn file_name_only(name: &str) -> String {
+    Path::new(name)
+        .file_name()
+        .map_or_else(|| "unnamed".to_owned(), |n| n.to_string_lossy().into_owned())
+}
+
+fn unique_suffix() -> u64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    NEXT.fetch_add(1, Ordering::Relaxed)
+}
