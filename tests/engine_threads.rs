@@ -72,7 +72,14 @@ fn stop_reaches_the_chair_while_the_frame_source_is_still_blocked() {
         EngineConfig::headless,
     );
     let sent = rig.sent.clone();
-    let handle = spawn(rig.engine, Pacing::ByCamera, PERIOD_S, Arc::new(|| {}), None).unwrap();
+    let handle = spawn(
+        rig.engine,
+        Pacing::ByCamera,
+        PERIOD_S,
+        Arc::new(|| {}),
+        None,
+    )
+    .unwrap();
     assert!(handle.send(EngineCommand::SetMode(DriveMode::Dock)));
     // Dock until the chair is commanded to move.
     let moving = || {

@@ -4,6 +4,7 @@
 use super::CalibArg;
 use super::output::{FrameLine, emit, file_name};
 use super::vision_cmds::{is_recording, png_frames, read_frame, recorded_frame_name};
+use crate::calib::Calibration;
 use crate::diagnose::{Diagnoser, Diagnosis};
 use crate::vision::{TrackConfig, Tracker, Vision};
 use serde::Serialize;
@@ -32,16 +33,19 @@ struct DiagnoseLine<'a> {
 }
 
 pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
-    let calib = args.calib.load()?;
-    let tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
-    let mut diagnoser = Diagnoser::new(tracker, &calib);
-    let size = (calib.camera.image_width, calib.camera.image_height);
+    // Loaded for the first image or folder: recordings carry their own.
+    let mut with_calib: Option<((u32, u32), Diagnoser)> = None;
     let mut unreadable = 0;
     for input in &args.inputs {
         if is_recording(input) {
             diagnose_recording(input)?;
             continue;
         }
+        let (size, diagnoser) = match with_calib.as_mut() {
+            Some(loaded) => loaded,
+            None => with_calib.insert(diagnoser_of(&args.calib.load()?)),
+        };
+        let size = *size;
         diagnoser.reset();
         let frames = match input.is_dir() {
             true => png_frames(input)?,
@@ -49,7 +53,7 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
         };
         for path in &frames {
             match read_frame(path, size.0, size.1) {
-                Ok(frame) => diagnose_one(&mut diagnoser, &file_name(path), &frame)?,
+                Ok(frame) => diagnose_one(diagnoser, &file_name(path), &frame)?,
                 Err(error) => {
                     eprintln!("atrs: {error:#}");
                     unreadable += 1;
@@ -65,14 +69,23 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
+/// The frame size a calibration expects, and a diagnoser with it.
+fn diagnoser_of(calib: &Calibration) -> ((u32, u32), Diagnoser) {
+    let tracker = Tracker::new(Vision::new(calib), TrackConfig::default());
+    let size = (calib.camera.image_width, calib.camera.image_height);
+    (size, Diagnoser::new(tracker, calib))
+}
+
 /// A recording, frame by frame, with its own calibration (and its drift reference).
 fn diagnose_recording(path: &Path) -> anyhow::Result<()> {
     let recording = crate::record::Recording::read(path)?;
-    let calib = recording.calibration()?;
-    let tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
-    let mut diagnoser = Diagnoser::new(tracker, &calib);
+    let (_, mut diagnoser) = diagnoser_of(&recording.calibration()?);
     for (index, frame) in recording.frames.iter().enumerate() {
-        diagnose_one(&mut diagnoser, &recorded_frame_name(path, index), &frame.image)?;
+        diagnose_one(
+            &mut diagnoser,
+            &recorded_frame_name(path, index),
+            &frame.image,
+        )?;
     }
     Ok(())
 }

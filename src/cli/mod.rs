@@ -211,9 +211,8 @@ fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
                 args.recordings.clone(),
                 args.calib.calib.clone(),
             );
-            let recorder = crate::record::thread::spawn(config, calib.clone()).with_context(|| {
-                format!("cannot record into {}", args.recordings.display())
-            })?;
+            let recorder = crate::record::thread::spawn(config, calib.clone())
+                .with_context(|| format!("cannot record into {}", args.recordings.display()))?;
             setup.sink = Some(Box::new(recorder));
         }
         None => {}

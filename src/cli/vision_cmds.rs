@@ -148,7 +148,12 @@ fn track_recording(path: &Path) -> anyhow::Result<ExitCode> {
         let report = tracker.step(&frame.image)?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
         let name = recorded_frame_name(path, index);
-        emit(&FrameLine::new(&name, &report.outcome, Some(report.mode), ms))?;
+        emit(&FrameLine::new(
+            &name,
+            &report.outcome,
+            Some(report.mode),
+            ms,
+        ))?;
     }
     if recording.truncated {
         eprintln!(

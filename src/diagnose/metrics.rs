@@ -26,6 +26,13 @@ const EDGE_MIN_HEIGHT_DN: f64 = 6.0;
 /// The sharpness is this percentile of the edges' ratios: the sharpest edges in view show the
 /// optics, the median shows how smooth the scene's texture happens to be.
 const SHARPEST_EDGES_PERCENTILE: f64 = 0.9;
+/// Edges whose steepest step is under this share of their height are not counted: blurs beyond
+/// 6 px (ratio 0.065), and the noise bumps on the flanks of strong edges.
+const MIN_EDGE_RATIO: f32 = 0.06;
+/// Edge pixels are looked for on every this many rows and columns: the percentile of a quarter
+/// of them is the same statistic at a quarter of the cost (`atrs diagnose` must cost little
+/// more than `atrs track`).
+const EDGE_SAMPLE_STRIDE_PX: usize = 2;
 /// Under this many edge pixels the sharpness is not measured.
 const MIN_EDGE_PIXELS: usize = 12;
 /// The median absolute difference of neighbours is 0.6745 sqrt(2) sigma for Gaussian noise.
@@ -78,10 +85,6 @@ impl Region {
             && region.v0 + 2 * EDGE_HALF_RUN_PX as u32 <= region.v1)
             .then_some(region)
     }
-
-    fn pixel_count(&self) -> usize {
-        ((self.u1 - self.u0) * (self.v1 - self.v0)) as usize
-    }
 }
 
 /// The picture's measurements in a region.
@@ -106,32 +109,77 @@ pub struct PictureMetrics {
     pub sharpness: Option<f64>,
 }
 
-/// Measures the picture in `region` of `frame`.
-pub fn measure(frame: &GrayImage, region: Region) -> PictureMetrics {
-    let mut histogram = [0usize; 256];
-    for v in region.v0..region.v1 {
-        for u in region.u0..region.u1 {
-            histogram[usize::from(frame.get_pixel(u, v).0[0])] += 1;
+/// Buffers reused from frame to frame (a sequence measures without allocating).
+#[derive(Debug, Default, Clone)]
+pub struct Scratch {
+    across: Vec<f32>,
+    smooth: Vec<f32>,
+    ratios: Vec<f64>,
+}
+
+/// Measures the picture in `regions` of `frame` (each pixel once: the regions are disjoint or
+/// the caller accepts the overlap counted twice).
+pub fn measure(frame: &GrayImage, regions: &[Region]) -> PictureMetrics {
+    measure_with(frame, regions, &mut Scratch::default())
+}
+
+/// [`measure`] with the caller's buffers.
+pub fn measure_with(
+    frame: &GrayImage,
+    regions: &[Region],
+    scratch: &mut Scratch,
+) -> PictureMetrics {
+    let mut levels = [0usize; 256];
+    let mut neighbour_steps = [0usize; 256];
+    for region in regions {
+        for row in rows(frame, *region) {
+            for &level in row {
+                levels[usize::from(level)] += 1;
+            }
+            for pair in row.windows(2) {
+                neighbour_steps[usize::from(pair[0].abs_diff(pair[1]))] += 1;
+            }
         }
     }
-    let count = region.pixel_count().max(1);
-    let mean_dn = histogram
+    let count = levels.iter().sum::<usize>().max(1);
+    let mean_dn = levels
         .iter()
         .enumerate()
         .map(|(level, n)| level as f64 * *n as f64)
         .sum::<f64>()
         / count as f64;
-    let saturated = histogram[usize::from(SATURATED_DN)..].iter().sum::<usize>();
-    let [low, high] = SPREAD_PERCENTILES.map(|p| percentile(&histogram, count, p));
-    let noise_dn = noise_sigma_dn(frame, region);
+    let saturated = levels[usize::from(SATURATED_DN)..].iter().sum::<usize>();
+    let [low, high] = SPREAD_PERCENTILES.map(|p| percentile(&levels, count, p));
+    // Quantisation alone leaves a median of 0 in a noiseless flat area: half a level is the
+    // smallest noise 8 bits can tell.
+    let steps_counted = neighbour_steps.iter().sum::<usize>().max(1);
+    let noise_dn = (percentile(&neighbour_steps, steps_counted, 0.5) * MAD_TO_SIGMA).max(0.5);
+    scratch.ratios.clear();
+    for region in regions {
+        smooth_box(frame, *region, scratch);
+        let width = (region.u1 - region.u0) as usize;
+        edge_ratios(&scratch.smooth, width, noise_dn, &mut scratch.ratios);
+    }
     PictureMetrics {
         mean_dn,
         saturated_fraction: saturated as f64 / count as f64,
         spread_dn: high - low,
         bright_dn: high,
         noise_dn,
-        sharpness: sharpness(frame, region, noise_dn),
+        sharpness: sharpest(&mut scratch.ratios),
     }
+}
+
+/// The rows of `region`, each its slice of pixels.
+fn rows(frame: &GrayImage, region: Region) -> impl Iterator<Item = &[u8]> {
+    let width = frame.width() as usize;
+    let (u0, u1) = (region.u0 as usize, region.u1 as usize);
+    frame
+        .as_raw()
+        .chunks_exact(width.max(1))
+        .skip(region.v0 as usize)
+        .take((region.v1 - region.v0) as usize)
+        .map(move |row| &row[u0..u1])
 }
 
 /// The gray level under which a share `p` of the histogram's pixels lie.
@@ -147,59 +195,8 @@ fn percentile(histogram: &[usize; 256], count: usize, p: f64) -> f64 {
     255.0
 }
 
-/// Noise sigma from the median absolute horizontal neighbour difference.
-fn noise_sigma_dn(frame: &GrayImage, region: Region) -> f64 {
-    let mut histogram = [0usize; 256];
-    let mut count = 0;
-    for v in region.v0..region.v1 {
-        for u in region.u0 + 1..region.u1 {
-            let a = frame.get_pixel(u - 1, v).0[0];
-            let b = frame.get_pixel(u, v).0[0];
-            histogram[usize::from(a.abs_diff(b))] += 1;
-            count += 1;
-        }
-    }
-    // Quantisation alone leaves a median of 0 in a noiseless flat area: half a level is the
-    // smallest noise 8 bits can tell.
-    (percentile(&histogram, count, 0.5) * MAD_TO_SIGMA).max(0.5)
-}
-
-/// [`PictureMetrics::sharpness`], on the region smoothed by a 3 x 3 box (a ninth of the noise
-/// power; its own spread, sigma 0.82 px, is small against the blur it must tell): at each edge
-/// pixel (a local maximum of the step along the row or the column, whichever is steeper), the
-/// step `|I(x+1) - I(x-1)| / 2` over the range of `I` on `x ± EDGE_HALF_RUN_PX`.
-fn sharpness(frame: &GrayImage, region: Region, noise_dn: f64) -> Option<f64> {
-    let smooth = BoxSmoothed::of(frame, region);
-    let min_height = (EDGE_MIN_NOISE_SIGMAS * noise_dn / 3.0).max(EDGE_MIN_HEIGHT_DN);
-    let run = EDGE_HALF_RUN_PX;
-    let mut ratios = Vec::new();
-    for row in run + 1..smooth.height.saturating_sub(run + 1) {
-        for col in run + 1..smooth.width.saturating_sub(run + 1) {
-            let step_u = smooth.step(col, row, [1, 0]);
-            let step_v = smooth.step(col, row, [0, 1]);
-            let direction = if step_u >= step_v { [1, 0] } else { [0, 1] };
-            let step = step_u.max(step_v);
-            let before = smooth.step(col - direction[0], row - direction[1], direction);
-            let after = smooth.step(col + direction[0], row + direction[1], direction);
-            if before > step || after > step {
-                continue;
-            }
-            let (low, high) = (0..=2 * run)
-                .map(|k| {
-                    smooth.at(
-                        col + k * direction[0] - run * direction[0],
-                        row + k * direction[1] - run * direction[1],
-                    )
-                })
-                .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| {
-                    (lo.min(x), hi.max(x))
-                });
-            let height = f64::from(high - low);
-            if height >= min_height {
-                ratios.push(step / height);
-            }
-        }
-    }
+/// [`PictureMetrics::sharpness`] from the edges' ratios ([`SHARPEST_EDGES_PERCENTILE`]).
+fn sharpest(ratios: &mut [f64]) -> Option<f64> {
     if ratios.len() < MIN_EDGE_PIXELS {
         return None;
     }
@@ -208,52 +205,71 @@ fn sharpness(frame: &GrayImage, region: Region, noise_dn: f64) -> Option<f64> {
     Some(*sharpest)
 }
 
-/// A region averaged over 3 x 3 pixels (edges clamp), row-major.
-struct BoxSmoothed {
-    values: Vec<f32>,
-    width: usize,
-    height: usize,
-}
-
-impl BoxSmoothed {
-    fn of(frame: &GrayImage, region: Region) -> Self {
-        let (width, height) = (
-            (region.u1 - region.u0) as usize,
-            (region.v1 - region.v0) as usize,
-        );
-        let pixel = |col: isize, row: isize| {
-            let u = (col.clamp(0, width as isize - 1) as u32) + region.u0;
-            let v = (row.clamp(0, height as isize - 1) as u32) + region.v0;
-            f32::from(frame.get_pixel(u, v).0[0])
-        };
-        let values = (0..width * height)
-            .map(|i| {
-                let (col, row) = ((i % width) as isize, (i / width) as isize);
-                let mut sum = 0.0;
-                for dr in -1..=1 {
-                    for dc in -1..=1 {
-                        sum += pixel(col + dc, row + dr);
-                    }
-                }
-                sum / 9.0
-            })
-            .collect();
-        Self {
-            values,
-            width,
-            height,
+/// The edge ratios of [`PictureMetrics::sharpness`] in one region, on the region smoothed by a
+/// 3 x 3 box (a ninth of the noise power; its own spread, sigma 0.82 px, is small against the
+/// blur it must tell): at each edge pixel (a local maximum of the step along the row or the
+/// column, whichever is steeper), the step `|I(x+1) - I(x-1)| / 2` over the range of `I` on
+/// `x ± EDGE_HALF_RUN_PX`.
+fn edge_ratios(values: &[f32], width: usize, noise_dn: f64, ratios: &mut Vec<f64>) {
+    let height = values.len() / width.max(1);
+    let min_height = (EDGE_MIN_NOISE_SIGMAS * noise_dn / 3.0).max(EDGE_MIN_HEIGHT_DN) as f32;
+    let run = EDGE_HALF_RUN_PX;
+    let step = |i: usize, stride: usize| (values[i + stride] - values[i - stride]).abs() / 2.0;
+    for row in (run + 1..height.saturating_sub(run + 1)).step_by(EDGE_SAMPLE_STRIDE_PX) {
+        for col in (run + 1..width.saturating_sub(run + 1)).step_by(EDGE_SAMPLE_STRIDE_PX) {
+            let i = row * width + col;
+            let (step_u, step_v) = (step(i, 1), step(i, width));
+            let (stride, steepest) = if step_u >= step_v {
+                (1, step_u)
+            } else {
+                (width, step_v)
+            };
+            // Too gentle to be an edge this sharpness could tell (and most noise), or not the
+            // steepest point of its edge.
+            if steepest < MIN_EDGE_RATIO * min_height
+                || step(i - stride, stride) > steepest
+                || step(i + stride, stride) > steepest
+            {
+                continue;
+            }
+            let (low, high) = (0..=2 * run)
+                .map(|k| values[i + k * stride - run * stride])
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| {
+                    (lo.min(x), hi.max(x))
+                });
+            let edge_height = high - low;
+            if edge_height >= min_height && steepest >= MIN_EDGE_RATIO * edge_height {
+                ratios.push(f64::from(steepest / edge_height));
+            }
         }
     }
+}
 
-    fn at(&self, col: usize, row: usize) -> f32 {
-        self.values[row * self.width + col]
+/// `region` averaged over 3 x 3 pixels (edges clamp) into `scratch.smooth`, row-major, by
+/// separable sums.
+fn smooth_box(frame: &GrayImage, region: Region, scratch: &mut Scratch) {
+    let (width, height) = (
+        (region.u1 - region.u0) as usize,
+        (region.v1 - region.v0) as usize,
+    );
+    let across = &mut scratch.across;
+    across.clear();
+    for row in rows(frame, region) {
+        for col in 0..width {
+            let left = row[col.saturating_sub(1)];
+            let right = row[(col + 1).min(width - 1)];
+            across.push(f32::from(left) + f32::from(row[col]) + f32::from(right));
+        }
     }
-
-    /// Half the central difference along `direction` (a unit step of col or row).
-    fn step(&self, col: usize, row: usize, direction: [usize; 2]) -> f64 {
-        let ahead = self.at(col + direction[0], row + direction[1]);
-        let behind = self.at(col - direction[0], row - direction[1]);
-        f64::from((ahead - behind).abs()) / 2.0
+    let smooth = &mut scratch.smooth;
+    smooth.clear();
+    for row in 0..height {
+        let (up, down) = (row.saturating_sub(1), (row + 1).min(height - 1));
+        for col in 0..width {
+            let sum =
+                across[up * width + col] + across[row * width + col] + across[down * width + col];
+            smooth.push(sum / 9.0);
+        }
     }
 }
 
@@ -293,9 +309,9 @@ mod tests {
 
     #[test]
     fn sharpness_falls_with_blur_and_not_with_contrast() {
-        let sharp = measure(&stripes(0.0), Region::whole(&stripes(0.0)));
-        let soft = measure(&stripes(1.5), Region::whole(&stripes(1.5)));
-        let softer = measure(&stripes(3.0), Region::whole(&stripes(3.0)));
+        let sharp = measure(&stripes(0.0), &[Region::whole(&stripes(0.0))]);
+        let soft = measure(&stripes(1.5), &[Region::whole(&stripes(1.5))]);
+        let softer = measure(&stripes(3.0), &[Region::whole(&stripes(3.0))]);
         let [s0, s1, s2] = [sharp, soft, softer].map(|m| m.sharpness.unwrap());
         let blurred = |sigma: f64| 0.4 / (sigma * sigma + BOX_VARIANCE_PX2).sqrt();
         assert!((s0 - 1.0 / 3.0).abs() < 0.02, "sharp {s0}");
@@ -304,7 +320,7 @@ mod tests {
         let dim = GrayImage::from_fn(128, 48, |u, v| {
             image::Luma([stripes(1.5).get_pixel(u, v).0[0] / 4])
         });
-        let dim_s = measure(&dim, Region::whole(&dim)).sharpness.unwrap();
+        let dim_s = measure(&dim, &[Region::whole(&dim)]).sharpness.unwrap();
         assert!(
             (dim_s - s1).abs() < 0.04,
             "a quarter of the contrast: {dim_s} vs {s1}"
@@ -314,7 +330,7 @@ mod tests {
     #[test]
     fn a_flat_frame_has_no_sharpness_and_no_spread() {
         let flat = GrayImage::from_pixel(64, 64, image::Luma([120]));
-        let metrics = measure(&flat, Region::whole(&flat));
+        let metrics = measure(&flat, &[Region::whole(&flat)]);
         assert_eq!(metrics.sharpness, None);
         assert_eq!(metrics.spread_dn, 0.0);
         assert_eq!(metrics.mean_dn, 120.0);
@@ -324,7 +340,7 @@ mod tests {
     #[test]
     fn clipped_pixels_are_counted_as_saturated() {
         let frame = GrayImage::from_fn(10, 10, |u, _| image::Luma([if u < 3 { 255 } else { 100 }]));
-        let metrics = measure(&frame, Region::whole(&frame));
+        let metrics = measure(&frame, &[Region::whole(&frame)]);
         assert!((metrics.saturated_fraction - 0.3).abs() < 1e-12);
     }
 }

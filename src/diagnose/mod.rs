@@ -18,8 +18,13 @@ use image::GrayImage;
 pub use metrics::{PictureMetrics, Region};
 use serde::Serialize;
 
+/// Half the side of the square measured about each tracked fiducial, metres: three ring radii
+/// (the print and its surround, where a cover, a shadow or blur shows), a ninth of the
+/// tracker's window, so that diagnosing costs little more than tracking.
+const TRACKED_MEASURE_HALF_M: f64 = 0.1;
+
 /// The numbers of a diagnosis (CONTRACT `metrics`; fields not measured are `null`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DiagnosisMetrics {
     pub mean_dn: f64,
     pub saturated_fraction: f64,
@@ -39,8 +44,8 @@ pub struct DiagnosisMetrics {
     /// Exposure time and analogue gain, when the source knows them (recordings, V4L2).
     pub exposure_s: Option<f64>,
     pub gain: Option<f64>,
-    /// The pixel region measured (the search window's view).
-    pub region: Region,
+    /// The pixel regions measured (the views of the windows searched first).
+    pub regions: Vec<Region>,
 }
 
 /// One frame's diagnosis.
@@ -62,9 +67,11 @@ struct CandidateNumbers {
 /// Diagnoses a sequence frame by frame (a still is a sequence of one).
 pub struct Diagnoser {
     tracker: Tracker,
-    drift: Option<DriftCheck>,
-    calibration_id: u32,
-    fiducial_height_m: f64,
+    calib: Calibration,
+    /// Built at the first failed frame (its fixed-part mask takes tens of milliseconds, and a
+    /// sequence that never fails needs none); `None` inside without a reference.
+    drift: std::cell::OnceCell<Option<DriftCheck>>,
+    scratch: metrics::Scratch,
 }
 
 impl Diagnoser {
@@ -73,12 +80,9 @@ impl Diagnoser {
     pub fn new(tracker: Tracker, calib: &Calibration) -> Self {
         Self {
             tracker,
-            drift: calib
-                .drift_reference
-                .as_deref()
-                .map(|r| DriftCheck::new(calib, r)),
-            calibration_id: calib.camera.id(),
-            fiducial_height_m: calib.site.fiducial_height_m,
+            calib: calib.clone(),
+            drift: std::cell::OnceCell::new(),
+            scratch: metrics::Scratch::default(),
         }
     }
 
@@ -93,32 +97,50 @@ impl Diagnoser {
 
     /// Runs the tracker on `frame` and diagnoses its outcome.
     pub fn step(&mut self, frame: &GrayImage) -> Result<(FrameReport, Diagnosis), VisionError> {
-        let window = self.window();
+        let windows = self.windows();
         let report = self.tracker.step(frame)?;
-        let diagnosis = self.diagnose(frame, &report, &window);
+        let diagnosis = self.diagnose(frame, &report, &windows);
         Ok((report, diagnosis))
     }
 
-    /// The window the next step searches first: the tracker's windows, or the handoff's.
-    fn window(&self) -> WorldRect {
+    /// What the picture is measured on: about each fiducial the tracker predicts, or the
+    /// handoff's first search window.
+    fn windows(&self) -> Vec<WorldRect> {
         match self.tracker.next_search_windows() {
-            Some([a, b]) => WorldRect {
-                min_xy_m: [0, 1].map(|i| a.min_xy_m[i].min(b.min_xy_m[i])),
-                max_xy_m: [0, 1].map(|i| a.max_xy_m[i].max(b.max_xy_m[i])),
-            },
-            None => self.tracker.vision().search_window(SearchPrior::Handoff),
+            Some(windows) => windows
+                .iter()
+                .map(|w| {
+                    let centre = [0, 1].map(|i| (w.min_xy_m[i] + w.max_xy_m[i]) / 2.0);
+                    WorldRect::around(centre, TRACKED_MEASURE_HALF_M)
+                })
+                .collect(),
+            None => vec![self.tracker.vision().search_window(SearchPrior::Handoff)],
         }
     }
 
-    fn diagnose(&self, frame: &GrayImage, report: &FrameReport, window: &WorldRect) -> Diagnosis {
+    fn diagnose(
+        &mut self,
+        frame: &GrayImage,
+        report: &FrameReport,
+        windows: &[WorldRect],
+    ) -> Diagnosis {
         let camera = &self.tracker.vision().views().camera;
-        let region = Region::seeing(camera, window, self.fiducial_height_m)
-            .unwrap_or_else(|| Region::whole(frame));
-        let picture = metrics::measure(frame, region);
+        let mut regions: Vec<Region> = windows
+            .iter()
+            .filter_map(|w| Region::seeing(camera, w, self.calib.site.fiducial_height_m))
+            .collect();
+        if regions.is_empty() {
+            regions.push(Region::whole(frame));
+        }
+        let picture = metrics::measure_with(frame, &regions, &mut self.scratch);
         let numbers = candidate_numbers(&report.outcome);
-        let drift = match (&self.drift, report.outcome.is_ok()) {
-            (Some(check), false) => drift_say(check, frame, self.calibration_id),
-            _ => (DriftSay::CannotTell, None),
+        let drift = match report.outcome.is_ok() {
+            false => self
+                .drift_check()
+                .map_or((DriftSay::CannotTell, None), |check| {
+                    drift_say(check, frame, self.calib.camera.id())
+                }),
+            true => (DriftSay::CannotTell, None),
         };
         let verdict = vision_verdict(&report.outcome, numbers);
         let cause = cause::decide(&picture, &verdict, drift.0);
@@ -139,9 +161,20 @@ impl Diagnoser {
                 drift_px: drift.1,
                 exposure_s: None,
                 gain: None,
-                region,
+                regions,
             },
         }
+    }
+}
+
+impl Diagnoser {
+    fn drift_check(&self) -> Option<&DriftCheck> {
+        self.drift
+            .get_or_init(|| {
+                let reference = self.calib.drift_reference.as_deref()?;
+                Some(DriftCheck::new(&self.calib, reference))
+            })
+            .as_ref()
     }
 }
 

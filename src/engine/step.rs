@@ -176,12 +176,7 @@ impl Engine {
     }
 
     /// Stops the chair for `why` and reports the frame that caused it.
-    fn stopped_output(
-        &mut self,
-        frame: &Frame,
-        capture_ms: f64,
-        why: StopReason,
-    ) -> StepOutput {
+    fn stopped_output(&mut self, frame: &Frame, capture_ms: f64, why: StopReason) -> StepOutput {
         self.stop_now(Some(why));
         let timings = StageTimings {
             capture_ms,

@@ -8,9 +8,9 @@
 
 use super::core::Engine;
 use super::core::{EngineConfig, Outside};
-use super::step::StepOutput;
 use super::links::{Clock, Frame, FrameSource, LinkError, RealClock};
 use super::messages::{EngineCommand, EngineEvent, LatestSlot, NewestWins, Telemetry, Views};
+use super::step::StepOutput;
 use crate::calib::Calibration;
 use crossbeam_channel::{Receiver, Sender, TrySendError, bounded, never, select};
 use std::sync::Arc;

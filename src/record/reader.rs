@@ -103,9 +103,11 @@ impl Recording {
 
     /// Schemas, channels, attachments and metadata (outside chunks), up to the damage.
     fn read_records(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
-        let reader =
-            mcap::read::LinearReader::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
-                .map_err(|source| self.mcap_error(source))?;
+        let reader = mcap::read::LinearReader::new_with_options(
+            bytes,
+            mcap::read::Options::IgnoreEndMagic.into(),
+        )
+        .map_err(|source| self.mcap_error(source))?;
         for record in reader {
             let Ok(record) = record else {
                 self.truncated = true;
@@ -128,23 +130,34 @@ impl Recording {
 
     /// Every message in order, decoding the frames and poses, up to the damage.
     fn read_messages(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
-        let stream =
-            mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
-                .map_err(|source| self.mcap_error(source))?;
+        let stream = mcap::MessageStream::new_with_options(
+            bytes,
+            mcap::read::Options::IgnoreEndMagic.into(),
+        )
+        .map_err(|source| self.mcap_error(source))?;
         for message in stream {
             let Ok(message) = message else {
                 self.truncated = true;
                 break;
             };
             let channel = &message.channel;
-            self.channels.entry(channel.id).or_insert_with(|| ChannelInfo {
-                topic: channel.topic.clone(),
-                schema_name: channel.schema.as_ref().map(|s| s.name.clone()),
-                schema_encoding: channel.schema.as_ref().map(|s| s.encoding.clone()),
-                schema_data: channel.schema.as_ref().map(|s| s.data.to_vec()).unwrap_or_default(),
-                message_encoding: channel.message_encoding.clone(),
-            });
-            *self.message_counts.entry(channel.topic.clone()).or_default() += 1;
+            self.channels
+                .entry(channel.id)
+                .or_insert_with(|| ChannelInfo {
+                    topic: channel.topic.clone(),
+                    schema_name: channel.schema.as_ref().map(|s| s.name.clone()),
+                    schema_encoding: channel.schema.as_ref().map(|s| s.encoding.clone()),
+                    schema_data: channel
+                        .schema
+                        .as_ref()
+                        .map(|s| s.data.to_vec())
+                        .unwrap_or_default(),
+                    message_encoding: channel.message_encoding.clone(),
+                });
+            *self
+                .message_counts
+                .entry(channel.topic.clone())
+                .or_default() += 1;
             match channel.topic.as_str() {
                 topics::IMAGE => {
                     let image = self.decode_image(&message.data, message.log_time)?;
@@ -181,8 +194,9 @@ impl Recording {
                 .map_err(|e| frame_error(e.to_string())),
             (None, Some("mono8")) => {
                 let (width, height) = (message.width.unwrap_or(0), message.height.unwrap_or(0));
-                GrayImage::from_raw(width, height, bytes)
-                    .ok_or_else(|| frame_error(format!("{width}x{height} mono8 does not fit its data")))
+                GrayImage::from_raw(width, height, bytes).ok_or_else(|| {
+                    frame_error(format!("{width}x{height} mono8 does not fit its data"))
+                })
             }
             (None, encoding) => Err(frame_error(format!("unsupported encoding {encoding:?}"))),
         }
@@ -207,9 +221,10 @@ impl Recording {
 /// An attachment's name as a plain file name (a recording from elsewhere must not write
 /// outside the folder).
 fn file_name_only(name: &str) -> String {
-    Path::new(name)
-        .file_name()
-        .map_or_else(|| "unnamed".to_owned(), |n| n.to_string_lossy().into_owned())
+    Path::new(name).file_name().map_or_else(
+        || "unnamed".to_owned(),
+        |n| n.to_string_lossy().into_owned(),
+    )
 }
 
 fn unique_suffix() -> u64 {

@@ -3,8 +3,8 @@
 //! into its own file and, between attempts, a ring of short idle segments, and keeps the
 //! folder under its size cap by removing the oldest files first.
 
-use super::writer::{FrameFormat, Recorder};
 use super::RecordError;
+use super::writer::{FrameFormat, Recorder};
 use crate::calib::Calibration;
 use crate::engine::links::Frame;
 use crate::engine::reasons::Reason;
@@ -68,7 +68,7 @@ pub struct RecorderHandle {
 
 impl RecorderHandle {
     /// Offers a step without waiting: `false` (and counted) when the queue is full.
-    pub fn offer(&self, step: RecordStep) -> bool {
+    pub fn offer_step(&self, step: RecordStep) -> bool {
         let Some(sender) = &self.sender else {
             return false;
         };
@@ -107,13 +107,10 @@ impl Drop for RecorderHandle {
 
 impl crate::engine::StepSink for RecorderHandle {
     fn offer(&self, output: &crate::engine::StepOutput) {
-        RecorderHandle::offer(
-            self,
-            RecordStep {
-                frame: output.frame.clone(),
-                telemetry: output.telemetry.clone(),
-            },
-        );
+        self.offer_step(RecordStep {
+            frame: output.frame.clone(),
+            telemetry: output.telemetry.clone(),
+        });
     }
 }
 
@@ -152,8 +149,8 @@ fn run(
         let attempt = is_attempt(step.telemetry.mode);
         let time_s = step.telemetry.time_s;
         // An idle segment ends when an attempt starts or its time is up.
-        if let Some(file) =
-            open.take_if(|f| !f.attempt && (attempt || time_s - f.started_s >= config.idle_segment_s))
+        if let Some(file) = open
+            .take_if(|f| !f.attempt && (attempt || time_s - f.started_s >= config.idle_segment_s))
         {
             close(file, last.as_ref().unwrap_or(&step.telemetry), config)?;
         }
@@ -198,7 +195,11 @@ fn create(
         (true, _) => "-dock",
         (false, _) => IDLE_SUFFIX,
     };
-    let path = free_name(&config.dir, &crate::calib::timestamp(SystemTime::now()), kind);
+    let path = free_name(
+        &config.dir,
+        &crate::calib::timestamp(SystemTime::now()),
+        kind,
+    );
     Ok(OpenFile {
         recorder: Recorder::create(&path, calib, &config.calib_dir, config.format)?,
         attempt,
@@ -225,7 +226,11 @@ fn close(file: OpenFile, last: &Telemetry, config: &RecorderConfig) -> Result<()
     let attempt = file.attempt;
     let path = file.recorder.finish(&outcome)?;
     if !attempt {
-        prune_idle(&config.dir, config.idle_keep_s / config.idle_segment_s.max(1e-3), &path);
+        prune_idle(
+            &config.dir,
+            config.idle_keep_s / config.idle_segment_s.max(1e-3),
+            &path,
+        );
     }
     prune_to_cap(&config.dir, config.max_total_bytes);
     Ok(())
@@ -275,10 +280,12 @@ fn is_idle(path: &Path) -> bool {
         .is_some_and(|s| s.to_string_lossy().contains(IDLE_SUFFIX))
 }
 
-/// Removes the oldest recordings until the folder holds at most `max_total_bytes`.
+/// Removes the oldest recordings until the folder holds at most `max_total_bytes`, but never
+/// the newest (the one just closed: what the engineer will ask for).
 fn prune_to_cap(dir: &Path, max_total_bytes: u64) {
-    let files = recordings_in(dir);
+    let mut files = recordings_in(dir);
     let mut total: u64 = files.iter().map(|(_, bytes)| bytes).sum();
+    files.pop();
     for (path, bytes) in files {
         if total <= max_total_bytes {
             break;

@@ -57,9 +57,7 @@ impl Recorder {
             .profile(PROFILE)
             .library(concat!("atrs ", env!("CARGO_PKG_VERSION")))
             .compression(None);
-        let mut writer = options
-            .create(BufWriter::new(file))
-            .map_err(mcap_error)?;
+        let mut writer = options.create(BufWriter::new(file)).map_err(mcap_error)?;
         let image_schema = match format {
             FrameFormat::Raw => topics::RAW_IMAGE,
             FrameFormat::Png => topics::COMPRESSED_IMAGE,
@@ -114,7 +112,9 @@ impl Recorder {
         for (channel, data) in self.step_channels.into_iter().zip(messages) {
             self.write(channel, log_time_ns, &data)?;
         }
-        self.writer.flush().map_err(|source| self.mcap_error(source))
+        self.writer
+            .flush()
+            .map_err(|source| self.mcap_error(source))
     }
 
     /// Writes how the recording ended (`outcome`: `docked`, a reason code, `idle`...) and the
@@ -191,7 +191,11 @@ impl Recorder {
 
     /// Attaches the calibration files: `camera.json` as the camera in use (the technician may
     /// have recalibrated since it was loaded), the others as `calib_dir` has them.
-    fn write_calibration(&mut self, calib: &Calibration, calib_dir: &Path) -> Result<(), RecordError> {
+    fn write_calibration(
+        &mut self,
+        calib: &Calibration,
+        calib_dir: &Path,
+    ) -> Result<(), RecordError> {
         let mut files = vec![(
             topics::CAMERA_ATTACHMENT.to_owned(),
             crate::calib::camera_json(&calib.camera).into_bytes(),
@@ -239,7 +243,9 @@ impl Recorder {
         self.writer
             .write_metadata(&metadata)
             .map_err(|source| self.mcap_error(source))?;
-        self.writer.flush().map_err(|source| self.mcap_error(source))
+        self.writer
+            .flush()
+            .map_err(|source| self.mcap_error(source))
     }
 
     fn mcap_error(&self, source: mcap::McapError) -> RecordError {
@@ -254,6 +260,10 @@ fn add_channel(
     writer: &mut mcap::Writer<BufWriter<File>>,
     schema: &TopicSchema,
 ) -> mcap::McapResult<u16> {
-    let schema_id = writer.add_schema(schema.name, JSON_SCHEMA_ENCODING, schema.json_schema.as_bytes())?;
+    let schema_id = writer.add_schema(
+        schema.name,
+        JSON_SCHEMA_ENCODING,
+        schema.json_schema.as_bytes(),
+    )?;
     writer.add_channel(schema_id, schema.topic, JSON_ENCODING, &BTreeMap::new())
 }

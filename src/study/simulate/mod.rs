@@ -13,8 +13,8 @@ mod recording;
 mod summary;
 mod timing;
 
-pub use recording::{TrialRecorder, TrialRecordings};
 pub use merge::{SimulationShard, SimulationStudy, merge_simulation, run_document};
+pub use recording::{TrialRecorder, TrialRecordings};
 pub use summary::{LuxRow, RetryTotals, SimulationSummary, StepTiming, Tally, TrialRecord};
 pub use timing::{Histogram, StepTimes};
 

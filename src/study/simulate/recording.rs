@@ -19,7 +19,10 @@ pub struct TrialRecordings {
 impl TrialRecordings {
     /// The recording of trial `index`: `DIR/trial-NNNNNN.mcap`.
     pub fn path_of(&self, index: usize) -> PathBuf {
-        self.dir.join(format!("trial-{index:06}.{}", crate::record::thread::EXTENSION))
+        self.dir.join(format!(
+            "trial-{index:06}.{}",
+            crate::record::thread::EXTENSION
+        ))
     }
 }
 
