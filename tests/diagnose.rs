@@ -170,16 +170,19 @@ fn a_knocked_camera_is_calibration_drift() {
 }
 
 #[test]
-fn the_command_prints_the_cause_hint_and_metrics_on_each_line() {
+fn the_command_prints_the_cause_hint_and_metrics_on_each_line_and_plots_the_timeline() {
     let dir = std::env::temp_dir().join(format!("atrs-diagnose-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let (dark, normal) = (dir.join("dark.png"), dir.join("normal.png"));
     render("calib".as_ref(), &dark, &["--lux", "0.2"]);
     render("calib".as_ref(), &normal, &["--lux", "20"]);
+    let plots = dir.join("plots");
     let output = atrs(&[
         "diagnose",
         "--calib",
         "calib",
+        "--plot",
+        plots.to_str().unwrap(),
         dark.to_str().unwrap(),
         normal.to_str().unwrap(),
     ]);
@@ -204,5 +207,19 @@ fn the_command_prints_the_cause_hint_and_metrics_on_each_line() {
     assert_eq!(lines[1]["found"], true);
     assert_eq!(lines[1]["cause"], "ok");
     assert!(lines[1]["pose"]["x_m"].is_number());
+    let timeline = image::open(plots.join("timeline.png")).unwrap();
+    assert_eq!(
+        (timeline.width(), timeline.height()),
+        atrs::plots::FIGURE_PX
+    );
+    let causes = std::fs::read_to_string(plots.join("causes.md")).unwrap();
+    assert!(
+        causes.contains("| too_dark | 1 | 50.0 % | dark.png |"),
+        "{causes}"
+    );
+    assert!(
+        causes.contains("| ok | 1 | 50.0 % | normal.png |"),
+        "{causes}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -167,7 +167,16 @@ fn losing_the_fiducials_stops_the_chair() {
     let telemetry = engine.step().telemetry;
     assert_eq!(telemetry.command, Command::STOP);
     assert_eq!(last_sent(&sent), Command::STOP);
-    assert_eq!(telemetry.status, "Fiducials lost: chair stopped");
+    assert!(
+        telemetry
+            .status
+            .starts_with("Fiducials lost: chair stopped. Not found (out of view):"),
+        "the status names the cause in the diagnosis's words: {}",
+        telemetry.status
+    );
+    let cause = telemetry.cause.expect("a cause when not found");
+    assert_eq!(cause.cause, atrs::diagnose::Cause::OutOfView);
+    assert!(telemetry.status.ends_with(&cause.hint));
 }
 
 #[test]

@@ -253,3 +253,24 @@ fn without_a_simulated_board_the_calibration_screen_shows_the_live_camera() {
             .is_some()
     );
 }
+
+#[test]
+fn a_frame_with_no_chair_names_its_cause_and_hint_in_the_diagnosis_words() {
+    use atrs::engine::{EngineCommand, SimCommand};
+    let mut harness = harness();
+    harness
+        .state_mut()
+        .send_command(EngineCommand::Sim(SimCommand::SetLight { lux_klux: 0.1 }));
+    wait_for(&mut harness, "a too-dark diagnosis", |t| {
+        t.cause
+            .as_ref()
+            .is_some_and(|c| c.cause == atrs::diagnose::Cause::TooDark)
+    });
+    harness.step();
+    assert!(
+        harness
+            .query_by_label_contains("Not found (too dark): The scene is too dark")
+            .is_some(),
+        "the cause and its hint are on the dashboard as text"
+    );
+}

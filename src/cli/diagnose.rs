@@ -6,7 +6,9 @@ use super::output::{FrameLine, emit, file_name};
 use super::vision_cmds::{is_recording, png_frames, read_frame, recorded_frame_name};
 use crate::calib::Calibration;
 use crate::diagnose::{Diagnoser, Diagnosis};
+use crate::plots::diagnosis::{TimelineFrame, write_diagnosis};
 use crate::vision::{TrackConfig, Tracker, Vision};
+use anyhow::Context;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -21,7 +23,14 @@ pub struct DiagnoseArgs {
     /// calibration each carries).
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
+    /// Also write the timeline (timeline.png: scores, margin, brightness, contrast,
+    /// sharpness, exposure) and the table of causes (causes.md) into this folder.
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
 }
+
+/// The frames diagnosed so far, for `--plot` (none kept without it).
+struct Timeline(Option<Vec<TimelineFrame>>);
 
 /// One JSON line: `locate`'s fields, then the diagnosis's.
 #[derive(Debug, Serialize)]
@@ -35,10 +44,11 @@ struct DiagnoseLine<'a> {
 pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     // Loaded for the first image or folder: recordings carry their own.
     let mut with_calib: Option<((u32, u32), Diagnoser)> = None;
+    let mut timeline = Timeline(args.plot.as_ref().map(|_| Vec::new()));
     let mut unreadable = 0;
     for input in &args.inputs {
         if is_recording(input) {
-            diagnose_recording(input)?;
+            diagnose_recording(input, &mut timeline)?;
             continue;
         }
         let (size, diagnoser) = match with_calib.as_mut() {
@@ -53,7 +63,7 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
         };
         for path in &frames {
             match read_frame(path, size.0, size.1) {
-                Ok(frame) => diagnose_one(diagnoser, &file_name(path), &frame)?,
+                Ok(frame) => diagnose_one(diagnoser, &file_name(path), &frame, &mut timeline)?,
                 Err(error) => {
                     eprintln!("atrs: {error:#}");
                     unreadable += 1;
@@ -61,6 +71,10 @@ pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
                 }
             }
         }
+    }
+    if let (Some(dir), Timeline(Some(frames))) = (&args.plot, &timeline) {
+        write_diagnosis(frames, dir)
+            .with_context(|| format!("cannot write the diagnosis plots into {}", dir.display()))?;
     }
     Ok(if unreadable == 0 {
         ExitCode::SUCCESS
@@ -77,7 +91,7 @@ fn diagnoser_of(calib: &Calibration) -> ((u32, u32), Diagnoser) {
 }
 
 /// A recording, frame by frame, with its own calibration (and its drift reference).
-fn diagnose_recording(path: &Path) -> anyhow::Result<()> {
+fn diagnose_recording(path: &Path, timeline: &mut Timeline) -> anyhow::Result<()> {
     let recording = crate::record::Recording::read(path)?;
     let (_, mut diagnoser) = diagnoser_of(&recording.calibration()?);
     for (index, frame) in recording.frames.iter().enumerate() {
@@ -85,6 +99,7 @@ fn diagnose_recording(path: &Path) -> anyhow::Result<()> {
             &mut diagnoser,
             &recorded_frame_name(path, index),
             &frame.image,
+            timeline,
         )?;
     }
     Ok(())
@@ -94,6 +109,7 @@ fn diagnose_one(
     diagnoser: &mut Diagnoser,
     name: &str,
     frame: &image::GrayImage,
+    timeline: &mut Timeline,
 ) -> anyhow::Result<()> {
     let start = Instant::now();
     let (report, diagnosis) = diagnoser.step(frame)?;
@@ -101,5 +117,13 @@ fn diagnose_one(
     emit(&DiagnoseLine {
         frame: FrameLine::new(name, &report.outcome, Some(report.mode), ms),
         diagnosis: &diagnosis,
-    })
+    })?;
+    if let Timeline(Some(frames)) = timeline {
+        frames.push(TimelineFrame {
+            name: name.to_owned(),
+            found: report.outcome.is_ok(),
+            diagnosis,
+        });
+    }
+    Ok(())
 }

@@ -74,8 +74,19 @@ pub struct VisionVerdict {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DriftSay {
     Moved { drift_px: f64 },
-    InPlace,
+    InPlace { drift_px: Option<f64> },
     CannotTell,
+}
+
+impl DriftSay {
+    /// What a drift check's report says of the camera.
+    pub fn of(report: &crate::drift::DriftReport) -> Self {
+        match (report.verdict, report.drift_px) {
+            (crate::drift::DriftVerdict::Drifted, Some(drift_px)) => Self::Moved { drift_px },
+            (crate::drift::DriftVerdict::Steady, drift_px) => Self::InPlace { drift_px },
+            _ => Self::CannotTell,
+        }
+    }
 }
 
 /// Decides the cause ([`Cause`]'s order: the module's doc).
@@ -140,7 +151,7 @@ pub fn hint(cause: Cause, picture: &PictureMetrics, drift: DriftSay) -> String {
             picture.spread_dn, picture.mean_dn
         ),
         Cause::Blurred => format!(
-            "The picture is blurred (edge sharpness {:.2}, sharp is 0.4-0.5): clean the lens, check its focus, or drive the chair slower.",
+            "The picture is blurred (edge sharpness {:.2}; sharp frames measure 0.3-0.45): clean the lens, check its focus, or drive the chair slower.",
             picture.sharpness.unwrap_or(f64::NAN)
         ),
         Cause::Occluded => "One fiducial is seen and its partner is not: uncover both armrests (a bag, a strap or a coat over a ring).".to_owned(),
@@ -198,12 +209,18 @@ mod tests {
             saturated_fraction: 0.2,
             ..picture(200.0, 150.0)
         };
-        assert_eq!(decide(&glare, &found, DriftSay::InPlace), Cause::Saturated);
+        assert_eq!(
+            decide(&glare, &found, DriftSay::InPlace { drift_px: None }),
+            Cause::Saturated
+        );
         let clear = VisionVerdict {
             margin: Some(0.3),
             ..found
         };
-        assert_eq!(decide(&glare, &clear, DriftSay::InPlace), Cause::Ok);
+        assert_eq!(
+            decide(&glare, &clear, DriftSay::InPlace { drift_px: None }),
+            Cause::Ok
+        );
     }
 
     #[test]
@@ -223,8 +240,14 @@ mod tests {
             ..lost()
         };
         let fine = picture(120.0, 140.0);
-        assert_eq!(decide(&fine, &one, DriftSay::InPlace), Cause::Occluded);
-        assert_eq!(decide(&fine, &lost(), DriftSay::InPlace), Cause::OutOfView);
+        assert_eq!(
+            decide(&fine, &one, DriftSay::InPlace { drift_px: None }),
+            Cause::Occluded
+        );
+        assert_eq!(
+            decide(&fine, &lost(), DriftSay::InPlace { drift_px: None }),
+            Cause::OutOfView
+        );
     }
 
     #[test]

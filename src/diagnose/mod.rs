@@ -10,9 +10,10 @@ pub mod cause;
 pub mod metrics;
 
 use crate::calib::Calibration;
-use crate::drift::{DriftCheck, DriftVerdict};
+use crate::camera::CameraModel;
+use crate::drift::DriftCheck;
 use crate::vision::search::WorldRect;
-use crate::vision::{FrameReport, NotFound, SearchPrior, Tracker, VisionError};
+use crate::vision::{FrameReport, NotFound, Outcome, SearchPrior, Tracker, VisionError};
 pub use cause::{Cause, DriftSay, VisionVerdict};
 use image::GrayImage;
 pub use metrics::{PictureMetrics, Region};
@@ -46,6 +47,25 @@ pub struct DiagnosisMetrics {
     pub gain: Option<f64>,
     /// The pixel regions measured (the views of the windows searched first).
     pub regions: Vec<Region>,
+}
+
+/// A failed frame's cause and hint, as the dashboard shows them (the same words as `atrs
+/// diagnose`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameCause {
+    pub cause: Cause,
+    pub hint: String,
+}
+
+impl FrameCause {
+    /// "Not found (too dark): The scene is too dark ..."
+    pub fn sentence(&self) -> String {
+        format!(
+            "Not found ({}): {}",
+            self.cause.code().replace('_', " "),
+            self.hint
+        )
+    }
 }
 
 /// One frame's diagnosis.
@@ -97,73 +117,92 @@ impl Diagnoser {
 
     /// Runs the tracker on `frame` and diagnoses its outcome.
     pub fn step(&mut self, frame: &GrayImage) -> Result<(FrameReport, Diagnosis), VisionError> {
-        let windows = self.windows();
+        let windows = windows_to_measure(&self.tracker);
         let report = self.tracker.step(frame)?;
-        let diagnosis = self.diagnose(frame, &report, &windows);
+        let drift = match report.outcome.is_ok() {
+            false => self.drift_check().map_or(DriftSay::CannotTell, |check| {
+                drift_say(check, frame, self.calib.camera.id())
+            }),
+            true => DriftSay::CannotTell,
+        };
+        let seen = Seen {
+            camera: &self.tracker.vision().views().camera,
+            plane_z_m: self.calib.site.fiducial_height_m,
+            frame,
+            windows: &windows,
+        };
+        let diagnosis = diagnose_frame(&seen, &report.outcome, drift, &mut self.scratch);
         Ok((report, diagnosis))
     }
+}
 
-    /// What the picture is measured on: about each fiducial the tracker predicts, or the
-    /// handoff's first search window.
-    fn windows(&self) -> Vec<WorldRect> {
-        match self.tracker.next_search_windows() {
-            Some(windows) => windows
-                .iter()
-                .map(|w| {
-                    let centre = [0, 1].map(|i| (w.min_xy_m[i] + w.max_xy_m[i]) / 2.0);
-                    WorldRect::around(centre, TRACKED_MEASURE_HALF_M)
-                })
-                .collect(),
-            None => vec![self.tracker.vision().search_window(SearchPrior::Handoff)],
-        }
-    }
-
-    fn diagnose(
-        &mut self,
-        frame: &GrayImage,
-        report: &FrameReport,
-        windows: &[WorldRect],
-    ) -> Diagnosis {
-        let camera = &self.tracker.vision().views().camera;
-        let mut regions: Vec<Region> = windows
+/// What the picture is measured on, before the tracker's step: about each fiducial the
+/// tracker predicts, or the handoff's first search window.
+pub fn windows_to_measure(tracker: &Tracker) -> Vec<WorldRect> {
+    match tracker.next_search_windows() {
+        Some(windows) => windows
             .iter()
-            .filter_map(|w| Region::seeing(camera, w, self.calib.site.fiducial_height_m))
-            .collect();
-        if regions.is_empty() {
-            regions.push(Region::whole(frame));
-        }
-        let picture = metrics::measure_with(frame, &regions, &mut self.scratch);
-        let numbers = candidate_numbers(&report.outcome);
-        let drift = match report.outcome.is_ok() {
-            false => self
-                .drift_check()
-                .map_or((DriftSay::CannotTell, None), |check| {
-                    drift_say(check, frame, self.calib.camera.id())
-                }),
-            true => (DriftSay::CannotTell, None),
-        };
-        let verdict = vision_verdict(&report.outcome, numbers);
-        let cause = cause::decide(&picture, &verdict, drift.0);
-        Diagnosis {
-            cause,
-            hint: cause::hint(cause, &picture, drift.0),
-            metrics: DiagnosisMetrics {
-                mean_dn: picture.mean_dn,
-                saturated_fraction: picture.saturated_fraction,
-                fiducial_contrast_dn: numbers.contrast_dn,
-                best_zncc: numbers.zncc,
-                second_zncc: numbers.zncc.zip(numbers.margin).map(|(z, m)| z - m),
-                margin: numbers.margin,
-                sharpness: picture.sharpness,
-                spread_dn: picture.spread_dn,
-                bright_dn: picture.bright_dn,
-                noise_dn: picture.noise_dn,
-                drift_px: drift.1,
-                exposure_s: None,
-                gain: None,
-                regions,
+            .map(|w| {
+                let centre = [0, 1].map(|i| (w.min_xy_m[i] + w.max_xy_m[i]) / 2.0);
+                WorldRect::around(centre, TRACKED_MEASURE_HALF_M)
+            })
+            .collect(),
+        None => vec![tracker.vision().search_window(SearchPrior::Handoff)],
+    }
+}
+
+/// A frame and where it was looked at.
+pub struct Seen<'a> {
+    pub camera: &'a CameraModel,
+    /// The fiducials' plane, metres above the ground.
+    pub plane_z_m: f64,
+    pub frame: &'a GrayImage,
+    pub windows: &'a [WorldRect],
+}
+
+/// Diagnoses the vision's `outcome` on a frame: the picture measured in the windows' views
+/// (the whole frame if none is in view), the cause and its hint.
+pub fn diagnose_frame(
+    seen: &Seen,
+    outcome: &Outcome,
+    drift: DriftSay,
+    scratch: &mut metrics::Scratch,
+) -> Diagnosis {
+    let mut regions: Vec<Region> = seen
+        .windows
+        .iter()
+        .filter_map(|w| Region::seeing(seen.camera, w, seen.plane_z_m))
+        .collect();
+    if regions.is_empty() {
+        regions.push(Region::whole(seen.frame));
+    }
+    let picture = metrics::measure_with(seen.frame, &regions, scratch);
+    let numbers = candidate_numbers(outcome);
+    let verdict = vision_verdict(outcome, numbers);
+    let cause = cause::decide(&picture, &verdict, drift);
+    Diagnosis {
+        cause,
+        hint: cause::hint(cause, &picture, drift),
+        metrics: DiagnosisMetrics {
+            mean_dn: picture.mean_dn,
+            saturated_fraction: picture.saturated_fraction,
+            fiducial_contrast_dn: numbers.contrast_dn,
+            best_zncc: numbers.zncc,
+            second_zncc: numbers.zncc.zip(numbers.margin).map(|(z, m)| z - m),
+            margin: numbers.margin,
+            sharpness: picture.sharpness,
+            spread_dn: picture.spread_dn,
+            bright_dn: picture.bright_dn,
+            noise_dn: picture.noise_dn,
+            drift_px: match drift {
+                DriftSay::Moved { drift_px } => Some(drift_px),
+                DriftSay::InPlace { drift_px } => drift_px,
+                DriftSay::CannotTell => None,
             },
-        }
+            exposure_s: None,
+            gain: None,
+            regions,
+        },
     }
 }
 
@@ -178,25 +217,15 @@ impl Diagnoser {
     }
 }
 
-fn drift_say(
-    check: &DriftCheck,
-    frame: &GrayImage,
-    calibration_id: u32,
-) -> (DriftSay, Option<f64>) {
-    let Ok(report) = check.check(frame, calibration_id) else {
-        return (DriftSay::CannotTell, None);
-    };
-    let say = match (report.verdict, report.drift_px) {
-        (DriftVerdict::Drifted, Some(drift_px)) => DriftSay::Moved { drift_px },
-        (DriftVerdict::Steady, _) => DriftSay::InPlace,
-        _ => DriftSay::CannotTell,
-    };
-    (say, report.drift_px)
+fn drift_say(check: &DriftCheck, frame: &GrayImage, calibration_id: u32) -> DriftSay {
+    check
+        .check(frame, calibration_id)
+        .map_or(DriftSay::CannotTell, |report| DriftSay::of(&report))
 }
 
 /// The best candidate's numbers: found, the stronger fiducial of the pair; not found, the best
 /// candidate the search saw.
-fn candidate_numbers(outcome: &crate::vision::Outcome) -> CandidateNumbers {
+fn candidate_numbers(outcome: &Outcome) -> CandidateNumbers {
     match outcome {
         Ok(found) => {
             let best = found
@@ -228,7 +257,7 @@ fn candidate_numbers(outcome: &crate::vision::Outcome) -> CandidateNumbers {
     }
 }
 
-fn vision_verdict(outcome: &crate::vision::Outcome, numbers: CandidateNumbers) -> VisionVerdict {
+fn vision_verdict(outcome: &Outcome, numbers: CandidateNumbers) -> VisionVerdict {
     let (fiducials_seen, lost_track) = match outcome {
         Ok(_) => (2, false),
         Err(NotFound::NoValidPair { candidates, .. }) => (*candidates, false),

@@ -151,6 +151,9 @@ pub struct Engine {
     /// Whether this period's estimate shows the chair held at the dock (at rest within a
     /// centimetre of it, though driven on).
     pub(super) held_at_dock: bool,
+    /// Why this period's frame showed no chair, in the diagnosis's words (`diagnose`).
+    pub(super) cause: Option<crate::diagnose::FrameCause>,
+    pub(super) diagnosis_scratch: crate::diagnose::metrics::Scratch,
 }
 
 impl Engine {
@@ -195,6 +198,8 @@ impl Engine {
             motion: Default::default(),
             previous_x_m: None,
             held_at_dock: false,
+            cause: None,
+            diagnosis_scratch: crate::diagnose::metrics::Scratch::default(),
             offered_calibration: Arc::new(LatestSlot::new()),
         };
         if let Err(error) = engine.outside.chair.send(ChairCommand {

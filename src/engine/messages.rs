@@ -96,6 +96,8 @@ pub struct Telemetry {
     pub detections: Vec<FiducialObservation>,
     /// Why the chair was not found this frame.
     pub not_found: Option<NotFound>,
+    /// ... and the cause the diagnosis gives, with its hint (`diagnose`).
+    pub cause: Option<crate::diagnose::FrameCause>,
     /// Where the tracker searched (fiducial world positions it predicted).
     pub predicted_xy_m: Option<[[f64; 2]; 2]>,
     /// The tracker's search windows on the fiducial plane.

@@ -2,6 +2,7 @@
 //! driver (and for a screen reader, which reads the same text).
 
 use crate::control::DockingState;
+use crate::diagnose::FrameCause;
 use crate::engine::links::{LiftPosition, LiftStatus};
 use crate::engine::messages::DriveMode;
 use crate::engine::reasons::StopReason;
@@ -14,6 +15,7 @@ pub fn status_line(
     estimate: Option<Pose>,
     safe_stop: Option<&StopReason>,
     lift: &LiftStatus,
+    cause: Option<&FrameCause>,
 ) -> String {
     if let Some(why) = safe_stop {
         return why.to_string();
@@ -29,7 +31,10 @@ pub fn status_line(
         (DriveMode::Dock, DockingState::BackingOff, _) => {
             "Backing off to try the docking again".into()
         }
-        (DriveMode::Dock | DriveMode::Undock, _, None) => "Fiducials lost: chair stopped".into(),
+        (DriveMode::Dock | DriveMode::Undock, _, None) => match cause {
+            Some(cause) => format!("Fiducials lost: chair stopped. {}", cause.sentence()),
+            None => "Fiducials lost: chair stopped".into(),
+        },
         (DriveMode::Dock, DockingState::PathFollowing, Some(pose)) => format!(
             "Chair found {:.2} m behind the lift, docking",
             distance(&pose)
@@ -96,6 +101,7 @@ mod tests {
                 None,
                 None,
                 &lift(position, true),
+                None,
             )
         };
         assert_eq!(
@@ -110,6 +116,26 @@ mod tests {
     }
 
     #[test]
+    fn a_loss_while_docking_names_the_diagnosed_cause_and_its_hint() {
+        let cause = FrameCause {
+            cause: crate::diagnose::Cause::TooDark,
+            hint: "The scene is too dark for the fiducials (mean 9 of 255).".to_owned(),
+        };
+        let status = status_line(
+            DriveMode::Dock,
+            DockingState::PathFollowing,
+            None,
+            None,
+            &lift(LiftPosition::AtGround, false),
+            Some(&cause),
+        );
+        assert_eq!(
+            status,
+            "Fiducials lost: chair stopped. Not found (too dark): The scene is too dark for the fiducials (mean 9 of 255)."
+        );
+    }
+
+    #[test]
     fn docking_and_loss_read_as_the_driver_expects() {
         let pose = Pose::new(-1.72, 0.0, 0.0);
         assert_eq!(
@@ -118,7 +144,8 @@ mod tests {
                 DockingState::PathFollowing,
                 Some(pose),
                 None,
-                &lift(LiftPosition::AtGround, false)
+                &lift(LiftPosition::AtGround, false),
+                None,
             ),
             "Chair found 1.72 m behind the lift, docking"
         );
@@ -128,7 +155,8 @@ mod tests {
                 DockingState::PathFollowing,
                 None,
                 None,
-                &lift(LiftPosition::AtGround, false)
+                &lift(LiftPosition::AtGround, false),
+                None,
             ),
             "Fiducials lost: chair stopped"
         );
@@ -138,7 +166,8 @@ mod tests {
                 DockingState::Docked,
                 None,
                 None,
-                &lift(LiftPosition::AtGround, true)
+                &lift(LiftPosition::AtGround, true),
+                None,
             ),
             "Docked and locked: the lift may be raised"
         );
@@ -148,7 +177,8 @@ mod tests {
                 DockingState::Idle,
                 None,
                 Some(&StopReason::ChairLinkSilent { silent_s: 0.6 }),
-                &lift(LiftPosition::AtGround, false)
+                &lift(LiftPosition::AtGround, false),
+                None,
             ),
             "Chair link silent for 0.6 s: chair stopped"
         );

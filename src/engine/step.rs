@@ -12,8 +12,11 @@ use super::reasons::{Action, Refusal, RefusalReason, StopReason};
 use super::retries::{Arrival, Sighting};
 use super::status::status_line;
 use crate::control::{Command, DockingState};
+use crate::diagnose::DriftSay;
+use crate::engine::DriftState;
 use crate::geometry::Pose;
 use crate::vision::FrameReport;
+use crate::vision::search::WorldRect;
 use image::GrayImage;
 use std::sync::Arc;
 
@@ -65,6 +68,7 @@ impl Engine {
     /// One camera period on a frame that has arrived (or the capture's error).
     pub fn step_with(&mut self, frame: Result<Frame, LinkError>, capture_ms: f64) -> StepOutput {
         self.poll_lift();
+        self.cause = None;
         let frame = match frame {
             Ok(frame) => frame,
             Err(error) => {
@@ -93,6 +97,7 @@ impl Engine {
             _ => {}
         }
         self.check_drift(&frame.image);
+        let measured = crate::diagnose::windows_to_measure(&self.tracker);
         let report = match self.tracker.step(&frame.image) {
             Ok(report) => report,
             Err(error) => {
@@ -102,6 +107,10 @@ impl Engine {
                 return self.stopped_output(&frame, capture_ms, why);
             }
         };
+        self.cause = report
+            .outcome
+            .is_err()
+            .then(|| self.cause_of(&frame.image, &measured, &report.outcome));
         if !self.config.make_views {
             let windows = self.tracker.next_search_windows();
             self.outside
@@ -421,7 +430,9 @@ impl Engine {
                 estimate,
                 self.safe_stop.as_ref(),
                 &inputs.lift,
+                self.cause.as_ref(),
             ),
+            cause: self.cause.clone(),
             lux_klux: self.outside.site.as_ref().map(|s| s.lux_klux()),
             camera_bump: self.outside.site.as_ref().map(|s| s.camera_bump()),
             permissions: Permissions::evaluate(&inputs),
@@ -430,6 +441,32 @@ impl Engine {
             telemetry,
             views: self.views_of(frame.map(|f| &f.image)),
             frame: frame.cloned(),
+        }
+    }
+
+    /// Why `outcome` found no chair, measured in the windows searched (`diagnose`), with the
+    /// last drift check's say.
+    fn cause_of(
+        &mut self,
+        image: &GrayImage,
+        windows: &[WorldRect],
+        outcome: &crate::vision::Outcome,
+    ) -> crate::diagnose::FrameCause {
+        let drift = match self.drift.state() {
+            DriftState::Checked { report, .. } => DriftSay::of(report),
+            _ => DriftSay::CannotTell,
+        };
+        let seen = crate::diagnose::Seen {
+            camera: &self.tracker.vision().views().camera,
+            plane_z_m: self.tracker.vision().site().fiducial_height_m,
+            frame: image,
+            windows,
+        };
+        let diagnosis =
+            crate::diagnose::diagnose_frame(&seen, outcome, drift, &mut self.diagnosis_scratch);
+        crate::diagnose::FrameCause {
+            cause: diagnosis.cause,
+            hint: diagnosis.hint,
         }
     }
 

@@ -1,6 +1,7 @@
 //! Figures as PNG (plotters, with an embedded font so that no system fonts are needed): the
 //! shared frame every figure is drawn in, for the Monte Carlo study and the template's Fig. 5.
 
+pub mod diagnosis;
 pub mod template_margin;
 
 use plotters::prelude::*;

@@ -17,12 +17,13 @@ use std::time::SystemTime;
 
 /// Steps the queue holds (about 2 s at 15 Hz): enough to ride out a slow PNG or disk write.
 pub const QUEUE_STEPS: usize = 32;
-/// The recordings folder's default size cap.
-pub const DEFAULT_MAX_TOTAL_BYTES: u64 = 2_000_000_000;
+/// The recordings folder's default size cap. A whole 1024 x 768 frame is about 0.37 MB as PNG,
+/// 5.6 MB/s at 15 Hz: a 2-minute docking attempt is about 0.7 GB.
+pub const DEFAULT_MAX_TOTAL_BYTES: u64 = 4_000_000_000;
 /// Idle segments are this long (simulated or real seconds of the engine's clock).
 pub const DEFAULT_IDLE_SEGMENT_S: f64 = 60.0;
-/// ... and the last this many seconds of them are kept.
-pub const DEFAULT_IDLE_KEEP_S: f64 = 300.0;
+/// ... and the last this many seconds of them are kept (about 0.7 GB of whole frames).
+pub const DEFAULT_IDLE_KEEP_S: f64 = 120.0;
 /// The file extension of recordings.
 pub const EXTENSION: &str = "mcap";
 /// File name ending of idle segments (attempts end `-dock` or `-undock`).
@@ -280,12 +281,15 @@ fn is_idle(path: &Path) -> bool {
         .is_some_and(|s| s.to_string_lossy().contains(IDLE_SUFFIX))
 }
 
-/// Removes the oldest recordings until the folder holds at most `max_total_bytes`, but never
-/// the newest (the one just closed: what the engineer will ask for).
+/// Removes recordings until the folder holds at most `max_total_bytes`: idle segments first,
+/// oldest first, then the oldest attempts; never the newest file (the one just closed, what
+/// the engineer will ask for).
 fn prune_to_cap(dir: &Path, max_total_bytes: u64) {
     let mut files = recordings_in(dir);
     let mut total: u64 = files.iter().map(|(_, bytes)| bytes).sum();
     files.pop();
+    // A stable sort: idle before attempts, each still oldest first.
+    files.sort_by_key(|(path, _)| !is_idle(path));
     for (path, bytes) in files {
         if total <= max_total_bytes {
             break;
@@ -293,5 +297,36 @@ fn prune_to_cap(dir: &Path, max_total_bytes: u64) {
         if std::fs::remove_file(&path).is_ok() {
             total -= bytes;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn over_the_cap_idle_segments_go_before_any_attempt_and_the_newest_file_stays() {
+        let dir = std::env::temp_dir().join(format!("atrs-prune-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let names = [
+            "20261215-100000-idle.mcap",
+            "20261215-100100-dock.mcap",
+            "20261215-100200-idle.mcap",
+            "20261215-100300-idle.mcap",
+        ];
+        for name in names {
+            std::fs::write(dir.join(name), [0u8; 100]).unwrap();
+        }
+        prune_to_cap(&dir, 250);
+        let left: Vec<String> = recordings_in(&dir)
+            .iter()
+            .map(|(p, _)| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(left, [names[1], names[3]]);
+        prune_to_cap(&dir, 0);
+        let left = recordings_in(&dir);
+        assert_eq!(left.len(), 1, "the newest stays: {left:?}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -202,8 +202,11 @@ impl DockApp {
         ui.separator();
         ui.heading("Chair");
         ui.label(pose_text("Seen", t.estimate.as_ref()));
+        if let Some(cause) = &t.cause {
+            ui.label(cause.sentence());
+        }
         if let Some(reason) = &t.not_found {
-            ui.label(RichText::new(format!("Not found: {reason}")).small());
+            ui.label(RichText::new(format!("Vision: {reason}")).small());
         }
         ui.label(format!(
             "Command: {:.2} m/s, {:.2} rad/s",

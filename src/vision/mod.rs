@@ -64,6 +64,11 @@ impl Vision {
         &self.views
     }
 
+    /// The site whose chair this vision looks for.
+    pub fn site(&self) -> &crate::calib::SiteCalib {
+        self.localiser.site()
+    }
+
     /// The first window a search with `prior` scans.
     pub fn search_window(&self, prior: SearchPrior) -> search::WorldRect {
         self.localiser.search_window(prior)
