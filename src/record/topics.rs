@@ -36,51 +36,29 @@ pub struct TopicSchema {
     pub json_schema: &'static str,
 }
 
+/// A topic's schema from `assets/schemas/NAME.json`.
+macro_rules! topic_schema {
+    ($topic:expr, $name:literal) => {
+        TopicSchema {
+            topic: $topic,
+            name: $name,
+            json_schema: include_str!(concat!("../../assets/schemas/", $name, ".json")),
+        }
+    };
+}
+
 /// The non-image topics, in the order they are written each step.
 pub const STEP_TOPICS: [TopicSchema; 6] = [
-    TopicSchema {
-        topic: DETECTIONS,
-        name: "atrs.Detections",
-        json_schema: include_str!("../../assets/schemas/atrs.Detections.json"),
-    },
-    TopicSchema {
-        topic: POSE,
-        name: "atrs.Pose",
-        json_schema: include_str!("../../assets/schemas/atrs.Pose.json"),
-    },
-    TopicSchema {
-        topic: ENGINE_STATE,
-        name: "atrs.EngineState",
-        json_schema: include_str!("../../assets/schemas/atrs.EngineState.json"),
-    },
-    TopicSchema {
-        topic: CHAIR_COMMAND,
-        name: "atrs.ChairCommand",
-        json_schema: include_str!("../../assets/schemas/atrs.ChairCommand.json"),
-    },
-    TopicSchema {
-        topic: LINKS_HEALTH,
-        name: "atrs.LinkHealth",
-        json_schema: include_str!("../../assets/schemas/atrs.LinkHealth.json"),
-    },
-    TopicSchema {
-        topic: CAMERA_SETTINGS,
-        name: "atrs.CameraSettings",
-        json_schema: include_str!("../../assets/schemas/atrs.CameraSettings.json"),
-    },
+    topic_schema!(DETECTIONS, "atrs.Detections"),
+    topic_schema!(POSE, "atrs.Pose"),
+    topic_schema!(ENGINE_STATE, "atrs.EngineState"),
+    topic_schema!(CHAIR_COMMAND, "atrs.ChairCommand"),
+    topic_schema!(LINKS_HEALTH, "atrs.LinkHealth"),
+    topic_schema!(CAMERA_SETTINGS, "atrs.CameraSettings"),
 ];
 
-pub const RAW_IMAGE: TopicSchema = TopicSchema {
-    topic: IMAGE,
-    name: "foxglove.RawImage",
-    json_schema: include_str!("../../assets/schemas/foxglove.RawImage.json"),
-};
-
-pub const COMPRESSED_IMAGE: TopicSchema = TopicSchema {
-    topic: IMAGE,
-    name: "foxglove.CompressedImage",
-    json_schema: include_str!("../../assets/schemas/foxglove.CompressedImage.json"),
-};
+pub const RAW_IMAGE: TopicSchema = topic_schema!(IMAGE, "foxglove.RawImage");
+pub const COMPRESSED_IMAGE: TopicSchema = topic_schema!(IMAGE, "foxglove.CompressedImage");
 
 /// Foxglove's time: whole seconds and nanoseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
