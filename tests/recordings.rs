@@ -326,3 +326,46 @@ fn the_foxglove_layout_reads_only_topics_and_fields_the_recordings_have() {
         );
     }
 }
+
+#[test]
+fn an_engine_replaying_a_recording_sees_the_recorded_poses_frame_for_frame() {
+    let dir = temp_dir("engine-replay");
+    let recording = Recording::read(&record_a_docking(&dir, FrameFormat::Png)).unwrap();
+    let calib = recording.calibration().unwrap();
+    // The simulated site keeps the time; its chair stays put, the pictures are the recording's.
+    let mut outside = common::engine_kit::site_outside(&calib, |_| {});
+    atrs::record::replay::replay_into(&mut outside, recording.frames.clone());
+    let mut engine = atrs::engine::Engine::new(
+        &calib,
+        atrs::engine::EngineConfig::headless(&calib),
+        outside,
+    );
+    for (index, recorded) in recording.poses.iter().enumerate() {
+        let telemetry = engine.step().telemetry;
+        assert_eq!(telemetry.found_pose, recorded.pose, "frame {index}");
+    }
+    // Its end is the camera's end: a defined stop, as a camera that fails.
+    let after = engine.step().telemetry;
+    assert_eq!(
+        after.safe_stop.map(|why| atrs::engine::Reason::code(&why)),
+        Some("camera_failed")
+    );
+    assert!(after.found_pose.is_none());
+    assert_eq!(after.command, atrs::control::Command::STOP);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_file_that_is_not_a_recording_is_refused_with_its_name() {
+    let dir = temp_dir("not-mcap");
+    let path = dir.join("garbage.mcap");
+    std::fs::write(&path, b"this is no MCAP file").unwrap();
+    for command in ["track", "diagnose"] {
+        let output = common::cli_kit::atrs(&[command, path.to_str().unwrap()]);
+        assert!(!output.status.success(), "{command}");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(stderr.contains("garbage.mcap"), "{command}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{command}: {stderr}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
