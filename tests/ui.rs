@@ -274,3 +274,22 @@ fn a_frame_with_no_chair_names_its_cause_and_hint_in_the_diagnosis_words() {
         "the cause and its hint are on the dashboard as text"
     );
 }
+
+#[test]
+fn the_dashboard_says_in_words_whether_it_records_and_what_it_dropped() {
+    let mut harness = harness();
+    harness.step();
+    assert!(harness.query_by_label("Not recording").is_some());
+    let dir = std::env::temp_dir().join(format!("atrs-ui-recording-{}", std::process::id()));
+    let recorder = atrs::record::thread::spawn(
+        atrs::record::thread::RecorderConfig::new(dir.clone(), "calib".into()),
+        Calibration::nominal().unwrap(),
+    )
+    .unwrap();
+    let mut harness = ui_kit::harness_with_app(|app| app.with_recording(Some(recorder.status())));
+    harness.step();
+    let line = format!("Recording into {} (0 steps dropped)", dir.display());
+    assert!(harness.query_by_label(&line).is_some(), "{line}");
+    recorder.finish().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}

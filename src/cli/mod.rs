@@ -202,6 +202,7 @@ fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
         (None, SiteLinks::Serial) => Site::Emulated,
     };
     let mut setup = engine_setup(&calib, &site).context("the engine's site did not start")?;
+    let mut recorder_status = None;
     match recording {
         Some(recording) => {
             crate::record::replay::replay_into(&mut setup.outside, recording.frames);
@@ -213,6 +214,7 @@ fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
             );
             let recorder = crate::record::thread::spawn(config, calib.clone())
                 .with_context(|| format!("cannot record into {}", args.recordings.display()))?;
+            recorder_status = Some(recorder.status());
             setup.sink = Some(Box::new(recorder));
         }
         None => {}
@@ -230,6 +232,7 @@ fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
         dock: args.dock,
         screen,
         board_camera,
+        recording: recorder_status,
     };
     crate::ui::run(&calib, setup, start)
         .map_err(|e| anyhow::anyhow!("the app could not start: {e}"))?;

@@ -60,9 +60,28 @@ pub struct RecordStep {
     pub telemetry: Telemetry,
 }
 
+/// What the app shows of its recorder (plain text: where it records, what it dropped).
+#[derive(Debug, Clone)]
+pub struct RecorderStatus {
+    dir: PathBuf,
+    dropped: Arc<AtomicU64>,
+}
+
+impl RecorderStatus {
+    /// "Recording into recordings (0 steps dropped)".
+    pub fn line(&self) -> String {
+        format!(
+            "Recording into {} ({} steps dropped)",
+            self.dir.display(),
+            self.dropped.load(Ordering::Relaxed)
+        )
+    }
+}
+
 /// The engine's side of the recorder.
 pub struct RecorderHandle {
     sender: Option<Sender<RecordStep>>,
+    dir: PathBuf,
     dropped: Arc<AtomicU64>,
     thread: Option<std::thread::JoinHandle<Result<(), RecordError>>>,
 }
@@ -85,6 +104,14 @@ impl RecorderHandle {
     /// Steps dropped so far because the recorder was behind.
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// A view of where it records and what it dropped, for the app to show.
+    pub fn status(&self) -> RecorderStatus {
+        RecorderStatus {
+            dir: self.dir.clone(),
+            dropped: self.dropped.clone(),
+        }
     }
 
     /// Writes what is queued, closes the open file and ends the thread.
@@ -121,11 +148,21 @@ pub fn spawn(config: RecorderConfig, calib: Calibration) -> std::io::Result<Reco
     let (sender, receiver) = bounded(QUEUE_STEPS);
     let dropped = Arc::new(AtomicU64::new(0));
     let counter = dropped.clone();
+    let dir = config.dir.clone();
     let thread = std::thread::Builder::new()
         .name("atrs-recorder".to_owned())
-        .spawn(move || run(&config, &calib, &receiver, &counter))?;
+        .spawn(move || {
+            let result = run(&config, &calib, &receiver, &counter);
+            // Nobody may be waiting for the result (the app ends by dropping the handle): the
+            // log says why recording stopped; the steps offered since are counted as dropped.
+            if let Err(error) = &result {
+                log::error!("recording stopped: {error}");
+            }
+            result
+        })?;
     Ok(RecorderHandle {
         sender: Some(sender),
+        dir,
         dropped,
         thread: Some(thread),
     })

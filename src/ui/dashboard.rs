@@ -219,6 +219,11 @@ impl DockApp {
             ))
             .small(),
         );
+        let recording = self
+            .recording
+            .as_ref()
+            .map_or_else(|| "Not recording".to_owned(), |status| status.line());
+        ui.label(RichText::new(recording).small());
         if t.retries.relocalisations + t.retries.back_offs > 0 {
             ui.label(format!(
                 "Retries: {} re-localisations, {} back-offs",

@@ -72,6 +72,8 @@ pub struct DockApp {
     /// The simulated camera bump the slider sets, degrees of pitch.
     bump_deg: f64,
     themed: bool,
+    /// The recorder's status line (none: not recording).
+    recording: Option<crate::record::thread::RecorderStatus>,
 }
 
 impl DockApp {
@@ -93,12 +95,19 @@ impl DockApp {
             link_dropped: false,
             bump_deg: 1.0,
             themed: false,
+            recording: None,
         }
     }
 
     /// Lets the calibration screen save into `dir` (the `--calib` folder the app started from).
     pub fn with_calibration_dir(mut self, dir: std::path::PathBuf) -> Self {
         self.calib_dir = Some(dir);
+        self
+    }
+
+    /// Shows the recorder's status on the dashboard.
+    pub fn with_recording(mut self, status: Option<crate::record::thread::RecorderStatus>) -> Self {
+        self.recording = status;
         self
     }
 
@@ -264,6 +273,8 @@ pub struct AppStart {
     pub screen: Screen,
     /// What the calibration screen photographs (the simulated site's board), if anything.
     pub board_camera: Option<Box<dyn BoardCamera>>,
+    /// The recorder's status, when recording.
+    pub recording: Option<crate::record::thread::RecorderStatus>,
 }
 
 /// Runs the app until its window closes.
@@ -283,7 +294,9 @@ pub fn run(calib: &Calibration, setup: EngineSetup, start: AppStart) -> eframe::
         Box::new(move |cc| {
             let ctx = cc.egui_ctx.clone();
             let handle = setup.start(&calib, Arc::new(move || ctx.request_repaint()))?;
-            let mut app = DockApp::new(handle, &calib).with_calibration_dir(start.calib_dir);
+            let mut app = DockApp::new(handle, &calib)
+                .with_calibration_dir(start.calib_dir)
+                .with_recording(start.recording);
             app.screen = start.screen;
             app.board_camera = start.board_camera;
             if start.dock {

@@ -52,22 +52,37 @@ pub fn harness_with(
     dir: Option<PathBuf>,
     simulated_board: bool,
 ) -> Harness<'static, DockApp> {
+    harness_configured(size, |app, calib| {
+        let app = if simulated_board {
+            app.with_board_camera(simulated_board_camera(calib))
+        } else {
+            app
+        };
+        match dir {
+            Some(dir) => app.with_calibration_dir(dir),
+            None => app,
+        }
+    })
+}
+
+/// The app as [`harness`] makes it, then changed by `configure`.
+pub fn harness_with_app(configure: impl FnOnce(DockApp) -> DockApp) -> Harness<'static, DockApp> {
+    harness_configured([1280.0, 800.0], |app, calib| {
+        configure(app.with_board_camera(simulated_board_camera(calib)))
+    })
+}
+
+fn harness_configured(
+    size: [f32; 2],
+    configure: impl FnOnce(DockApp, &Calibration) -> DockApp,
+) -> Harness<'static, DockApp> {
     let calib = Calibration::nominal().unwrap();
     let setup = EngineSetup {
         pacing: Pacing::AsFastAsPossible,
         ..simulated_engine(&calib)
     };
     let engine = setup.start(&calib, Arc::new(|| {})).unwrap();
-    let app = DockApp::new(engine, &calib);
-    let app = if simulated_board {
-        app.with_board_camera(simulated_board_camera(&calib))
-    } else {
-        app
-    };
-    let app = match dir {
-        Some(dir) => app.with_calibration_dir(dir),
-        None => app,
-    };
+    let app = configure(DockApp::new(engine, &calib), &calib);
     let mut harness = Harness::builder()
         .with_size(size)
         .build_ui_state(|ui, app: &mut DockApp| app.show(ui), app);
