@@ -17,12 +17,12 @@ use std::time::SystemTime;
 
 /// Steps the queue holds (about 2 s at 15 Hz): enough to ride out a slow PNG or disk write.
 pub const QUEUE_STEPS: usize = 32;
-/// The recordings folder's default size cap. A whole 1024 x 768 frame is about 0.37 MB as PNG,
-/// 5.6 MB/s at 15 Hz: a 2-minute docking attempt is about 0.7 GB.
+/// The recordings folder's default size cap. A whole 1024 x 768 frame is about 0.49 MB in its
+/// message (PNG, base64 in JSON), 7.4 MB/s at 15 Hz: a 2-minute docking attempt is about 0.9 GB.
 pub const DEFAULT_MAX_TOTAL_BYTES: u64 = 4_000_000_000;
 /// Idle segments are this long (simulated or real seconds of the engine's clock).
 pub const DEFAULT_IDLE_SEGMENT_S: f64 = 60.0;
-/// ... and the last this many seconds of them are kept (about 0.7 GB of whole frames).
+/// ... and the last this many seconds of them are kept (about 0.9 GB of whole frames).
 pub const DEFAULT_IDLE_KEEP_S: f64 = 120.0;
 /// The file extension of recordings.
 pub const EXTENSION: &str = "mcap";
