@@ -86,9 +86,55 @@ pub fn pose_from_point_pair(
     )
 }
 
+/// Points along the outline of the rectangle `min_xy_m`..`max_xy_m` of the horizontal plane
+/// z = `plane_z_m`, in order around it, `samples_per_side` steps a side (a lens bows straight
+/// sides, so a projected outline needs more than its corners). The first point closes the loop.
+pub fn plane_rect_outline(
+    min_xy_m: [f64; 2],
+    max_xy_m: [f64; 2],
+    plane_z_m: f64,
+    samples_per_side: usize,
+) -> Vec<nalgebra::Vector3<f64>> {
+    let corners = [
+        [min_xy_m[0], min_xy_m[1]],
+        [max_xy_m[0], min_xy_m[1]],
+        [max_xy_m[0], max_xy_m[1]],
+        [min_xy_m[0], max_xy_m[1]],
+    ];
+    let steps = samples_per_side.max(1);
+    let mut outline: Vec<nalgebra::Vector3<f64>> = (0..4)
+        .flat_map(|side| {
+            let (from, to) = (corners[side], corners[(side + 1) % 4]);
+            (0..steps).map(move |k| {
+                let f = k as f64 / steps as f64;
+                nalgebra::Vector3::new(
+                    from[0] + f * (to[0] - from[0]),
+                    from[1] + f * (to[1] - from[1]),
+                    plane_z_m,
+                )
+            })
+        })
+        .collect();
+    outline.push(outline[0]);
+    outline
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rectangle_outline_goes_round_its_sides_and_closes() {
+        let outline = plane_rect_outline([0.0, 0.0], [2.0, 1.0], 0.5, 4);
+        assert_eq!(outline.len(), 17);
+        assert_eq!(outline.first(), outline.last());
+        assert!(outline.iter().all(|p| p.z == 0.5));
+        let on_a_side =
+            |p: &nalgebra::Vector3<f64>| p.x == 0.0 || p.x == 2.0 || p.y == 0.0 || p.y == 1.0;
+        assert!(outline.iter().all(on_a_side));
+        assert_eq!(outline[4], nalgebra::Vector3::new(2.0, 0.0, 0.5));
+        assert_eq!(outline[8], nalgebra::Vector3::new(2.0, 1.0, 0.5));
+    }
 
     #[test]
     fn wrap_angle_maps_into_half_open_interval() {

@@ -111,6 +111,11 @@ fn vehicle_engine(calib: &Calibration, path: &Path) -> Result<EngineSetup, SiteE
         outside,
         config: EngineConfig {
             link_silent_s: hardware.chair.timeout_s,
+            // A manual exposure in hardware.json is the technician's choice: the loop stays off.
+            exposure: match hardware.camera.exposure_us {
+                Some(_) => None,
+                None => EngineConfig::for_site(calib).exposure,
+            },
             ..EngineConfig::for_site(calib)
         },
         pacing: Pacing::ByCamera,

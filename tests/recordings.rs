@@ -11,7 +11,7 @@ mod common;
 use atrs::calib::Calibration;
 use atrs::engine::{DriveMode, EngineCommand, StepSink};
 use atrs::record::thread::{RecorderConfig, recordings_in, spawn};
-use atrs::record::{FrameFormat, Recording};
+use atrs::record::{FrameFormat, Recording, outcome_of};
 use atrs::study::simulate::{
     DockingConditions, DockingOutcome, SimulationKit, SiteLinks, TrialRecordings, run_docking,
 };
@@ -22,8 +22,10 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// The kill comes once the file is this large: past the attached calibration (its drift
-/// reference image is 0.4 MB), about twenty frames into the docking.
-const KILL_AFTER_BYTES: u64 = 1_000_000;
+/// reference image is 0.4 MB) and the first, localising frames (the handoff window, at the
+/// gain the exposure loop raised for 5 kLux: about 0.6 MB), about twenty frames into the
+/// docking (which grows by about 0.3 MB a second).
+const KILL_AFTER_BYTES: u64 = 1_500_000;
 
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("atrs-recordings-{name}-{}", std::process::id()));
@@ -174,6 +176,7 @@ fn a_recording_killed_mid_docking_reads_back_to_its_last_complete_step() {
     let recording = Recording::read(&file).unwrap();
     assert!(recording.truncated);
     assert_eq!(recording.outcome(), None);
+    assert_eq!(outcome_of(&file).unwrap(), None, "no summary to list it by");
     assert!(
         recording.frames.len() >= 5,
         "{} frames",
@@ -236,6 +239,11 @@ fn the_recorder_writes_each_attempt_whole_and_keeps_an_idle_ring() {
     );
     let attempt = Recording::read(attempts[0]).unwrap();
     assert_eq!(attempt.outcome(), Some("docked"));
+    assert_eq!(
+        outcome_of(attempts[0]).unwrap().as_deref(),
+        Some("docked"),
+        "the list reads the outcome from the summary alone"
+    );
     assert!(attempt.frames.len() > 30);
     std::fs::remove_dir_all(&dir).unwrap();
 }

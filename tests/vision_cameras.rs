@@ -8,6 +8,7 @@
 mod common;
 
 use atrs::calib::Calibration;
+use atrs::camera::exposure::ExposureConfig;
 use atrs::sim::render::{ResponseCurve, Scene};
 use atrs::sim::sequences::{docking_sequence, random_handoff_poses};
 use atrs::study::shard::Shard;
@@ -161,11 +162,16 @@ fn an_empty_site_through_any_camera_is_never_a_chair() {
 
 #[test]
 fn four_dockings_searching_at_0_2_klux_never_act_on_a_wrong_pose() {
-    // The case of the issue: `atrs simulate --trials 4 --seed 5 --lux 0.2`.
-    let kit = SimulationKit::new(&Calibration::nominal().unwrap());
-    let study = SimulationStudy::new(&kit.calib, 4, 5, &[0.2], SiteLinks::Simulated);
-    let tally = run_simulation(&kit, &study, Shard::WHOLE, &|| {});
-    let summary = serde_json::to_value(study.summary(&tally, 0.0)).unwrap();
-    assert_eq!(summary["false_poses"], 0, "{summary}");
-    assert!(summary["locate_steps"].as_u64().unwrap() > 100, "{summary}");
+    // The case of the issue: `atrs simulate --trials 4 --seed 5 --lux 0.2`, with the camera's
+    // fixed exposure (the issue's; with the exposure loop these dockings dock); and the loop
+    // at 0.1 kLux, where it searches as long with 16x gain amplifying the noise.
+    for (lux, exposure) in [(0.2, None), (0.1, Some(ExposureConfig::default()))] {
+        let mut kit = SimulationKit::new(&Calibration::nominal().unwrap());
+        kit.engine.exposure = exposure;
+        let study = SimulationStudy::new(&kit.calib, 4, 5, &[lux], SiteLinks::Simulated);
+        let tally = run_simulation(&kit, &study, Shard::WHOLE, &|| {});
+        let summary = serde_json::to_value(study.summary(&tally, 0.0)).unwrap();
+        assert_eq!(summary["false_poses"], 0, "{summary}");
+        assert!(summary["locate_steps"].as_u64().unwrap() > 100, "{summary}");
+    }
 }

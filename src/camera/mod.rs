@@ -1,7 +1,8 @@
 //! The real camera (pinhole + OpenCV distortion, world <-> pixel) and the virtual overhead camera
 //! whose lookup-table warp removes perspective and lens distortion (PAPER_NOTES, "Virtual camera
-//! warp").
+//! warp"), and the exposure loop that aims at the fiducials.
 
+pub mod exposure;
 pub mod model;
 mod warp;
 

@@ -121,6 +121,21 @@ impl CameraModel {
         ])
     }
 
+    /// The image outline of the rectangle `min_xy_m`..`max_xy_m` of the plane z = `plane_z_m`
+    /// ([`crate::geometry::plane_rect_outline`], `samples_per_side` steps a side), in pixels;
+    /// points behind the camera are left out.
+    pub fn outline_of(
+        &self,
+        (min_xy_m, max_xy_m): ([f64; 2], [f64; 2]),
+        plane_z_m: f64,
+        samples_per_side: usize,
+    ) -> Vec<[f64; 2]> {
+        crate::geometry::plane_rect_outline(min_xy_m, max_xy_m, plane_z_m, samples_per_side)
+            .into_iter()
+            .filter_map(|point| self.project(point))
+            .collect()
+    }
+
     /// The unit ray, in world coordinates, through pixel (u, v) from the optical centre.
     pub fn ray_in_world(&self, pixel: [f64; 2]) -> Vector3<f64> {
         let distorted = Vector2::new(

@@ -2,14 +2,14 @@
 //! cause of a failure, its hint and the measurements behind it.
 
 use super::CalibArg;
-use super::output::{FrameLine, emit, file_name};
-use super::vision_cmds::{is_recording, png_frames, read_frame, recorded_frame_name};
+use super::output::{emit, file_name};
+use super::vision_cmds::{is_recording, png_frames, read_frame};
 use crate::calib::Calibration;
-use crate::diagnose::{Diagnoser, Diagnosis};
+use crate::diagnose::Diagnoser;
+use crate::diagnose::report::ReportFrame;
 use crate::plots::diagnosis::{TimelineFrame, write_diagnosis};
 use crate::vision::{TrackConfig, Tracker, Vision};
 use anyhow::Context;
-use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -31,15 +31,6 @@ pub struct DiagnoseArgs {
 
 /// The frames diagnosed so far, for `--plot` (none kept without it).
 struct Timeline(Option<Vec<TimelineFrame>>);
-
-/// One JSON line: `locate`'s fields, then the diagnosis's.
-#[derive(Debug, Serialize)]
-struct DiagnoseLine<'a> {
-    #[serde(flatten)]
-    frame: FrameLine<'a>,
-    #[serde(flatten)]
-    diagnosis: &'a Diagnosis,
-}
 
 pub fn run(args: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     // Loaded for the first image or folder: recordings carry their own.
@@ -92,15 +83,17 @@ fn diagnoser_of(calib: &Calibration) -> ((u32, u32), Diagnoser) {
 
 /// A recording, frame by frame, with its own calibration (and its drift reference).
 fn diagnose_recording(path: &Path, timeline: &mut Timeline) -> anyhow::Result<()> {
-    let recording = crate::record::Recording::read(path)?;
-    let (_, mut diagnoser) = diagnoser_of(&recording.calibration()?);
-    for (index, frame) in recording.frames.iter().enumerate() {
-        diagnose_one(
-            &mut diagnoser,
-            &recorded_frame_name(path, index),
-            &frame.image,
-            timeline,
-        )?;
+    let mut review = crate::diagnose::review::Review::open(path)?;
+    while let Some(frame) = review.step() {
+        let frame = frame?;
+        let report = ReportFrame {
+            name: &frame.name,
+            outcome: &frame.outcome,
+            mode: frame.mode,
+            diagnosis: &frame.diagnosis,
+            ms: frame.ms,
+        };
+        emit_frame(&report, timeline)?;
     }
     Ok(())
 }
@@ -114,16 +107,21 @@ fn diagnose_one(
     let start = Instant::now();
     let (report, diagnosis) = diagnoser.step(frame)?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
-    emit(&DiagnoseLine {
-        frame: FrameLine::new(name, &report.outcome, Some(report.mode), ms),
+    let report = ReportFrame {
+        name,
+        outcome: &report.outcome,
+        mode: report.mode,
         diagnosis: &diagnosis,
-    })?;
+        ms,
+    };
+    emit_frame(&report, timeline)
+}
+
+/// Prints a frame's line, and keeps it for `--plot`.
+fn emit_frame(frame: &ReportFrame, timeline: &mut Timeline) -> anyhow::Result<()> {
+    emit(&frame.line())?;
     if let Timeline(Some(frames)) = timeline {
-        frames.push(TimelineFrame {
-            name: name.to_owned(),
-            found: report.outcome.is_ok(),
-            diagnosis,
-        });
+        frames.push(frame.timeline_frame());
     }
     Ok(())
 }

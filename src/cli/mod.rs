@@ -126,6 +126,8 @@ enum StartScreen {
     Dashboard,
     /// The technician's calibration screen.
     Calibration,
+    /// The field engineer's diagnosis screen (with `--replay`, on the recording replayed).
+    Diagnosis,
 }
 
 /// Arguments shared by the commands that read a calibration.
@@ -222,6 +224,7 @@ fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
     let screen = match args.screen {
         StartScreen::Dashboard => crate::ui::Screen::Dashboard,
         StartScreen::Calibration => crate::ui::Screen::Calibration,
+        StartScreen::Diagnosis => crate::ui::Screen::Diagnosis,
     };
     let board_camera = match site {
         Site::Vehicle(_) => None,
@@ -233,6 +236,8 @@ fn run_app(args: &AppArgs) -> anyhow::Result<ExitCode> {
         screen,
         board_camera,
         recording: recorder_status,
+        recordings_dir: args.recordings.clone(),
+        open_recording: args.replay.clone(),
     };
     crate::ui::run(&calib, setup, start)
         .map_err(|e| anyhow::anyhow!("the app could not start: {e}"))?;

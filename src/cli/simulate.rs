@@ -5,7 +5,8 @@ use super::{CalibArg, bounds};
 use crate::record::FrameFormat;
 use crate::study::shard::Shard;
 use crate::study::simulate::{
-    SimulationKit, SimulationStudy, SimulationSummary, SiteLinks, TrialRecordings, run_document,
+    ExposureMode, SimulationKit, SimulationStudy, SimulationSummary, SiteLinks, TrialRecordings,
+    run_document,
 };
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -47,6 +48,10 @@ pub struct SimulateArgs {
     /// How recorded frames are stored: png (exact, smaller) or raw mono8.
     #[arg(long, value_enum, default_value_t = FrameFormat::Png, requires = "record")]
     record_format: FrameFormat,
+    /// Who sets the camera's exposure: the engine's loop aimed at the fiducials (auto), or
+    /// the camera's fixed nominal exposure (fixed).
+    #[arg(long, value_enum, default_value_t = ExposureMode::Auto)]
+    exposure: ExposureMode,
 }
 
 /// A figure that may be absent, for the table.
@@ -56,16 +61,17 @@ fn or_none(value: Option<f64>, decimals: usize) -> String {
 
 fn table(summary: &SimulationSummary) -> String {
     let mut text = format!(
-        "{:>8} {:>8} {:>10} {:>9}\n",
-        "kLux", "trials", "successes", "success"
+        "{:>8} {:>8} {:>10} {:>9} {:>9}\n",
+        "kLux", "trials", "successes", "success", "found"
     );
     for row in &summary.by_lux {
         text += &format!(
-            "{:>8.1} {:>8} {:>10} {:>8.1}%\n",
+            "{:>8.1} {:>8} {:>10} {:>8.1}% {:>8.1}%\n",
             row.lux_klux,
             row.trials,
             row.successes,
-            100.0 * row.successes as f64 / row.trials.max(1) as f64
+            100.0 * row.successes as f64 / row.trials.max(1) as f64,
+            100.0 * row.found_frames as f64 / row.frames.max(1) as f64
         );
     }
     let timing = &summary.timing;
@@ -113,6 +119,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     let pool = pool.build().context("cannot start the worker threads")?;
     let start = Instant::now();
     let mut kit = SimulationKit::new(&calib);
+    kit.engine.exposure = args.exposure.config();
     if let Some(dir) = &args.record {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the recordings folder {}", dir.display()))?;
@@ -127,7 +134,10 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} dockings {elapsed_precise}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let study = SimulationStudy::new(&calib, args.trials, args.seed, &args.lux, args.links);
+    let study = SimulationStudy {
+        exposure: args.exposure,
+        ..SimulationStudy::new(&calib, args.trials, args.seed, &args.lux, args.links)
+    };
     let elapsed_s = || start.elapsed().as_secs_f64();
     let (summary, json) =
         pool.install(|| run_document(&kit, &study, args.shard, &|| bar.inc(1), &elapsed_s))?;

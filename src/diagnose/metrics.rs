@@ -5,7 +5,6 @@
 use crate::camera::CameraModel;
 use crate::vision::search::WorldRect;
 use image::GrayImage;
-use nalgebra::Vector3;
 use serde::Serialize;
 
 /// Gray level from which a pixel counts as clipped (a saturated sensor reads 255; JPEG rounding
@@ -61,15 +60,11 @@ impl Region {
     /// The pixels that see `window` on the plane z = `plane_z_m`, clipped to the image (`None`
     /// when none of it is in view).
     pub fn seeing(camera: &CameraModel, window: &WorldRect, plane_z_m: f64) -> Option<Self> {
-        let [x0, y0] = window.min_xy_m;
-        let [x1, y1] = window.max_xy_m;
-        let at =
-            |fx: f64, fy: f64| Vector3::new(x0 + fx * (x1 - x0), y0 + fy * (y1 - y0), plane_z_m);
-        let pixels: Vec<[f64; 2]> = (0..=OUTLINE_SAMPLES)
-            .map(|k| k as f64 / OUTLINE_SAMPLES as f64)
-            .flat_map(|f| [at(f, 0.0), at(f, 1.0), at(0.0, f), at(1.0, f)])
-            .filter_map(|point| camera.project(point))
-            .collect();
+        let pixels = camera.outline_of(
+            (window.min_xy_m, window.max_xy_m),
+            plane_z_m,
+            OUTLINE_SAMPLES,
+        );
         let bound = |axis: usize, pick: fn(f64, f64) -> f64, start: f64| {
             pixels.iter().map(|p| p[axis]).fold(start, pick)
         };
@@ -167,6 +162,25 @@ pub fn measure_with(
         bright_dn: high,
         noise_dn,
         sharpness: sharpest(&mut scratch.ratios),
+    }
+}
+
+/// The brightest level (98th percentile, as [`PictureMetrics::bright_dn`]) and the clipped
+/// share in `regions`: what the exposure loop needs, without the rest of [`measure`].
+pub fn light_in(frame: &GrayImage, regions: &[Region]) -> crate::camera::exposure::LightSeen {
+    let mut levels = [0usize; 256];
+    for region in regions {
+        for row in rows(frame, *region) {
+            for &level in row {
+                levels[usize::from(level)] += 1;
+            }
+        }
+    }
+    let count = levels.iter().sum::<usize>().max(1);
+    let saturated = levels[usize::from(SATURATED_DN)..].iter().sum::<usize>();
+    crate::camera::exposure::LightSeen {
+        bright_dn: percentile(&levels, count, SPREAD_PERCENTILES[1]),
+        saturated_fraction: saturated as f64 / count as f64,
     }
 }
 

@@ -8,6 +8,8 @@
 
 pub mod cause;
 pub mod metrics;
+pub mod report;
+pub mod review;
 
 use crate::calib::Calibration;
 use crate::camera::CameraModel;
@@ -109,6 +111,10 @@ impl Diagnoser {
     /// Forgets the sequence: the next frame is localised afresh (a new still, a gap).
     pub fn reset(&mut self) {
         self.tracker.reset();
+    }
+
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
     }
 
     pub fn tracker_mut(&mut self) -> &mut Tracker {

@@ -11,6 +11,7 @@ use super::messages::{DriveMode, EngineCommand, EngineEvent, LatestSlot, Overrun
 use super::reasons::{Action, Refusal, RefusalReason, StopReason};
 use super::retries::{Retries, RetryConfig};
 use crate::calib::Calibration;
+use crate::camera::exposure::{CameraSettings, ExposureConfig, ExposureControl};
 use crate::camera::{PlaneGrid, WarpLut};
 use crate::control::{
     ChairLimits, Command, DockingState, PathFollower, SpeedProfile, Supervisor, SupervisorConfig,
@@ -75,6 +76,9 @@ pub struct EngineConfig {
     pub overview_metres_per_px: f64,
     /// Build the UI's images each step (off for headless runs).
     pub make_views: bool,
+    /// The exposure loop aimed at the fiducials (`camera::exposure`); `None`: the camera keeps
+    /// its own exposure.
+    pub exposure: Option<ExposureConfig>,
 }
 
 /// The docking controller the engine runs: the hybrid supervisor around PD kp = 2.0,
@@ -99,6 +103,7 @@ impl EngineConfig {
             overrun: OverrunPolicy::StopChair,
             overview_metres_per_px: 0.01,
             make_views: true,
+            exposure: Some(ExposureConfig::default()),
         }
     }
 
@@ -154,6 +159,11 @@ pub struct Engine {
     /// Why this period's frame showed no chair, in the diagnosis's words (`diagnose`).
     pub(super) cause: Option<crate::diagnose::FrameCause>,
     pub(super) diagnosis_scratch: crate::diagnose::metrics::Scratch,
+    pub(super) exposure: Option<ExposureControl>,
+    /// What the camera was last set to, for the next frame (`None`: its own exposure).
+    pub(super) camera_settings: Option<CameraSettings>,
+    /// What the frame in hand was taken with (what telemetry and recordings report).
+    pub(super) frame_settings: Option<CameraSettings>,
 }
 
 impl Engine {
@@ -200,6 +210,9 @@ impl Engine {
             held_at_dock: false,
             cause: None,
             diagnosis_scratch: crate::diagnose::metrics::Scratch::default(),
+            exposure: config.exposure.map(ExposureControl::new),
+            camera_settings: None,
+            frame_settings: None,
             offered_calibration: Arc::new(LatestSlot::new()),
         };
         if let Err(error) = engine.outside.chair.send(ChairCommand {
@@ -207,6 +220,10 @@ impl Engine {
             sequence: 0,
         }) {
             engine.record_stop(StopReason::ChairLinkFailed(error));
+        }
+        // The first frame is taken with the loop's start, not whatever the camera last had.
+        if let Some(start) = engine.exposure.as_ref().map(ExposureControl::settings) {
+            engine.camera_settings = engine.outside.source.set_camera_settings(start);
         }
         engine
     }

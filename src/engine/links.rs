@@ -2,6 +2,7 @@
 //! and the lift, and what time it is. The simulated site implements them today; the hardware
 //! (V4L2 camera, RF serial link, lift controller) slots in behind the same traits.
 
+use crate::camera::exposure::CameraSettings;
 use crate::control::Command;
 use crate::vision::search::WorldRect;
 use image::GrayImage;
@@ -67,6 +68,12 @@ pub trait FrameSource: Send {
     /// Tells the source which regions of the fiducial plane the next frame will be read in
     /// (`None`: all of it). A camera ignores this; the simulated camera renders only there.
     fn regions_of_interest(&mut self, _regions: Option<&[WorldRect]>) {}
+
+    /// Asks for `settings` from the next frame on (the exposure loop, `camera::exposure`);
+    /// gives what the camera took, or `None` when it has no such control and keeps its own.
+    fn set_camera_settings(&mut self, _settings: CameraSettings) -> Option<CameraSettings> {
+        None
+    }
 }
 
 /// What the vehicle tells the chair each control period.

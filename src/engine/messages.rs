@@ -120,6 +120,9 @@ pub struct Telemetry {
     pub status: String,
     /// The simulated light level, when simulating.
     pub lux_klux: Option<f64>,
+    /// What this step's frame was taken with, as the exposure loop set it (`None`: the camera's
+    /// own exposure).
+    pub camera_settings: Option<crate::camera::exposure::CameraSettings>,
     /// How far the simulated camera has been knocked, when simulating.
     pub camera_bump: Option<crate::sim::bump::CameraBump>,
     /// Every button's interlock: `None` allowed, else why not.

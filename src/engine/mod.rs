@@ -5,6 +5,7 @@
 
 mod core;
 mod drift_watch;
+mod exposure;
 mod frozen;
 pub mod interlocks;
 pub mod links;

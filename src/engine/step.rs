@@ -111,6 +111,8 @@ impl Engine {
             .outcome
             .is_err()
             .then(|| self.cause_of(&frame.image, &measured, &report.outcome));
+        self.frame_settings = self.camera_settings;
+        self.camera_settings = self.steer_exposure(&frame.image, &measured);
         if !self.config.make_views {
             let windows = self.tracker.next_search_windows();
             self.outside
@@ -434,6 +436,7 @@ impl Engine {
             ),
             cause: self.cause.clone(),
             lux_klux: self.outside.site.as_ref().map(|s| s.lux_klux()),
+            camera_settings: self.frame_settings,
             camera_bump: self.outside.site.as_ref().map(|s| s.camera_bump()),
             permissions: Permissions::evaluate(&inputs),
         };

@@ -27,7 +27,8 @@ const MAX_GAIN: i64 = 1_000_000;
 pub struct CameraDevice {
     pub device: String,
     pub fps: f64,
-    /// Manual exposure time, microseconds (absent: the camera's automatic exposure).
+    /// Manual exposure time, microseconds (absent: the engine's exposure loop sets it, aimed at
+    /// the fiducials).
     #[serde(default)]
     pub exposure_us: Option<f64>,
     /// Sensor gain in the camera's own units (absent: its default).

@@ -7,6 +7,7 @@
 //! queue of old ones (the engine's stale-frame watchdog still checks the stamp).
 
 use super::capture::{CaptureError, CaptureMode, PixelFormat, choose_mode, to_gray};
+use crate::camera::exposure::{CameraSettings, ExposureConfig};
 use crate::engine::links::{Clock, Frame, FrameSource, LinkError, RealClock};
 use serde::Serialize;
 use std::sync::Arc;
@@ -135,6 +136,11 @@ pub struct V4lCamera {
     path: String,
     clock: RealClock,
     clock_offset_s: f64,
+    /// The device's gain control range, when it has one.
+    gain_range: Option<(i64, i64)>,
+    /// The exposure (driver units) and gain (device units) last set, so that an unchanged
+    /// setting costs no ioctl.
+    applied: Option<(i64, Option<i64>)>,
 }
 
 impl V4lCamera {
@@ -169,6 +175,12 @@ impl V4lCamera {
         let mut stream = Stream::with_buffers(&device, Type::VideoCapture, BUFFERS)
             .map_err(|e| classify(path, "map its buffers", e))?;
         stream.set_timeout(FRAME_TIMEOUT);
+        let gain_range = device.query_controls().ok().and_then(|controls| {
+            controls
+                .iter()
+                .find(|c| c.id == v4l_sys::V4L2_CID_GAIN)
+                .map(|c| (c.minimum, c.maximum))
+        });
         let camera = Self {
             stream,
             device,
@@ -176,6 +188,8 @@ impl V4lCamera {
             path: path.to_owned(),
             clock,
             clock_offset_s: monotonic_now_s() - clock.now_s(),
+            gain_range,
+            applied: None,
         };
         camera.set_controls(controls)?;
         Ok(camera)
@@ -219,7 +233,41 @@ impl V4lCamera {
     }
 }
 
+/// The device's gain units for the loop's gain `gain` (1 to `max_gain` times): V4L2 gain has
+/// device units, taken as linear from the control's minimum (1x) to its maximum (`max_gain`).
+fn device_gain(gain: f64, max_gain: f64, (minimum, maximum): (i64, i64)) -> i64 {
+    let share = ((gain - 1.0) / (max_gain - 1.0).max(f64::EPSILON)).clamp(0.0, 1.0);
+    minimum + (share * (maximum - minimum) as f64).round() as i64
+}
+
 impl FrameSource for V4lCamera {
+    /// The loop's exposure as manual exposure in the driver's 100 us units, and its gain over
+    /// the device's gain range (a device without a gain control keeps unity, and says so).
+    fn set_camera_settings(&mut self, settings: CameraSettings) -> Option<CameraSettings> {
+        let max_gain = ExposureConfig::default().max_gain;
+        let units = (settings.exposure_s * 1e6 / EXPOSURE_UNIT_US)
+            .round()
+            .max(1.0) as i64;
+        let gain = self
+            .gain_range
+            .map(|range| device_gain(settings.gain, max_gain, range));
+        if self.applied != Some((units, gain)) {
+            let controls = CameraControls {
+                exposure_us: Some(units as f64 * EXPOSURE_UNIT_US),
+                gain,
+            };
+            if let Err(error) = self.set_controls(controls) {
+                log::warn!("the camera did not take the exposure: {error}");
+                return None;
+            }
+            self.applied = Some((units, gain));
+        }
+        Some(CameraSettings {
+            exposure_s: units as f64 * EXPOSURE_UNIT_US * 1e-6,
+            gain: if gain.is_some() { settings.gain } else { 1.0 },
+        })
+    }
+
     fn next_frame(&mut self) -> Result<Frame, LinkError> {
         let (buffer, meta) = self.stream.next().map_err(|e| LinkError::Camera {
             device: self.path.clone(),
@@ -342,6 +390,18 @@ pub fn device_paths() -> Vec<String> {
 mod tests {
     use super::*;
     use v4l::framesize::{Discrete, Stepwise};
+
+    #[test]
+    fn the_loops_gain_spans_the_devices_gain_range() {
+        assert_eq!(device_gain(1.0, 16.0, (0, 255)), 0);
+        assert_eq!(device_gain(16.0, 16.0, (0, 255)), 255);
+        assert_eq!(device_gain(8.5, 16.0, (16, 116)), 66);
+        assert_eq!(
+            device_gain(40.0, 16.0, (0, 100)),
+            100,
+            "clamped to the range"
+        );
+    }
 
     #[test]
     fn a_missing_device_is_a_clear_error_naming_it() {

@@ -16,7 +16,7 @@ pub mod thread;
 pub mod topics;
 pub mod writer;
 
-pub use reader::{RecordedFrame, Recording};
+pub use reader::{RecordedFrame, Recording, outcome_of};
 pub use writer::{FrameFormat, Recorder};
 
 /// Errors of writing or reading a recording.

@@ -2,7 +2,7 @@
 //! when it was cut short.
 
 use super::RecordError;
-use super::topics::{self, ImageMessage, PoseMessage};
+use super::topics::{self, CameraSettingsMessage, ImageMessage, PoseMessage};
 use crate::calib::Calibration;
 use base64::Engine as _;
 use image::GrayImage;
@@ -24,6 +24,9 @@ pub struct Recording {
     pub frames: Vec<RecordedFrame>,
     /// The vision's pose per step, as the engine found it.
     pub poses: Vec<PoseMessage>,
+    /// The camera's exposure and gain per step, by log time (a frame's capture time), null
+    /// where the camera kept its own.
+    pub camera_settings: BTreeMap<u64, CameraSettingsMessage>,
     /// Every message's topic, schema name and schema encoding, by channel (for checks).
     pub channels: BTreeMap<u16, ChannelInfo>,
     /// Messages per topic.
@@ -171,6 +174,11 @@ impl Recording {
                         .map_err(|e| self.message_error(topics::POSE, e.to_string()))?;
                     self.poses.push(pose);
                 }
+                topics::CAMERA_SETTINGS => {
+                    let settings = serde_json::from_slice(&message.data)
+                        .map_err(|e| self.message_error(topics::CAMERA_SETTINGS, e.to_string()))?;
+                    self.camera_settings.insert(message.log_time, settings);
+                }
                 _ => {}
             }
         }
@@ -216,6 +224,68 @@ impl Recording {
             detail,
         }
     }
+}
+
+/// How a finished recording ended (`docked`, a reason code...), read from its summary and its
+/// outcome record only, not its frames: cheap enough for a list of the recordings folder.
+/// `None`: cut short (no summary) or finished without an outcome.
+pub fn outcome_of(path: &Path) -> Result<Option<String>, RecordError> {
+    use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader};
+    use std::io::{Read, Seek, SeekFrom};
+    let io_error = |source: std::io::Error| RecordError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let mcap_error = |source: mcap::McapError| RecordError::Mcap {
+        path: path.display().to_string(),
+        source,
+    };
+    let mut file = std::fs::File::open(path).map_err(io_error)?;
+    // A file cut short ends without the closing magic: it has no summary to read.
+    let mut end_magic = [0_u8; 8];
+    let ends_whole = file.seek(SeekFrom::End(-(end_magic.len() as i64))).is_ok()
+        && file.read_exact(&mut end_magic).is_ok()
+        && end_magic[..] == *mcap::MAGIC;
+    if !ends_whole {
+        return Ok(None);
+    }
+    let mut reader = SummaryReader::new();
+    while let Some(event) = reader.next_event() {
+        match event.map_err(mcap_error)? {
+            SummaryReadEvent::ReadRequest(need) => {
+                let read = file.read(reader.insert(need)).map_err(io_error)?;
+                reader.notify_read(read);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                reader.notify_seeked(file.seek(to).map_err(io_error)?);
+            }
+        }
+    }
+    let Some(summary) = reader.finish() else {
+        return Ok(None);
+    };
+    let Some(index) = summary
+        .metadata_indexes
+        .iter()
+        .find(|index| index.name == topics::OUTCOME_METADATA)
+    else {
+        return Ok(None);
+    };
+    // The index's length covers the record's opcode and length prefix (9 bytes).
+    let mut record = vec![0_u8; usize::try_from(index.length).unwrap_or(0)];
+    file.seek(SeekFrom::Start(index.offset))
+        .and_then(|_| file.read_exact(&mut record))
+        .map_err(io_error)?;
+    let (opcode, body) = match record.split_first() {
+        Some((opcode, rest)) if rest.len() >= 8 => (*opcode, &rest[8..]),
+        _ => return Ok(None),
+    };
+    Ok(
+        match mcap::parse_record(opcode, body).map_err(mcap_error)? {
+            mcap::records::Record::Metadata(metadata) => metadata.metadata.get("outcome").cloned(),
+            _ => None,
+        },
+    )
 }
 
 /// An attachment's name as a plain file name (a recording from elsewhere must not write

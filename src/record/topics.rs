@@ -158,7 +158,7 @@ pub struct LinksHealthMessage<'a> {
     pub lift: &'a crate::engine::links::LiftStatus,
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CameraSettingsMessage {
     pub time_s: f64,
     pub exposure_s: Option<f64>,
@@ -211,8 +211,8 @@ pub fn step_messages(
         })?,
         serde_json::to_vec(&CameraSettingsMessage {
             time_s,
-            exposure_s: None,
-            gain: None,
+            exposure_s: telemetry.camera_settings.map(|c| c.exposure_s),
+            gain: telemetry.camera_settings.map(|c| c.gain),
             lux_klux: telemetry.lux_klux,
         })?,
     ])

@@ -9,7 +9,7 @@
 //! watchdogs and interlocks, at the price of running in real time.
 
 use super::bump::CameraBump;
-use super::camera::SimulatedCamera;
+use super::camera::{Shot, SimulatedCamera, motion_between};
 use super::chair_emulator::{ChairEmulator, EMULATOR_RATE_HZ};
 use super::dock;
 use super::lift::SimLift;
@@ -18,6 +18,8 @@ use super::lock_state;
 use super::render::Renderer;
 use super::site::{SiteRefs, apply_to_site};
 use crate::calib::Calibration;
+use crate::camera::exposure::CameraSettings;
+use crate::control::Command;
 use crate::engine::links::{Clock, Frame, FrameSource, LinkError, RealClock};
 use crate::engine::messages::SimCommand;
 use crate::engine::{Outside, SiteControl};
@@ -59,6 +61,8 @@ struct Physical {
     exposed_pose: Pose,
     /// How far the camera has been knocked since it was calibrated.
     bump: CameraBump,
+    /// How the chair moved over the last tick (a frame's motion blur).
+    moved: Command,
 }
 
 type Shared = Arc<Mutex<Physical>>;
@@ -68,6 +72,12 @@ impl Physical {
     /// holds, stops or locks the chair, and the chair's lock sensor reads the lock.
     fn step(&mut self, now_s: f64, dt_s: f64) -> std::io::Result<()> {
         let before = self.chair.pose;
+        let result = self.step_chair_and_lift(now_s, dt_s, before);
+        self.moved = motion_between(before, self.chair.pose, dt_s);
+        result
+    }
+
+    fn step_chair_and_lift(&mut self, now_s: f64, dt_s: f64, before: Pose) -> std::io::Result<()> {
         self.chair.step(now_s, dt_s)?;
         self.lift.step(dt_s)?;
         let speed_mps = self.chair.executing().speed_mps;
@@ -101,6 +111,7 @@ pub fn emulated_site(
         rng: SmallRng::seed_from_u64(config.seed),
         exposed_pose: config.chair,
         bump: CameraBump::default(),
+        moved: Command::STOP,
     }));
     let running = Arc::new(AtomicBool::new(true));
     let thread = spawn_emulators(physical.clone(), running.clone())?;
@@ -116,6 +127,7 @@ pub fn emulated_site(
         clock,
         next_due_s: 0.0,
         frame: 0,
+        settings: CameraSettings::NOMINAL,
         regions: None,
     };
     Ok(Outside {
@@ -163,6 +175,8 @@ struct EmulatedCamera {
     next_due_s: f64,
     frame: u64,
     regions: Option<Vec<WorldRect>>,
+    /// What the engine set the camera to.
+    settings: CameraSettings,
 }
 
 impl FrameSource for EmulatedCamera {
@@ -172,10 +186,15 @@ impl FrameSource for EmulatedCamera {
         // A consumer that fell behind gets the next frame a period from now, not a burst.
         self.next_due_s = (self.next_due_s + FRAME_PERIOD_S).max(exposed_s);
         self.frame += 1;
-        let (chair, lux_klux, bump) = {
+        let (chair, shot, bump) = {
             let mut site = lock_state(&self.physical);
             site.exposed_pose = site.chair.pose;
-            (site.chair.pose, site.lux_klux, site.bump)
+            let shot = Shot {
+                lux_klux: site.lux_klux,
+                settings: self.settings,
+                chair_motion: site.moved,
+            };
+            (site.chair.pose, shot, site.bump)
         };
         if bump != self.camera.bump() {
             // Cast outside the lock: the emulators keep their real time meanwhile.
@@ -184,7 +203,7 @@ impl FrameSource for EmulatedCamera {
         }
         let image = self
             .camera
-            .capture(chair, lux_klux, self.frame, self.regions.as_deref())?;
+            .capture(chair, shot, self.frame, self.regions.as_deref())?;
         Ok(Frame {
             image: Arc::new(image),
             timestamp_s: exposed_s,
@@ -193,6 +212,11 @@ impl FrameSource for EmulatedCamera {
 
     fn regions_of_interest(&mut self, regions: Option<&[WorldRect]>) {
         self.regions = regions.map(<[WorldRect]>::to_vec);
+    }
+
+    fn set_camera_settings(&mut self, settings: CameraSettings) -> Option<CameraSettings> {
+        self.settings = settings;
+        Some(settings)
     }
 }
 

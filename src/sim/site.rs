@@ -3,13 +3,14 @@
 //! lift, all in one world that advances one camera period per captured frame.
 
 use super::bump::CameraBump;
-use super::camera::SimulatedCamera;
+use super::camera::{Shot, SimulatedCamera, motion_between};
 use super::dock;
 use super::faults::{Fault, FaultKind};
 use super::lift::SimLift;
 use super::lock_state;
 use super::render::Renderer;
 use crate::calib::{Calibration, SiteCalib};
+use crate::camera::exposure::CameraSettings;
 use crate::control::{Command, integrate_arc};
 use crate::engine::Outside;
 use crate::engine::SiteControl;
@@ -93,6 +94,10 @@ struct World {
     bump: CameraBump,
     /// The last frame delivered, which a dropped or frozen camera delivers again.
     last_frame: Option<Frame>,
+    /// What the engine set the camera to.
+    camera_settings: CameraSettings,
+    /// How the chair moved over the last period (the next frame's motion blur).
+    moved: Command,
 }
 
 type Shared = Arc<Mutex<World>>;
@@ -117,7 +122,9 @@ impl World {
         if self.time_s - self.last_delivery_s > CHAIR_WATCHDOG_S {
             self.executing = Command::STOP;
         }
+        let before = self.chair;
         self.move_chair();
+        self.moved = motion_between(before, self.chair, self.period_s);
         self.lift.advance(self.period_s);
     }
 
@@ -177,6 +184,8 @@ pub fn simulated_site(calib: &Calibration, renderer: Arc<Renderer>, config: Site
         bump: config.bump,
         config,
         last_frame: None,
+        camera_settings: CameraSettings::NOMINAL,
+        moved: Command::STOP,
     }));
     Outside {
         source: Box::new(SimCamera(world.clone())),
@@ -210,12 +219,15 @@ impl FrameSource for SimCamera {
             _ => {}
         }
         world.camera.follow_bump(world.bump, &world.calib);
-        let image = world.camera.capture(
-            world.chair,
-            world.lux_klux,
-            world.frame,
-            world.regions.as_deref(),
-        )?;
+        let shot = Shot {
+            lux_klux: world.lux_klux,
+            settings: world.camera_settings,
+            chair_motion: world.moved,
+        };
+        let image =
+            world
+                .camera
+                .capture(world.chair, shot, world.frame, world.regions.as_deref())?;
         let frame = Frame {
             image: Arc::new(image),
             timestamp_s: time_s,
@@ -226,6 +238,12 @@ impl FrameSource for SimCamera {
 
     fn regions_of_interest(&mut self, regions: Option<&[WorldRect]>) {
         lock_state(&self.0).regions = regions.map(<[WorldRect]>::to_vec);
+    }
+
+    /// The rendered camera takes any setting at once, from the next frame.
+    fn set_camera_settings(&mut self, settings: CameraSettings) -> Option<CameraSettings> {
+        lock_state(&self.0).camera_settings = settings;
+        Some(settings)
     }
 }
 

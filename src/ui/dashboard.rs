@@ -122,6 +122,7 @@ impl DockApp {
             for (screen, label) in [
                 (Screen::Dashboard, "Dashboard"),
                 (Screen::Calibration, "Calibration"),
+                (Screen::Diagnosis, "Diagnosis"),
             ] {
                 let tab = egui::Button::selectable(self.screen == screen, label)
                     .min_size(egui::Vec2::new(0.0, theme::TOUCH_TARGET_PX));
@@ -224,6 +225,7 @@ impl DockApp {
             .as_ref()
             .map_or_else(|| "Not recording".to_owned(), |status| status.line());
         ui.label(RichText::new(recording).small());
+        ui.label(RichText::new(camera_settings_line(t.camera_settings)).small());
         if t.retries.relocalisations + t.retries.back_offs > 0 {
             ui.label(format!(
                 "Retries: {} re-localisations, {} back-offs",
@@ -413,9 +415,32 @@ fn pose_text(what: &str, pose: Option<&crate::geometry::Pose>) -> String {
     }
 }
 
+/// "Camera: exposure 4.0 ms, gain 1.0x, set on the fiducials", or the camera's own.
+pub(super) fn camera_settings_line(
+    settings: Option<crate::camera::exposure::CameraSettings>,
+) -> String {
+    settings.map_or_else(
+        || "Camera: its own exposure".to_owned(),
+        |s| format!("Camera: {}, set on the fiducials", s.line()),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_camera_line_says_what_the_loop_set_or_that_the_camera_keeps_its_own() {
+        let set = crate::camera::exposure::CameraSettings {
+            exposure_s: 0.0025,
+            gain: 2.0,
+        };
+        assert_eq!(
+            camera_settings_line(Some(set)),
+            "Camera: exposure 2.5 ms, gain 2.0x, set on the fiducials"
+        );
+        assert_eq!(camera_settings_line(None), "Camera: its own exposure");
+    }
     use crate::engine::reasons::{Action, RefusalReason};
 
     #[test]

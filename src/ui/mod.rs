@@ -1,9 +1,10 @@
 //! The touchscreen app (eframe / egui) — the only module that knows egui exists. Screens are
-//! modules (the dashboard today; the technician's calibration and the field diagnosis screens
-//! slot in beside it); the engine runs on its own thread and is reached only through its handle.
+//! modules: the driver's dashboard, the technician's calibration, the field engineer's
+//! diagnosis; the engine runs on its own thread and is reached only through its handle.
 
 mod calibration;
 mod dashboard;
+mod diagnosis;
 mod joystick;
 mod theme;
 mod view;
@@ -22,6 +23,8 @@ const TRAVELLED_POINTS: usize = 3000;
 const TRAVELLED_STEP_M: f64 = 0.01;
 /// Engine events (refusals, stops, retries) listed on the dashboard.
 const RECENT_EVENTS: usize = 3;
+/// The recordings folder the diagnosis screen lists, unless told (`atrs app --recordings`).
+const DEFAULT_RECORDINGS_DIR: &str = "recordings";
 
 /// How far a docking or undocking has to go.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,6 +49,8 @@ pub enum Screen {
     Dashboard,
     /// The technician's.
     Calibration,
+    /// The field engineer's.
+    Diagnosis,
 }
 
 /// The app: the engine's handle and what the screens show.
@@ -74,6 +79,7 @@ pub struct DockApp {
     themed: bool,
     /// The recorder's status line (none: not recording).
     recording: Option<crate::record::thread::RecorderStatus>,
+    diagnosis: diagnosis::DiagnosisScreen,
 }
 
 impl DockApp {
@@ -96,7 +102,20 @@ impl DockApp {
             bump_deg: 1.0,
             themed: false,
             recording: None,
+            diagnosis: diagnosis::DiagnosisScreen::new(DEFAULT_RECORDINGS_DIR.into()),
         }
+    }
+
+    /// Lists the recordings of `dir` on the diagnosis screen.
+    pub fn with_recordings_dir(mut self, dir: std::path::PathBuf) -> Self {
+        self.diagnosis = diagnosis::DiagnosisScreen::new(dir);
+        self
+    }
+
+    /// Opens `recording` on the diagnosis screen at once.
+    pub fn with_recording_opened(mut self, recording: std::path::PathBuf) -> Self {
+        self.diagnosis.open_at_start(recording);
+        self
     }
 
     /// Lets the calibration screen save into `dir` (the `--calib` folder the app started from).
@@ -229,6 +248,18 @@ impl DockApp {
             }
             return;
         }
+        if self.screen == Screen::Diagnosis {
+            let views = self.engine.views();
+            let camera = crate::camera::CameraModel::new(&self.calib.camera);
+            let live = diagnosis::LiveFeed {
+                views: views.as_deref(),
+                telemetry: self.telemetry.as_ref(),
+                camera: &camera,
+                plane_z_m: self.calib.site.fiducial_height_m,
+            };
+            self.diagnosis.show(ui, &live);
+            return;
+        }
         egui::Panel::right("controls")
             .exact_size(theme::CONTROLS_WIDTH)
             .show(ui, |ui| {
@@ -275,6 +306,10 @@ pub struct AppStart {
     pub board_camera: Option<Box<dyn BoardCamera>>,
     /// The recorder's status, when recording.
     pub recording: Option<crate::record::thread::RecorderStatus>,
+    /// The folder the diagnosis screen lists.
+    pub recordings_dir: std::path::PathBuf,
+    /// A recording the diagnosis screen opens at once (the one replayed).
+    pub open_recording: Option<std::path::PathBuf>,
 }
 
 /// Runs the app until its window closes.
@@ -296,7 +331,11 @@ pub fn run(calib: &Calibration, setup: EngineSetup, start: AppStart) -> eframe::
             let handle = setup.start(&calib, Arc::new(move || ctx.request_repaint()))?;
             let mut app = DockApp::new(handle, &calib)
                 .with_calibration_dir(start.calib_dir)
-                .with_recording(start.recording);
+                .with_recording(start.recording)
+                .with_recordings_dir(start.recordings_dir);
+            if let Some(recording) = start.open_recording {
+                app = app.with_recording_opened(recording);
+            }
             app.screen = start.screen;
             app.board_camera = start.board_camera;
             if start.dock {

@@ -323,6 +323,7 @@ impl Localiser {
     ) -> Result<Candidate, Rejected> {
         let matched = &candidate.matched;
         let rejected = |gate: Gate, threshold: f64, margin: Option<f64>| Rejected {
+            world_xy_m: matched.world_xy_m,
             zncc: matched.zncc,
             contrast_dn: matched.contrast_dn,
             modulation: matched.modulation,
@@ -483,6 +484,7 @@ fn strongest(accepted: &[Candidate]) -> Strongest {
         .iter()
         .max_by(|a, b| a.matched.zncc.total_cmp(&b.matched.zncc))
         .map(|c| Strongest {
+            world_xy_m: c.matched.world_xy_m,
             zncc: c.matched.zncc,
             margin: c.margin,
             contrast_dn: c.matched.contrast_dn,

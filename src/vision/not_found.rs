@@ -31,6 +31,8 @@ impl fmt::Display for Gate {
 /// The best candidate that a gate rejected, with its measurements.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Rejected {
+    /// Where it matched on the fiducial plane (the diagnosis screen marks it).
+    pub world_xy_m: [f64; 2],
     pub zncc: f64,
     /// The matched block's standard deviation, gray levels.
     pub contrast_dn: f64,
@@ -59,6 +61,8 @@ impl Rejected {
 /// The best candidate that passed every per-candidate gate (when no pair was found).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Strongest {
+    /// Where it matched on the fiducial plane.
+    pub world_xy_m: [f64; 2],
     pub zncc: f64,
     pub margin: f64,
     /// The matched block's standard deviation, gray levels.
@@ -190,6 +194,7 @@ mod tests {
     fn a_rejected_candidate_is_told_with_its_gate_and_numbers() {
         let reason = NotFound::NoCandidate {
             best: Some(Rejected {
+                world_xy_m: [1.0, 0.2],
                 zncc: 0.81,
                 contrast_dn: 12.0,
                 modulation: 0.4,

@@ -159,10 +159,10 @@ pub fn render_board(camera: &CameraModel, spec: &TargetSpec, shot: &BoardShot) -
     gaussian_blur(&mut signal_dn, width, height, shot.defocus_sigma_px);
     quantise_with_noise(
         &signal_dn,
-        camera.width_px,
-        camera.height_px,
+        (camera.width_px, camera.height_px),
         shot.seed,
         shot.response,
+        1.0,
     )
 }
 

@@ -84,25 +84,34 @@ pub struct PixelRect {
 pub struct SensorSignal {
     rect: PixelRect,
     signal_dn: Vec<f32>,
+    /// The scene's analogue gain (the noise it amplifies is added when exposed).
+    gain: f32,
 }
 
 impl SensorSignal {
     /// A frame of this signal with the sensor noise of `seed` and the camera's response curve:
     /// what [`Renderer::render`] gives for the scene with that seed and no JPEG stage.
     pub fn exposed(&self, seed: u64, response: ResponseCurve) -> GrayImage {
-        self.rect.exposed(&self.signal_dn, seed, response)
+        self.rect
+            .exposed(&self.signal_dn, seed, response, self.gain)
     }
 }
 
 impl PixelRect {
     /// The 8-bit patch of this rectangle's signal with the noise of `seed`.
-    fn exposed(&self, signal_dn: &[f32], seed: u64, response: ResponseCurve) -> GrayImage {
+    fn exposed(
+        &self,
+        signal_dn: &[f32],
+        seed: u64,
+        response: ResponseCurve,
+        gain: f32,
+    ) -> GrayImage {
         sensor::quantise_with_noise(
             signal_dn,
-            (self.u1 - self.u0) as u32,
-            (self.v1 - self.v0) as u32,
+            ((self.u1 - self.u0) as u32, (self.v1 - self.v0) as u32),
             seed,
             response,
+            gain,
         )
     }
 
@@ -200,7 +209,7 @@ impl Renderer {
             let seed = scene
                 .seed
                 .wrapping_add((index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let patch = rect.exposed(signal_dn, seed, scene.response);
+            let patch = rect.exposed(signal_dn, seed, scene.response, scene.gain as f32);
             image::imageops::replace(&mut frame, &patch, rect.u0 as i64, rect.v0 as i64);
         }
         Ok(match scene.jpeg_quality {
@@ -221,7 +230,11 @@ impl Renderer {
         };
         let mut signal = self.signal_within(scene, &[full]);
         let (rect, signal_dn) = signal.pop().unwrap_or((full, Vec::new()));
-        SensorSignal { rect, signal_dn }
+        SensorSignal {
+            rect,
+            signal_dn,
+            gain: scene.gain as f32,
+        }
     }
 
     /// The noise-free signal of each rectangle (clipped to the frame): light, optics, bloom.
@@ -247,7 +260,7 @@ impl Renderer {
                 veil(&mut radiance, scene.haze);
                 sensor::gaussian_blur(&mut radiance, width, height, scene.defocus_sigma_px);
                 let vignetting = scene.vignetting.clamp(0.0, 1.0) as f32;
-                let exposure = (scene.lux_klux * scene.exposure_scale).max(0.0) as f32
+                let exposure = (scene.lux_klux * scene.exposure_scale * scene.gain).max(0.0) as f32
                     * sensor::EXPOSURE_DN_PER_KLUX;
                 for (value, index) in radiance.iter_mut().zip(self.frame_indices(rect)) {
                     *value *= exposure * (1.0 - vignetting * (1.0 - self.cos4[index]));
@@ -274,17 +287,8 @@ impl Renderer {
         max_xy_m: [f64; 2],
         plane_z_m: f64,
     ) -> Option<PixelRect> {
-        let at = |fx: f64, fy: f64| {
-            Vector3::new(
-                min_xy_m[0] + fx * (max_xy_m[0] - min_xy_m[0]),
-                min_xy_m[1] + fy * (max_xy_m[1] - min_xy_m[1]),
-                plane_z_m,
-            )
-        };
-        let outline: Vec<Vector3<f64>> = (0..=OUTLINE_SAMPLES)
-            .map(|k| k as f64 / OUTLINE_SAMPLES as f64)
-            .flat_map(|f| [at(f, 0.0), at(f, 1.0), at(0.0, f), at(1.0, f)])
-            .collect();
+        let outline =
+            crate::geometry::plane_rect_outline(min_xy_m, max_xy_m, plane_z_m, OUTLINE_SAMPLES);
         self.footprint(&outline, WINDOW_MARGIN_PX)
     }
 

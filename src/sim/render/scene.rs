@@ -107,6 +107,8 @@ pub struct Scene {
     /// Exposure relative to the camera's fixed nominal one (1): the collected light, so the
     /// signal and its shot noise, scale with it (an auto-exposure's choice, or a wrong setting).
     pub exposure_scale: f64,
+    /// Analogue gain, times (1: none): it scales the signal and the sensor's noise alike.
+    pub gain: f64,
     pub occluder: Option<Occluder>,
     pub ground_rings: Vec<GroundRing>,
 }
@@ -126,6 +128,7 @@ impl Scene {
             vignetting: 0.0,
             haze: 0.0,
             exposure_scale: 1.0,
+            gain: 1.0,
             occluder: None,
             ground_rings: Vec::new(),
         }

@@ -11,8 +11,11 @@ use rand_distr::{Distribution, StandardNormal};
 pub const EXPOSURE_DN_PER_KLUX: f32 = 255.0 / 40.0;
 /// The sensor's full scale, gray levels.
 const FULL_SCALE_DN: f32 = 255.0;
-/// Read noise, gray levels (one sigma).
-const READ_NOISE_DN: f32 = 1.2;
+/// Read noise at unity gain, gray levels (one sigma), in two parts: the pixel's, before the
+/// analogue gain (amplified with the signal), and the converter's, after it (not amplified).
+/// Together 1.2 at unity gain, as the camera had before its gain could be set.
+const PIXEL_READ_NOISE_DN: f32 = 0.5;
+const ADC_NOISE_DN: f32 = 1.09;
 /// Photo-electrons per gray level: shot-noise variance is `signal / ELECTRONS_PER_DN`.
 const ELECTRONS_PER_DN: f32 = 16.0;
 /// Share of the excess charge that spills along the column (the rest is drained).
@@ -169,20 +172,24 @@ fn spill_column(
     }
 }
 
-/// Adds shot and read noise (Gaussian, variance `read^2 + signal / e_per_dn`) to the linear
-/// signal, encodes it with the camera's response curve and quantises to 8 bits.
+/// Adds shot and read noise to the linear signal, encodes it with the camera's response curve
+/// and quantises to 8 bits. The signal has been amplified by the analogue `gain` `g`, which
+/// amplifies the pixel's noise with it: variance `(g pixel)^2 + adc^2 + g signal / e_per_dn`
+/// (the electrons are the signal over `g`).
 pub fn quantise_with_noise(
     signal_dn: &[f32],
-    width: u32,
-    height: u32,
+    (width, height): (u32, u32),
     seed: u64,
     response: ResponseCurve,
+    gain: f32,
 ) -> GrayImage {
+    let pixel_read_dn = PIXEL_READ_NOISE_DN * gain;
+    let read_variance = pixel_read_dn * pixel_read_dn + ADC_NOISE_DN * ADC_NOISE_DN;
     let mut rng = SmallRng::seed_from_u64(seed);
     let pixels = signal_dn
         .iter()
         .map(|s| {
-            let sigma = (READ_NOISE_DN * READ_NOISE_DN + s.max(0.0) / ELECTRONS_PER_DN).sqrt();
+            let sigma = (read_variance + gain * s.max(0.0) / ELECTRONS_PER_DN).sqrt();
             let noise: f32 = StandardNormal.sample(&mut rng);
             let linear = (s + sigma * noise) / FULL_SCALE_DN;
             (FULL_SCALE_DN * response.encode(linear)).round() as u8
@@ -253,9 +260,9 @@ mod tests {
                 .sqrt()
         };
         let linear = ResponseCurve::Linear;
-        let a = quantise_with_noise(&dark, 64, 64, 7, linear);
-        assert_eq!(a, quantise_with_noise(&dark, 64, 64, 7, linear));
-        assert!(spread(&quantise_with_noise(&bright, 64, 64, 7, linear)) > 2.0 * spread(&a));
+        let a = quantise_with_noise(&dark, (64, 64), 7, linear, 1.0);
+        assert_eq!(a, quantise_with_noise(&dark, (64, 64), 7, linear, 1.0));
+        assert!(spread(&quantise_with_noise(&bright, (64, 64), 7, linear, 1.0)) > 2.0 * spread(&a));
     }
 
     #[test]

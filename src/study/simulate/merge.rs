@@ -6,7 +6,7 @@
 
 use super::summary::{SimulationSummary, Tally, TrialRecord};
 use super::timing::StepTimes;
-use super::{SiteLinks, run_simulation};
+use super::{ExposureMode, SiteLinks, run_simulation};
 use crate::calib::Calibration;
 use crate::study::shard::{
     Shard, ShardDocument, ShardError, ShardFile, StudyCommand, check_trials, parse_all,
@@ -24,6 +24,9 @@ pub struct SimulationStudy {
     /// Light levels, kilolux, taken in turn: trial k is at `lux[k % lux.len()]`.
     pub lux: Vec<f64>,
     pub links: SiteLinks,
+    /// Who set the exposure (shards of older builds: the loop, which is the default).
+    #[serde(default)]
+    pub exposure: ExposureMode,
     /// The calibration's ids ([`crate::calib::CameraCalib::id`], [`crate::calib::SiteCalib::id`])
     /// and the template's, if any.
     pub camera_id: u32,
@@ -45,6 +48,7 @@ impl SimulationStudy {
             seed,
             lux: lux.to_vec(),
             links,
+            exposure: ExposureMode::default(),
             camera_id: calib.camera.id(),
             site_id: calib.site.id(),
             template_id: calib.template.as_ref().map(|template| template.id()),

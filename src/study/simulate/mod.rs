@@ -124,6 +124,8 @@ pub struct DockingRun {
     /// The engine reported the chair docked and locked, but the lock did not truly hold it.
     pub falsely_docked: bool,
     pub frames: usize,
+    /// Frames in which the vision found the chair (confirmed or not).
+    pub found_frames: usize,
     /// Vision + control time of every tracked step, milliseconds.
     pub track_step_ms: Vec<f64>,
     /// Vision + control time of every localising step (start and after losses), milliseconds.
@@ -172,6 +174,27 @@ pub enum SiteLinks {
     /// The vehicle's serial links over pseudo-terminals to the chair and lift emulators, in
     /// real time (one docking takes as long as on the vehicle).
     Serial,
+}
+
+/// Who sets the camera's exposure in a simulated docking.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ExposureMode {
+    /// The engine's loop aimed at the fiducials (`camera::exposure`), as on the vehicle.
+    #[default]
+    Auto,
+    /// The camera's fixed nominal exposure (white clips at 40 kLux): the loop off.
+    Fixed,
+}
+
+impl ExposureMode {
+    /// The engine's exposure loop for this mode.
+    pub fn config(self) -> Option<crate::camera::exposure::ExposureConfig> {
+        match self {
+            Self::Auto => Some(crate::camera::exposure::ExposureConfig::default()),
+            Self::Fixed => None,
+        }
+    }
 }
 
 /// The start pose and seed of trial `index` of a study seeded `seed`.
@@ -255,6 +278,7 @@ impl DockingRun {
             wrong_pose_moves: 0,
             falsely_docked: false,
             frames: 0,
+            found_frames: 0,
             track_step_ms: Vec::new(),
             locate_step_ms: Vec::new(),
             duration_s,
@@ -307,6 +331,7 @@ fn drive_docking(
         recorder.step(&output);
         let telemetry = output.telemetry;
         run.frames += 1;
+        run.found_frames += usize::from(telemetry.found_pose.is_some());
         run.duration_s = telemetry.time_s;
         run.retries = telemetry.retries;
         run.overruns = telemetry.overruns;

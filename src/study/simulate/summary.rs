@@ -17,6 +17,9 @@ pub struct LuxRow {
     pub lux_klux: f64,
     pub trials: usize,
     pub successes: usize,
+    /// Camera frames of these trials, and those in which the vision found the chair.
+    pub frames: usize,
+    pub found_frames: usize,
 }
 
 /// Retries over all dockings.
@@ -88,6 +91,12 @@ pub struct TrialRecord {
     pub relocalisations: u32,
     pub back_offs: u32,
     pub locate_steps: usize,
+    /// Camera frames, and those in which the vision found the chair (shards of older builds
+    /// carry none).
+    #[serde(default)]
+    pub frames: usize,
+    #[serde(default)]
+    pub found_frames: usize,
 }
 
 impl DockingRun {
@@ -107,6 +116,8 @@ impl DockingRun {
             relocalisations: self.retries.relocalisations,
             back_offs: self.retries.back_offs,
             locate_steps: self.locate_step_ms.len(),
+            frames: self.frames,
+            found_frames: self.found_frames,
         }
     }
 
@@ -158,6 +169,8 @@ impl Tally {
                     lux_klux,
                     trials: 0,
                     successes: 0,
+                    frames: 0,
+                    found_frames: 0,
                 })
                 .collect(),
             docked_time_s: 0.0,
@@ -196,6 +209,8 @@ impl Tally {
         {
             row.trials += 1;
             row.successes += usize::from(docked);
+            row.frames += record.frames;
+            row.found_frames += record.found_frames;
         }
         if let Some(code) = &record.failure_code {
             *self.failures.entry(code.clone()).or_insert(0) += 1;
