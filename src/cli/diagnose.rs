@@ -85,7 +85,7 @@ fn diagnoser_of(calib: &Calibration) -> ((u32, u32), Diagnoser) {
 fn diagnose_recording(path: &Path, timeline: &mut Timeline) -> anyhow::Result<()> {
     let mut review = crate::diagnose::review::Review::open(path)?;
     while let Some(frame) = review.step() {
-        let frame = frame?;
+        let (frame, _) = frame?;
         let report = ReportFrame {
             name: &frame.name,
             outcome: &frame.outcome,

@@ -138,12 +138,14 @@ pub fn track(args: &TrackArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
-/// `atrs track FILE.mcap`: the recorded frames with the recorded calibration.
+/// `atrs track FILE.mcap`: the recorded frames with the recorded calibration, read a frame at
+/// a time.
 fn track_recording(path: &Path) -> anyhow::Result<ExitCode> {
-    let recording = crate::record::Recording::read(path)?;
-    let calib = recording.calibration()?;
-    let mut tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
-    for (index, frame) in recording.frames.iter().enumerate() {
+    let mut frames = crate::record::RecordingStream::open(path)?;
+    let mut tracker = Tracker::new(Vision::new(frames.calibration()), TrackConfig::default());
+    let mut index = 0;
+    while let Some(frame) = frames.next_frame() {
+        let frame = frame?;
         let start = Instant::now();
         let report = tracker.step(&frame.image)?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
@@ -154,12 +156,12 @@ fn track_recording(path: &Path) -> anyhow::Result<ExitCode> {
             Some(report.mode),
             ms,
         ))?;
+        index += 1;
     }
-    if recording.truncated {
+    if frames.truncated() {
         eprintln!(
-            "atrs: {} was cut short: read its {} complete frames",
-            path.display(),
-            recording.frames.len()
+            "atrs: {} was cut short: read its {index} complete frames",
+            path.display()
         );
     }
     Ok(ExitCode::SUCCESS)

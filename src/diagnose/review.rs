@@ -6,8 +6,9 @@
 
 use super::{Diagnoser, Diagnosis};
 use crate::camera::CameraModel;
+use crate::diagnose::metrics::SATURATED_DN;
 use crate::engine::Waker;
-use crate::record::{RecordError, RecordedFrame, Recording};
+use crate::record::{Finished, RecordError, RecordingStream, finished_summary};
 use crate::vision::not_found::Gate;
 use crate::vision::search::WorldRect;
 use crate::vision::{
@@ -76,6 +77,68 @@ impl CandidateMark {
     }
 }
 
+/// Bins of a preview's histogram (8 gray levels each).
+pub const HISTOGRAM_BINS: usize = 32;
+/// A preview's pixels per frame pixel, each way.
+pub const PREVIEW_SCALE: f64 = 0.5;
+
+/// What the diagnosis screen keeps of a frame: half its size each way (the screen shows a
+/// frame at half size or less), which 2 x 2 blocks held a clipped pixel, and the whole frame's
+/// histogram. A quarter of the frame's memory: a two-minute attempt's 1,800 frames keep 0.4 GB
+/// instead of 1.4.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FramePreview {
+    /// Each pixel the mean of a 2 x 2 block of the frame.
+    pub image: GrayImage,
+    /// One bit a preview pixel: a pixel of its block was clipped.
+    clipped: Vec<u64>,
+    /// The frame's gray levels in [`HISTOGRAM_BINS`] bins.
+    pub histogram: [u64; HISTOGRAM_BINS],
+}
+
+impl FramePreview {
+    pub fn of(frame: &GrayImage) -> Self {
+        let (width, height) = ((frame.width() / 2).max(1), (frame.height() / 2).max(1));
+        let mut clipped = vec![0_u64; (width * height) as usize / 64 + 1];
+        let image = GrayImage::from_fn(width, height, |u, v| {
+            let block = [(0, 0), (1, 0), (0, 1), (1, 1)].map(|(du, dv)| {
+                let (x, y) = (
+                    (2 * u + du).min(frame.width() - 1),
+                    (2 * v + dv).min(frame.height() - 1),
+                );
+                frame.get_pixel(x, y)[0]
+            });
+            if block.iter().any(|level| *level >= SATURATED_DN) {
+                let index = (v * width + u) as usize;
+                clipped[index / 64] |= 1 << (index % 64);
+            }
+            image::Luma([(block.iter().map(|l| u32::from(*l)).sum::<u32>() / 4) as u8])
+        });
+        Self {
+            image,
+            clipped,
+            histogram: histogram(frame),
+        }
+    }
+
+    /// Whether preview pixel `index` (row-major) covers a clipped pixel of the frame.
+    pub fn clipped(&self, index: usize) -> bool {
+        self.clipped
+            .get(index / 64)
+            .is_some_and(|word| word & (1 << (index % 64)) != 0)
+    }
+}
+
+/// Counts of gray levels in [`HISTOGRAM_BINS`] bins.
+pub fn histogram(image: &GrayImage) -> [u64; HISTOGRAM_BINS] {
+    let mut bins = [0_u64; HISTOGRAM_BINS];
+    let per_bin = 256 / HISTOGRAM_BINS;
+    for value in image.as_raw() {
+        bins[usize::from(*value) / per_bin] += 1;
+    }
+    bins
+}
+
 /// One diagnosed frame, with what the screen draws over it.
 #[derive(Debug, Clone)]
 pub struct ReviewedFrame {
@@ -84,7 +147,6 @@ pub struct ReviewedFrame {
     pub name: String,
     /// Since the recording's first frame, seconds.
     pub time_s: f64,
-    pub image: Arc<GrayImage>,
     pub mode: Mode,
     pub outcome: Outcome,
     pub diagnosis: Diagnosis,
@@ -98,32 +160,27 @@ pub struct ReviewedFrame {
 /// A recording and a diagnoser stepping through its frames.
 pub struct Review {
     path: PathBuf,
-    frames: std::vec::IntoIter<RecordedFrame>,
-    total: usize,
+    /// Read a frame at a time (a long attempt's file is a gigabyte).
+    frames: RecordingStream,
+    /// From the file's summary; none when it has none (cut short, or still being written).
+    finished: Option<Finished>,
     next_index: usize,
     first_time_ns: Option<u64>,
     diagnoser: Diagnoser,
     camera: CameraModel,
     plane_z_m: f64,
-    outcome: Option<String>,
-    truncated: bool,
-    /// The camera's settings by frame log time.
-    camera_settings: std::collections::BTreeMap<u64, crate::record::topics::CameraSettingsMessage>,
 }
 
 impl Review {
     /// Reads the recording at `path` and prepares its diagnosis with its own calibration.
     pub fn open(path: &Path) -> Result<Self, ReviewError> {
-        let recording = Recording::read(path)?;
-        let calib = recording.calibration()?;
+        let frames = RecordingStream::open(path)?;
+        let calib = frames.calibration().clone();
         let tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
         Ok(Self {
             path: path.to_path_buf(),
-            total: recording.frames.len(),
-            outcome: recording.outcome().map(str::to_owned),
-            truncated: recording.truncated,
-            frames: recording.frames.into_iter(),
-            camera_settings: recording.camera_settings,
+            finished: finished_summary(path)?,
+            frames,
             next_index: 0,
             first_time_ns: None,
             diagnoser: Diagnoser::new(tracker, &calib),
@@ -132,23 +189,28 @@ impl Review {
         })
     }
 
-    /// Frames in the recording.
-    pub fn len(&self) -> usize {
-        self.total
+    /// Frames in the recording, when its summary tells (none: cut short, or still being
+    /// written).
+    pub fn frames(&self) -> Option<usize> {
+        self.finished.as_ref().map(|f| f.frames)
     }
 
-    pub fn is_empty(&self) -> bool {
-        self.total == 0
-    }
-
-    /// How the recording ended (none: it was cut short).
+    /// How the recording ended (none: cut short, or finished without an outcome).
     pub fn outcome(&self) -> Option<&str> {
-        self.outcome.as_deref()
+        self.finished.as_ref().and_then(|f| f.outcome.as_deref())
     }
 
-    /// Diagnoses the next frame (none: all done).
-    pub fn step(&mut self) -> Option<Result<ReviewedFrame, ReviewError>> {
-        let frame = self.frames.next()?;
+    /// Whether the file has no summary (cut short, or still being written).
+    pub fn unfinished(&self) -> bool {
+        self.finished.is_none()
+    }
+
+    /// Diagnoses the next frame (none: all done); the frame comes back with its diagnosis.
+    pub fn step(&mut self) -> Option<Result<(ReviewedFrame, GrayImage), ReviewError>> {
+        let frame = match self.frames.next_frame()? {
+            Ok(frame) => frame,
+            Err(error) => return Some(Err(error.into())),
+        };
         let index = self.next_index;
         self.next_index += 1;
         let first_ns = *self.first_time_ns.get_or_insert(frame.log_time_ns);
@@ -156,12 +218,12 @@ impl Review {
         let start = std::time::Instant::now();
         let stepped = self.diagnoser.step(&frame.image);
         let ms = start.elapsed().as_secs_f64() * 1e3;
-        let settings = self.camera_settings.get(&frame.log_time_ns);
+        let settings = frame.settings;
         Some(match stepped {
             Ok((report, mut diagnosis)) => {
                 diagnosis.metrics.exposure_s = settings.and_then(|s| s.exposure_s);
                 diagnosis.metrics.gain = settings.and_then(|s| s.gain);
-                Ok(ReviewedFrame {
+                let reviewed = ReviewedFrame {
                     index,
                     name: format!("{}#{index:06}", file_name(&self.path)),
                     time_s: frame.log_time_ns.saturating_sub(first_ns) as f64 * 1e-9,
@@ -170,12 +232,12 @@ impl Review {
                         .map(|w| outline_px(&self.camera, w, self.plane_z_m))
                         .collect(),
                     marks: candidate_marks(&report.outcome, &self.camera, self.plane_z_m),
-                    image: Arc::new(frame.image),
                     mode: report.mode,
                     outcome: report.outcome,
                     diagnosis,
                     ms,
-                })
+                };
+                Ok((reviewed, frame.image))
             }
             Err(source) => Err(ReviewError::Vision {
                 path: self.path.display().to_string(),
@@ -246,13 +308,15 @@ fn file_name(path: &Path) -> String {
 /// What the diagnosis thread tells the screen.
 #[derive(Debug)]
 pub enum ReviewEvent {
-    /// The recording was read: its frames and how it ended.
+    /// The recording was opened: its frames and how it ended, as its summary tells (none of
+    /// either when it has no summary: `unfinished`).
     Opened {
-        frames: usize,
+        frames: Option<usize>,
         outcome: Option<String>,
-        truncated: bool,
+        unfinished: bool,
     },
-    Frame(Box<ReviewedFrame>),
+    /// A frame diagnosed, with what the screen shows of it.
+    Frame(Box<ReviewedFrame>, Arc<FramePreview>),
     /// It could not be read, or a frame could not be diagnosed (what came before stays).
     Failed(String),
     /// Every frame is diagnosed.
@@ -305,9 +369,9 @@ fn review_thread(path: &Path, sender: &Sender<ReviewEvent>, stop: &AtomicBool, w
         }
     };
     let opened = ReviewEvent::Opened {
-        frames: review.len(),
-        outcome: review.outcome.clone(),
-        truncated: review.truncated,
+        frames: review.frames(),
+        outcome: review.outcome().map(str::to_owned),
+        unfinished: review.unfinished(),
     };
     if !send(opened) {
         return;
@@ -317,7 +381,9 @@ fn review_thread(path: &Path, sender: &Sender<ReviewEvent>, stop: &AtomicBool, w
             return;
         }
         let event = match result {
-            Ok(frame) => ReviewEvent::Frame(Box::new(frame)),
+            Ok((frame, image)) => {
+                ReviewEvent::Frame(Box::new(frame), Arc::new(FramePreview::of(&image)))
+            }
             Err(error) => {
                 send(ReviewEvent::Failed(error.to_string()));
                 return;
@@ -372,6 +438,20 @@ mod tests {
             expansions: 2,
         });
         assert!(candidate_marks(&nothing, &camera, plane_z_m).is_empty());
+    }
+
+    #[test]
+    fn a_preview_halves_the_frame_keeps_its_clipped_blocks_and_counts_every_pixel() {
+        let mut frame = GrayImage::from_fn(64, 32, |u, _| image::Luma([(u * 2) as u8]));
+        frame.put_pixel(63, 31, image::Luma([255]));
+        let preview = FramePreview::of(&frame);
+        assert_eq!(preview.image.dimensions(), (32, 16));
+        // The block of columns 2 and 3 holds 4 and 6: its mean is 5.
+        assert_eq!(preview.image.get_pixel(1, 0)[0], 5);
+        let clipped: Vec<usize> = (0..32 * 16).filter(|i| preview.clipped(*i)).collect();
+        assert_eq!(clipped, vec![32 * 16 - 1]);
+        assert_eq!(preview.histogram.iter().sum::<u64>(), 64 * 32);
+        assert_eq!(preview.histogram[HISTOGRAM_BINS - 1], 1);
     }
 
     #[test]

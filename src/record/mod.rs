@@ -12,11 +12,13 @@
 
 pub mod reader;
 pub mod replay;
+pub mod stream;
 pub mod thread;
 pub mod topics;
 pub mod writer;
 
-pub use reader::{RecordedFrame, Recording, outcome_of};
+pub use reader::{Finished, RecordedFrame, Recording, finished_summary, outcome_of};
+pub use stream::{RecordingStream, StreamedFrame};
 pub use writer::{FrameFormat, Recorder};
 
 /// Errors of writing or reading a recording.

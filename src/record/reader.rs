@@ -77,31 +77,7 @@ impl Recording {
     /// The calibration the recording was made with, rebuilt from its attachments (and checked
     /// as `Calibration::load` checks a folder's).
     pub fn calibration(&self) -> Result<Calibration, RecordError> {
-        let no_calibration = |detail: String| RecordError::NoCalibration {
-            path: self.path.display().to_string(),
-            detail,
-        };
-        for needed in [topics::CAMERA_ATTACHMENT, "site.json"] {
-            if !self.attachments.contains_key(needed) {
-                return Err(no_calibration(format!("{needed} missing")));
-            }
-        }
-        let dir = std::env::temp_dir().join(format!(
-            "atrs-recording-calib-{}-{}",
-            std::process::id(),
-            unique_suffix()
-        ));
-        let unpacked = std::fs::create_dir_all(&dir).and_then(|()| {
-            self.attachments
-                .iter()
-                .try_for_each(|(name, data)| std::fs::write(dir.join(file_name_only(name)), data))
-        });
-        let loaded = unpacked
-            .map_err(|e| no_calibration(e.to_string()))
-            .and_then(|()| Calibration::load(&dir).map_err(|e| no_calibration(e.to_string())));
-        // The folder was only a way into the loader's checks.
-        let _ = std::fs::remove_dir_all(&dir);
-        loaded
+        calibration_from(&self.path, &self.attachments)
     }
 
     /// Schemas, channels, attachments and metadata (outside chunks), up to the damage.
@@ -163,7 +139,7 @@ impl Recording {
                 .or_default() += 1;
             match channel.topic.as_str() {
                 topics::IMAGE => {
-                    let image = self.decode_image(&message.data, message.log_time)?;
+                    let image = decode_image(&self.path, &message.data, message.log_time)?;
                     self.frames.push(RecordedFrame {
                         log_time_ns: message.log_time,
                         image,
@@ -185,31 +161,6 @@ impl Recording {
         Ok(())
     }
 
-    fn decode_image(&self, data: &[u8], log_time_ns: u64) -> Result<GrayImage, RecordError> {
-        let frame_error = |detail: String| RecordError::Frame {
-            path: self.path.display().to_string(),
-            log_time_ns,
-            detail,
-        };
-        let message: ImageMessage =
-            serde_json::from_slice(data).map_err(|e| frame_error(e.to_string()))?;
-        let bytes = base64::engine::general_purpose::STANDARD
-            .decode(&message.data)
-            .map_err(|e| frame_error(e.to_string()))?;
-        match (message.format.as_deref(), message.encoding.as_deref()) {
-            (Some(_), _) => image::load_from_memory(&bytes)
-                .map(|image| image.to_luma8())
-                .map_err(|e| frame_error(e.to_string())),
-            (None, Some("mono8")) => {
-                let (width, height) = (message.width.unwrap_or(0), message.height.unwrap_or(0));
-                GrayImage::from_raw(width, height, bytes).ok_or_else(|| {
-                    frame_error(format!("{width}x{height} mono8 does not fit its data"))
-                })
-            }
-            (None, encoding) => Err(frame_error(format!("unsupported encoding {encoding:?}"))),
-        }
-    }
-
     fn mcap_error(&self, source: mcap::McapError) -> RecordError {
         RecordError::Mcap {
             path: self.path.display().to_string(),
@@ -226,10 +177,87 @@ impl Recording {
     }
 }
 
+/// The calibration in a recording's attachments, checked as `Calibration::load` checks a
+/// folder's.
+pub(super) fn calibration_from(
+    path: &Path,
+    attachments: &BTreeMap<String, Vec<u8>>,
+) -> Result<Calibration, RecordError> {
+    let no_calibration = |detail: String| RecordError::NoCalibration {
+        path: path.display().to_string(),
+        detail,
+    };
+    for needed in [topics::CAMERA_ATTACHMENT, "site.json"] {
+        if !attachments.contains_key(needed) {
+            return Err(no_calibration(format!("{needed} missing")));
+        }
+    }
+    let dir = std::env::temp_dir().join(format!(
+        "atrs-recording-calib-{}-{}",
+        std::process::id(),
+        unique_suffix()
+    ));
+    let unpacked = std::fs::create_dir_all(&dir).and_then(|()| {
+        attachments
+            .iter()
+            .try_for_each(|(name, data)| std::fs::write(dir.join(file_name_only(name)), data))
+    });
+    let loaded = unpacked
+        .map_err(|e| no_calibration(e.to_string()))
+        .and_then(|()| Calibration::load(&dir).map_err(|e| no_calibration(e.to_string())));
+    // The folder was only a way into the loader's checks.
+    let _ = std::fs::remove_dir_all(&dir);
+    loaded
+}
+
+/// A `/camera/image` message's frame: PNG (or JPEG), or raw mono8.
+pub(super) fn decode_image(
+    path: &Path,
+    data: &[u8],
+    log_time_ns: u64,
+) -> Result<GrayImage, RecordError> {
+    let frame_error = |detail: String| RecordError::Frame {
+        path: path.display().to_string(),
+        log_time_ns,
+        detail,
+    };
+    let message: ImageMessage =
+        serde_json::from_slice(data).map_err(|e| frame_error(e.to_string()))?;
+    let bytes = base64::engine::general_purpose::STANDARD
+        .decode(&message.data)
+        .map_err(|e| frame_error(e.to_string()))?;
+    match (message.format.as_deref(), message.encoding.as_deref()) {
+        (Some(_), _) => image::load_from_memory(&bytes)
+            .map(|image| image.to_luma8())
+            .map_err(|e| frame_error(e.to_string())),
+        (None, Some("mono8")) => {
+            let (width, height) = (message.width.unwrap_or(0), message.height.unwrap_or(0));
+            GrayImage::from_raw(width, height, bytes)
+                .ok_or_else(|| frame_error(format!("{width}x{height} mono8 does not fit its data")))
+        }
+        (None, encoding) => Err(frame_error(format!("unsupported encoding {encoding:?}"))),
+    }
+}
+
 /// How a finished recording ended (`docked`, a reason code...), read from its summary and its
 /// outcome record only, not its frames: cheap enough for a list of the recordings folder.
 /// `None`: cut short (no summary) or finished without an outcome.
 pub fn outcome_of(path: &Path) -> Result<Option<String>, RecordError> {
+    Ok(finished_summary(path)?.and_then(|finished| finished.outcome))
+}
+
+/// What a finished recording's summary tells without reading its frames.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Finished {
+    /// How it ended (`docked`, a reason code...).
+    pub outcome: Option<String>,
+    /// Frames on `/camera/image`.
+    pub frames: usize,
+}
+
+/// The summary of a finished recording (`None`: cut short, or still being written: no closing
+/// magic, so no summary).
+pub fn finished_summary(path: &Path) -> Result<Option<Finished>, RecordError> {
     use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader};
     use std::io::{Read, Seek, SeekFrom};
     let io_error = |source: std::io::Error| RecordError::Io {
@@ -241,7 +269,6 @@ pub fn outcome_of(path: &Path) -> Result<Option<String>, RecordError> {
         source,
     };
     let mut file = std::fs::File::open(path).map_err(io_error)?;
-    // A file cut short ends without the closing magic: it has no summary to read.
     let mut end_magic = [0_u8; 8];
     let ends_whole = file.seek(SeekFrom::End(-(end_magic.len() as i64))).is_ok()
         && file.read_exact(&mut end_magic).is_ok()
@@ -264,24 +291,50 @@ pub fn outcome_of(path: &Path) -> Result<Option<String>, RecordError> {
     let Some(summary) = reader.finish() else {
         return Ok(None);
     };
-    let Some(index) = summary
+    let frames = summary.stats.as_ref().map_or(0, |stats| {
+        summary
+            .channels
+            .values()
+            .filter(|channel| channel.topic == topics::IMAGE)
+            .filter_map(|channel| stats.channel_message_counts.get(&channel.id))
+            .sum::<u64>() as usize
+    });
+    let outcome = match summary
         .metadata_indexes
         .iter()
         .find(|index| index.name == topics::OUTCOME_METADATA)
-    else {
-        return Ok(None);
+    {
+        Some(index) => read_outcome(&mut file, index).map_err(|e| match e {
+            OutcomeReadError::Io(source) => io_error(source),
+            OutcomeReadError::Mcap(source) => mcap_error(source),
+        })?,
+        None => None,
     };
+    Ok(Some(Finished { outcome, frames }))
+}
+
+enum OutcomeReadError {
+    Io(std::io::Error),
+    Mcap(mcap::McapError),
+}
+
+/// The outcome in the metadata record `index` points at.
+fn read_outcome(
+    file: &mut std::fs::File,
+    index: &mcap::records::MetadataIndex,
+) -> Result<Option<String>, OutcomeReadError> {
+    use std::io::{Read, Seek, SeekFrom};
     // The index's length covers the record's opcode and length prefix (9 bytes).
     let mut record = vec![0_u8; usize::try_from(index.length).unwrap_or(0)];
     file.seek(SeekFrom::Start(index.offset))
         .and_then(|_| file.read_exact(&mut record))
-        .map_err(io_error)?;
+        .map_err(OutcomeReadError::Io)?;
     let (opcode, body) = match record.split_first() {
         Some((opcode, rest)) if rest.len() >= 8 => (*opcode, &rest[8..]),
         _ => return Ok(None),
     };
     Ok(
-        match mcap::parse_record(opcode, body).map_err(mcap_error)? {
+        match mcap::parse_record(opcode, body).map_err(OutcomeReadError::Mcap)? {
             mcap::records::Record::Metadata(metadata) => metadata.metadata.get("outcome").cloned(),
             _ => None,
         },

@@ -5,14 +5,16 @@
 //! export for the ticket. Or the live camera, with the engine's own cause.
 
 mod frame_view;
+mod listing;
 mod timeline;
 
 use super::theme;
 use crate::diagnose::report::{ReportFrame, write_report};
-use crate::diagnose::review::{ReviewEvent, ReviewHandle, ReviewedFrame, spawn};
+use crate::diagnose::review::{FramePreview, ReviewEvent, ReviewHandle, ReviewedFrame, spawn};
 use crate::engine::{Telemetry, Views};
 use egui::{Button, RichText, Ui, Vec2};
 use frame_view::{FrameKey, FrameView, Overlays};
+use listing::{Listed, ended_words, list_recordings};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -27,33 +29,18 @@ const SLIDER_WIDTH: f32 = 120.0;
 /// The reports' folder inside the recordings folder.
 const REPORTS_DIR: &str = "reports";
 
-/// A recording of the folder, as listed.
-struct Listed {
-    path: PathBuf,
-    bytes: u64,
-    /// How it ended, in words.
-    ended: String,
-}
-
-impl Listed {
-    fn label(&self) -> String {
-        format!(
-            "{}\n{} ({:.1} MB)",
-            file_stem(&self.path),
-            self.ended,
-            self.bytes as f64 / 1e6
-        )
-    }
-}
-
 /// A recording being (or done being) diagnosed.
 struct Opened {
     path: PathBuf,
     /// Dropped when the diagnosis is done (the thread has ended).
     handle: Option<ReviewHandle>,
+    /// Whether the thread has opened the recording.
+    opened: bool,
     total: Option<usize>,
     ended: Option<String>,
     frames: Vec<ReviewedFrame>,
+    /// What the screen shows of each frame, in step with `frames`.
+    previews: Vec<Arc<FramePreview>>,
     failed: Option<String>,
     cursor: usize,
 }
@@ -66,12 +53,16 @@ impl Opened {
                 ReviewEvent::Opened {
                     frames,
                     outcome,
-                    truncated,
+                    unfinished,
                 } => {
-                    self.total = Some(frames);
-                    self.ended = Some(ended_words(outcome.as_deref(), truncated));
+                    self.total = frames;
+                    self.opened = true;
+                    self.ended = Some(ended_words(outcome.as_deref(), unfinished));
                 }
-                ReviewEvent::Frame(frame) => self.frames.push(*frame),
+                ReviewEvent::Frame(frame, preview) => {
+                    self.frames.push(*frame);
+                    self.previews.push(preview);
+                }
                 ReviewEvent::Failed(why) => {
                     self.failed = Some(why);
                     self.handle = None;
@@ -90,10 +81,12 @@ impl Opened {
     }
 
     fn progress_line(&self) -> String {
-        match (self.total, self.finished()) {
-            (None, false) => "Reading the recording…".to_owned(),
-            (Some(total), _) => format!("Diagnosed {} of {total} frames", self.frames.len()),
-            (None, true) => "Nothing diagnosed".to_owned(),
+        let done = self.frames.len();
+        match (self.opened, self.total) {
+            (false, _) if !self.finished() => "Reading the recording…".to_owned(),
+            (_, Some(total)) => format!("Diagnosed {done} of {total} frames"),
+            (true, None) => format!("Diagnosed {done} frames (no summary to count them by)"),
+            (false, None) => "Nothing diagnosed".to_owned(),
         }
     }
 }
@@ -124,6 +117,8 @@ pub struct DiagnosisScreen {
     exported: Option<String>,
     /// A recording to open when the screen is first drawn.
     pending: Option<PathBuf>,
+    /// The live frame's preview, by the engine's view sequence.
+    live_preview: Option<(u64, Arc<FramePreview>)>,
 }
 
 impl DiagnosisScreen {
@@ -137,6 +132,7 @@ impl DiagnosisScreen {
             view: FrameView::default(),
             exported: None,
             pending: None,
+            live_preview: None,
         }
     }
 
@@ -219,9 +215,11 @@ impl DiagnosisScreen {
         self.showing = Showing::Recording(Box::new(Opened {
             path,
             handle,
+            opened: false,
             total: None,
             ended: None,
             frames: Vec::new(),
+            previews: Vec::new(),
             failed,
             cursor: 0,
         }));
@@ -264,7 +262,10 @@ impl DiagnosisScreen {
             scrubber(ui, opened);
             export_button(ui, opened, exported);
         });
-        let frame = &opened.frames[opened.cursor];
+        let (frame, preview) = (
+            &opened.frames[opened.cursor],
+            &opened.previews[opened.cursor],
+        );
         ui.horizontal_top(|ui| {
             let room = Vec2::new(
                 (ui.available_width() - HISTOGRAM_SIZE.x - 24.0).max(200.0),
@@ -275,11 +276,11 @@ impl DiagnosisScreen {
                 marks: &frame.marks,
             };
             let key = FrameKey::Recorded(frame.index);
-            view.show(ui, (key, &frame.image), *stretch, &overlays, room);
+            view.show(ui, (key, preview), *stretch, &overlays, room);
             ui.vertical(|ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| {
                     frame_details(ui, frame, opened.frames.len());
-                    frame_view::show_histogram(ui, &frame.image, HISTOGRAM_SIZE);
+                    frame_view::show_histogram(ui, preview, HISTOGRAM_SIZE);
                 });
             });
         });
@@ -325,10 +326,18 @@ impl DiagnosisScreen {
                 (ui.available_width() - HISTOGRAM_SIZE.x - 24.0).max(200.0),
                 ui.available_height().max(200.0),
             );
+            let preview = match &self.live_preview {
+                Some((sequence, preview)) if *sequence == views.sequence => preview.clone(),
+                _ => {
+                    let preview = Arc::new(FramePreview::of(&views.raw));
+                    self.live_preview = Some((views.sequence, preview.clone()));
+                    preview
+                }
+            };
             let key = FrameKey::Live(views.sequence);
             self.view
-                .show(ui, (key, &views.raw), self.stretch, &overlays, room);
-            frame_view::show_histogram(ui, &views.raw, HISTOGRAM_SIZE);
+                .show(ui, (key, &preview), self.stretch, &overlays, room);
+            frame_view::show_histogram(ui, &preview, HISTOGRAM_SIZE);
         });
     }
 }
@@ -451,32 +460,6 @@ pub fn report_dir(recording: &Path) -> PathBuf {
         .unwrap_or(Path::new("."))
         .join(REPORTS_DIR)
         .join(file_stem(recording))
-}
-
-/// The folder's recordings, newest first, each with how it ended.
-fn list_recordings(dir: &Path) -> Vec<Listed> {
-    let mut listing: Vec<Listed> = crate::record::thread::recordings_in(dir)
-        .into_iter()
-        .map(|(path, bytes)| {
-            // No outcome in the summary: cut short, or still being written.
-            let ended = match crate::record::outcome_of(&path) {
-                Ok(outcome) => ended_words(outcome.as_deref(), true),
-                Err(error) => format!("unreadable: {error}"),
-            };
-            Listed { path, bytes, ended }
-        })
-        .collect();
-    listing.reverse();
-    listing
-}
-
-/// How a recording ended, in words.
-fn ended_words(outcome: Option<&str>, truncated: bool) -> String {
-    match (outcome, truncated) {
-        (Some(outcome), _) => outcome.replace('_', " "),
-        (None, true) => "unfinished (cut short, or still recording)".to_owned(),
-        (None, false) => "no outcome recorded".to_owned(),
-    }
 }
 
 fn file_stem(path: &Path) -> String {

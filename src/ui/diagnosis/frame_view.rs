@@ -4,12 +4,13 @@
 //! their scores; and the frame's histogram.
 
 use crate::diagnose::metrics::SATURATED_DN;
-use crate::diagnose::review::{CandidateMark, MarkVerdict};
+use crate::diagnose::review::{
+    CandidateMark, FramePreview, HISTOGRAM_BINS, MarkVerdict, PREVIEW_SCALE,
+};
 use crate::ui::theme;
 use egui::{
     Color32, ColorImage, Pos2, Rect, Sense, Stroke, TextureHandle, TextureOptions, Ui, Vec2, pos2,
 };
-use image::GrayImage;
 
 /// Clipped pixels are drawn in diagonal stripes of these two colours, this many pixels wide,
 /// so that they read without colour vision too.
@@ -20,9 +21,6 @@ const CLIPPED_STRIPES: [Color32; 2] = [
 const CLIPPED_STRIPE_PX: u32 = 4;
 /// A candidate's mark, points.
 const MARK_RADIUS: f32 = 12.0;
-/// Bins of the histogram (8 gray levels each).
-const HISTOGRAM_BINS: usize = 32;
-
 /// Which frame a texture shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FrameKey {
@@ -53,18 +51,19 @@ pub struct Overlays<'a> {
 }
 
 impl FrameView {
-    /// Draws `image` (the frame `frame`) into at most `max_size`, with `overlays`.
+    /// Draws the preview of the frame `frame` into at most `max_size`, with `overlays` (in
+    /// the frame's pixels).
     pub fn show(
         &mut self,
         ui: &mut Ui,
-        (frame, image): (FrameKey, &GrayImage),
+        (frame, preview): (FrameKey, &FramePreview),
         stretch: bool,
         overlays: &Overlays,
         max_size: Vec2,
     ) {
         let wanted = Shown { frame, stretch };
         if self.shown != Some(wanted) {
-            let pixels = marked_pixels(image, stretch);
+            let pixels = marked_pixels(preview, stretch);
             match &mut self.texture {
                 Some(texture) => texture.set(pixels, TextureOptions::LINEAR),
                 None => {
@@ -78,13 +77,16 @@ impl FrameView {
             self.shown = Some(wanted);
         }
         let Some(texture) = &self.texture else { return };
+        let image = &preview.image;
         let size = Vec2::new(image.width() as f32, image.height() as f32);
         let scale = (max_size.x / size.x).min(max_size.y / size.y).max(0.1);
         let (rect, _) = ui.allocate_exact_size(size * scale, Sense::hover());
         let painter = ui.painter_at(rect);
         let whole = Rect::from_min_max(pos2(0.0, 0.0), pos2(1.0, 1.0));
         painter.image(texture.id(), rect, whole, Color32::WHITE);
-        let to_screen = |p: [f64; 2]| rect.min + Vec2::new(p[0] as f32, p[1] as f32) * scale;
+        // Overlays are in the frame's pixels; the texture is the half-size preview.
+        let frame_scale = scale * PREVIEW_SCALE as f32;
+        let to_screen = |p: [f64; 2]| rect.min + Vec2::new(p[0] as f32, p[1] as f32) * frame_scale;
         for outline in overlays.windows_px {
             let points: Vec<Pos2> = outline.iter().map(|p| to_screen(*p)).collect();
             painter.extend(egui::Shape::dashed_line(
@@ -101,20 +103,19 @@ impl FrameView {
     }
 }
 
-/// The frame as RGB: gray, contrast-stretched if asked, clipped pixels striped.
-fn marked_pixels(image: &GrayImage, stretch: bool) -> ColorImage {
+/// The preview as RGB: gray, contrast-stretched if asked, clipped pixels striped.
+fn marked_pixels(preview: &FramePreview, stretch: bool) -> ColorImage {
+    let image = &preview.image;
     let gray = match stretch {
         true => crate::ui::view::stretched(image.as_raw()),
         false => image.as_raw().clone(),
     };
     let width = image.width();
-    let pixels = image
-        .as_raw()
+    let pixels = gray
         .iter()
-        .zip(&gray)
         .enumerate()
-        .map(|(i, (raw, shown))| {
-            if *raw >= SATURATED_DN {
+        .map(|(i, shown)| {
+            if preview.clipped(i) {
                 let (u, v) = (i as u32 % width, i as u32 / width);
                 CLIPPED_STRIPES[((u + v) / CLIPPED_STRIPE_PX % 2) as usize]
             } else {
@@ -163,20 +164,11 @@ fn draw_mark(painter: &egui::Painter, at: Pos2, mark: &CandidateMark, label_belo
     painter.galley(corner, galley, Color32::BLACK);
 }
 
-/// Counts of gray levels in [`HISTOGRAM_BINS`] bins.
-pub fn histogram(image: &GrayImage) -> [u64; HISTOGRAM_BINS] {
-    let mut bins = [0_u64; HISTOGRAM_BINS];
-    let per_bin = 256 / HISTOGRAM_BINS;
-    for value in image.as_raw() {
-        bins[usize::from(*value) / per_bin] += 1;
-    }
-    bins
-}
-
 /// The histogram as bars over gray level, the clipped level marked.
-pub fn show_histogram(ui: &mut Ui, image: &GrayImage, size: Vec2) {
+pub fn show_histogram(ui: &mut Ui, preview: &FramePreview, size: Vec2) {
     let per_bin = (256 / HISTOGRAM_BINS) as f64;
-    let bars: Vec<egui_plot::Bar> = histogram(image)
+    let bars: Vec<egui_plot::Bar> = preview
+        .histogram
         .iter()
         .enumerate()
         .map(|(i, count)| {
@@ -205,26 +197,23 @@ pub fn show_histogram(ui: &mut Ui, image: &GrayImage, size: Vec2) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use image::GrayImage;
 
     #[test]
-    fn clipped_pixels_are_striped_and_the_rest_stay_gray() {
-        let mut image = GrayImage::from_pixel(16, 4, image::Luma([100]));
-        for u in 0..8 {
-            image.put_pixel(u, 0, image::Luma([255]));
+    fn clipped_blocks_are_striped_and_the_rest_stay_gray() {
+        let mut frame = GrayImage::from_pixel(32, 8, image::Luma([100]));
+        for u in 0..16 {
+            frame.put_pixel(u, 0, image::Luma([SATURATED_DN]));
         }
-        let pixels = marked_pixels(&image, false);
-        assert_eq!(pixels.pixels[20], Color32::from_gray(100));
+        let pixels = marked_pixels(&FramePreview::of(&frame), false);
+        assert_eq!(pixels.size, [16, 4]);
+        assert_eq!(pixels.pixels[16 + 2], Color32::from_gray(100));
         assert_eq!(pixels.pixels[0], CLIPPED_STRIPES[0]);
         assert_eq!(pixels.pixels[4], CLIPPED_STRIPES[1]);
-    }
-
-    #[test]
-    fn the_histogram_counts_every_pixel_in_its_bin() {
-        let mut image = GrayImage::from_pixel(10, 10, image::Luma([3]));
-        image.put_pixel(0, 0, image::Luma([255]));
-        let bins = histogram(&image);
-        assert_eq!(bins[0], 99);
-        assert_eq!(bins[HISTOGRAM_BINS - 1], 1);
-        assert_eq!(bins.iter().sum::<u64>(), 100);
+        assert_eq!(
+            pixels.pixels[8],
+            Color32::from_gray(100),
+            "past the clipped run"
+        );
     }
 }
