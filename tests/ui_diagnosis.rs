@@ -94,6 +94,12 @@ fn the_engineer_opens_a_recording_scrubs_to_its_first_failure_and_reads_the_caus
         "the hint says what to do"
     );
     assert!(harness.query_by_label_contains("Vision: ").is_some());
+    assert!(
+        harness
+            .query_by_label_contains("Camera: exposure")
+            .is_some(),
+        "the frame's recorded exposure and gain"
+    );
     let failed_at = (1..=frames)
         .find(|n| {
             harness

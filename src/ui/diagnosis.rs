@@ -409,7 +409,8 @@ fn frame_details(ui: &mut Ui, frame: &ReviewedFrame, frames: usize) {
         ),
         match (m.exposure_s, m.gain) {
             (Some(exposure_s), Some(gain)) => {
-                crate::camera::exposure::CameraSettings { exposure_s, gain }.line()
+                let settings = crate::camera::exposure::CameraSettings { exposure_s, gain };
+                format!("Camera: {}", settings.line())
             }
             _ => "Exposure and gain not recorded".to_owned(),
         },
