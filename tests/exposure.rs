@@ -121,3 +121,31 @@ fn a_recording_keeps_the_exposure_each_frame_was_taken_with() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_engine_on_its_own_threads_sets_the_camera_through_the_capture_thread() {
+    use atrs::engine::{EngineCommand, Pacing, SimCommand};
+    let calib = Calibration::nominal().unwrap();
+    let setup = atrs::engine::EngineSetup {
+        pacing: Pacing::AsFastAsPossible,
+        ..atrs::sites::simulated_engine(&calib)
+    };
+    let engine = setup.start(&calib, std::sync::Arc::new(|| {})).unwrap();
+    // At dusk the loop lengthens the exposure to its limit and raises the gain.
+    assert!(engine.send(EngineCommand::Sim(SimCommand::SetLight {
+        lux_klux: DUSK_KLUX
+    })));
+    let config = ExposureConfig::default();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    loop {
+        let settings = engine.latest_telemetry().and_then(|t| t.camera_settings);
+        if settings.is_some_and(|s| s.exposure_s == config.max_exposure_s && s.gain > 1.0) {
+            break;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the camera was never set for dusk: {settings:?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}

@@ -12,6 +12,7 @@ use super::links::{Clock, Frame, FrameSource, LinkError, RealClock};
 use super::messages::{EngineCommand, EngineEvent, LatestSlot, NewestWins, Telemetry, Views};
 use super::step::StepOutput;
 use crate::calib::Calibration;
+use crate::camera::exposure::CameraSettings;
 use crossbeam_channel::{Receiver, Sender, TrySendError, bounded, never, select};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -147,11 +148,25 @@ impl Outlets {
 }
 
 /// The frame source's end of the capture thread, left in the engine once the source has moved.
-struct OnCaptureThread;
+/// The exposure loop's settings cross to the capture thread through a latest-value slot, which
+/// it applies before its next frame.
+struct OnCaptureThread {
+    settings: Arc<LatestSlot<CameraSettings>>,
+    /// Whether the source took the last settings it was given (it has the control).
+    controllable: Arc<AtomicBool>,
+}
 
 impl FrameSource for OnCaptureThread {
     fn next_frame(&mut self) -> Result<Frame, LinkError> {
         Err(LinkError::CaptureEnded)
+    }
+
+    /// Queued for the capture thread; reported as taken when the source took the last ones.
+    fn set_camera_settings(&mut self, settings: CameraSettings) -> Option<CameraSettings> {
+        self.settings.put(settings);
+        self.controllable
+            .load(Ordering::Acquire)
+            .then_some(settings)
     }
 }
 
@@ -167,9 +182,15 @@ pub fn spawn(
     let (telemetry, telemetry_rx) = NewestWins::bounded(1);
     let (events, events_rx) = NewestWins::bounded(EVENT_QUEUE);
     let views = Arc::new(LatestSlot::new());
-    let source = engine.take_source(Box::new(OnCaptureThread));
+    let on_capture = OnCaptureThread {
+        settings: Arc::new(LatestSlot::new()),
+        // The engine set the source's exposure when it was built, and saw whether it took it.
+        controllable: Arc::new(AtomicBool::new(engine.camera_settings.is_some())),
+    };
+    let (settings, controllable) = (on_capture.settings.clone(), on_capture.controllable.clone());
+    let source = engine.take_source(Box::new(on_capture));
     let calibration = engine.calibration_slot();
-    let capture = Capture::spawn(source, pacing, period_s)?;
+    let capture = Capture::spawn(source, pacing, period_s, (settings, controllable))?;
     let outlets = Outlets {
         telemetry,
         events,
@@ -248,6 +269,7 @@ impl Capture {
         mut source: Box<dyn FrameSource>,
         pacing: Pacing,
         period_s: f64,
+        (settings, controllable): (Arc<LatestSlot<CameraSettings>>, Arc<AtomicBool>),
     ) -> std::io::Result<Self> {
         let (frames, frames_rx) = NewestWins::bounded(1);
         let (requests, requests_rx) = match pacing {
@@ -275,6 +297,10 @@ impl Capture {
                         clock.wait_until(due_s);
                         // A consumer that fell behind is paced from now, not sent a burst.
                         due_s = (due_s + period_s).max(clock.now_s());
+                    }
+                    if let Some(wanted) = settings.latest() {
+                        let took = source.set_camera_settings(*wanted).is_some();
+                        controllable.store(took, Ordering::Release);
                     }
                     let frame = source.next_frame();
                     let failed = frame.is_err();

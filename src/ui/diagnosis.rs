@@ -389,6 +389,13 @@ fn frame_details(ui: &mut Ui, frame: &ReviewedFrame, frames: usize) {
     let m = &diagnosis.metrics;
     let score = |v: Option<f64>| v.map_or_else(|| "not measured".to_owned(), |v| format!("{v:.2}"));
     for line in [
+        match (m.exposure_s, m.gain) {
+            (Some(exposure_s), Some(gain)) => {
+                let settings = crate::camera::exposure::CameraSettings { exposure_s, gain };
+                format!("Camera: {}", settings.line())
+            }
+            _ => "Exposure and gain not recorded".to_owned(),
+        },
         format!(
             "Best ZNCC {}, second {}, margin {}",
             score(m.best_zncc),
@@ -407,13 +414,6 @@ fn frame_details(ui: &mut Ui, frame: &ReviewedFrame, frames: usize) {
             100.0 * m.saturated_fraction,
             score(m.sharpness)
         ),
-        match (m.exposure_s, m.gain) {
-            (Some(exposure_s), Some(gain)) => {
-                let settings = crate::camera::exposure::CameraSettings { exposure_s, gain };
-                format!("Camera: {}", settings.line())
-            }
-            _ => "Exposure and gain not recorded".to_owned(),
-        },
     ] {
         ui.label(RichText::new(line).small());
     }

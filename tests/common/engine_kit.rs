@@ -100,6 +100,13 @@ impl FrameSource for Faulty {
         }
         Ok(frame)
     }
+
+    fn set_camera_settings(
+        &mut self,
+        settings: atrs::camera::exposure::CameraSettings,
+    ) -> Option<atrs::camera::exposure::CameraSettings> {
+        self.inner.set_camera_settings(settings)
+    }
 }
 
 /// The simulated site (regions of interest only), adjusted by `site`.
