@@ -1,6 +1,6 @@
 //! Exposure control aimed at the fiducials (PAPER_NOTES, "Illumination": a gain control that
 //! serves the mean brightness blooms the white ring in sun and buries the black in shade).
-//! The loop measures the brightest part of where the fiducials are (tracked) or are searched
+//! The loop measures the brightest part (99.5th percentile) of where the fiducials are (tracked) or are searched
 //! (localising), and brings it to [`ExposureConfig::target_bright_dn`], below clipping: the
 //! white ring as bright as it can be without saturating, so the print's contrast is the most
 //! the sensor can give. Exposure time comes first, up to the longest the chair's speed allows
@@ -19,10 +19,10 @@ pub const NOMINAL_EXPOSURE_S: f64 = 0.004;
 /// error each frame would ring on such a delay; 0.6 settles in a few frames without it.
 const LOOP_GAIN: f64 = 0.6;
 /// Over this clipped share the frame is far overexposed (glare): the loop halves at once
-/// rather than creep down by what the clipped 98th percentile tells (at most 255 / 200). It
-/// is well above the 2 % the percentile leaves above it, so it never holds at the target
-/// (where under 2 % clip): a few clipped highlights (the chair's white paint, a reflection)
-/// must not make the loop cycle between halving and recovering, as a lower threshold did.
+/// rather than creep down by what the clipped brightest level tells (at most 255 / 200). It
+/// is well above the 0.5 % the measured percentile leaves above it, so it never holds at the
+/// target: a few clipped highlights (the chair's white paint, a reflection) must not make the
+/// loop cycle between halving and recovering, as a threshold of 0.5 % did.
 const CLIPPED_FRACTION: f64 = 0.1;
 
 /// What the camera is set to for a frame.
@@ -57,7 +57,7 @@ impl CameraSettings {
 /// The loop's target and limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExposureConfig {
-    /// Where the brightest 2 % of the fiducials' surroundings should sit, gray levels: the
+    /// Where the brightest 0.5 % of the fiducials' surroundings should sit, gray levels: the
     /// white ring, with headroom under clipping (250) for the noise and a passing cloud.
     pub target_bright_dn: f64,
     pub min_exposure_s: f64,
@@ -93,7 +93,7 @@ impl Default for ExposureConfig {
 /// What a frame showed where the fiducials are or are searched.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LightSeen {
-    /// The 98th percentile gray level.
+    /// The brightest gray level that is not an outlier (the 99.5th percentile).
     pub bright_dn: f64,
     /// The share of clipped pixels.
     pub saturated_fraction: f64,

@@ -165,8 +165,15 @@ pub fn measure_with(
     }
 }
 
-/// The brightest level (98th percentile, as [`PictureMetrics::bright_dn`]) and the clipped
-/// share in `regions`: what the exposure loop needs, without the rest of [`measure`].
+/// The exposure loop's brightest level: the 99.5th percentile. The white of the print covers
+/// only 1-4 % of the square measured about a fiducial, so the 98th percentile of
+/// [`PictureMetrics::bright_dn`] lands on the armrest's grays, and a loop that brought it to
+/// its target clipped the ring (1.5 % clipped at 20 kLux, measured) and the site's white marks
+/// with it.
+const LIGHT_PERCENTILE: f64 = 0.995;
+
+/// The brightest level ([`LIGHT_PERCENTILE`]) and the clipped share in `regions`: what the
+/// exposure loop needs, without the rest of [`measure`].
 pub fn light_in(frame: &GrayImage, regions: &[Region]) -> crate::camera::exposure::LightSeen {
     let mut levels = [0usize; 256];
     for region in regions {
@@ -179,7 +186,7 @@ pub fn light_in(frame: &GrayImage, regions: &[Region]) -> crate::camera::exposur
     let count = levels.iter().sum::<usize>().max(1);
     let saturated = levels[usize::from(SATURATED_DN)..].iter().sum::<usize>();
     crate::camera::exposure::LightSeen {
-        bright_dn: percentile(&levels, count, SPREAD_PERCENTILES[1]),
+        bright_dn: percentile(&levels, count, LIGHT_PERCENTILE),
         saturated_fraction: saturated as f64 / count as f64,
     }
 }

@@ -76,11 +76,21 @@ fn harness_configured(
     size: [f32; 2],
     configure: impl FnOnce(DockApp, &Calibration) -> DockApp,
 ) -> Harness<'static, DockApp> {
+    harness_with_engine(size, |_| {}, configure)
+}
+
+/// [`harness_configured`] with the engine's configuration changed by `engine`.
+pub fn harness_with_engine(
+    size: [f32; 2],
+    engine: impl FnOnce(&mut atrs::engine::EngineConfig),
+    configure: impl FnOnce(DockApp, &Calibration) -> DockApp,
+) -> Harness<'static, DockApp> {
     let calib = Calibration::nominal().unwrap();
-    let setup = EngineSetup {
+    let mut setup = EngineSetup {
         pacing: Pacing::AsFastAsPossible,
         ..simulated_engine(&calib)
     };
+    engine(&mut setup.config);
     let engine = setup.start(&calib, Arc::new(|| {})).unwrap();
     let app = configure(DockApp::new(engine, &calib), &calib);
     let mut harness = Harness::builder()
@@ -104,7 +114,13 @@ pub fn wait_for(
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    panic!("timed out waiting for {what}");
+    let last = harness.state().telemetry().map(|t| {
+        format!(
+            "mode {:?}, drift {:?}, status {:?}, refusal {:?}, safe stop {:?}, camera {:?}",
+            t.mode, t.drift, t.status, t.refusal, t.safe_stop, t.camera_settings
+        )
+    });
+    panic!("timed out waiting for {what}; last telemetry: {last:?}");
 }
 
 /// Taps the screen at `pos` (a finger: press and release there).
