@@ -1,7 +1,7 @@
 //! `atrs locate` and `atrs track`.
 
 use super::CalibArg;
-use super::output::{FrameLine, emit, file_name};
+use super::output::{FrameLine, emit, file_name, recorded_frame_name};
 use crate::geometry::Pose;
 use crate::vision::{SearchPrior, TrackConfig, Tracker, Vision};
 use anyhow::Context;
@@ -36,11 +36,6 @@ pub struct TrackArgs {
 pub fn is_recording(path: &Path) -> bool {
     path.extension()
         .is_some_and(|e| e.eq_ignore_ascii_case(crate::record::thread::EXTENSION))
-}
-
-/// The name of frame `index` of a recording in the JSON lines: `FILE.mcap#000017`.
-pub fn recorded_frame_name(path: &Path, index: usize) -> String {
-    format!("{}#{index:06}", file_name(path))
 }
 
 /// Reads an image as 8-bit gray and checks its size against the calibration.

@@ -47,6 +47,19 @@ impl<'a> FrameLine<'a> {
     }
 }
 
+/// A file's name for the JSON lines (the whole path if it has none).
+pub fn file_name(path: &Path) -> String {
+    path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
+}
+
+/// A recorded frame's name in the JSON lines: `FILE.mcap#000012`.
+pub fn recorded_frame_name(path: &Path, index: usize) -> String {
+    format!("{}#{index:06}", file_name(path))
+}
+
 /// One line of `atrs diagnose`: `locate`'s fields, then the diagnosis's.
 #[derive(Debug, Serialize)]
 pub struct DiagnoseLine<'a> {

@@ -225,7 +225,7 @@ impl Review {
                 diagnosis.metrics.gain = settings.and_then(|s| s.gain);
                 let reviewed = ReviewedFrame {
                     index,
-                    name: format!("{}#{index:06}", file_name(&self.path)),
+                    name: super::report::recorded_frame_name(&self.path, index),
                     time_s: frame.log_time_ns.saturating_sub(first_ns) as f64 * 1e-9,
                     windows_px: searched
                         .iter()
@@ -296,13 +296,6 @@ pub fn candidate_marks(
             .collect(),
         Err(_) => Vec::new(),
     }
-}
-
-fn file_name(path: &Path) -> String {
-    path.file_name().map_or_else(
-        || path.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    )
 }
 
 /// What the diagnosis thread tells the screen.

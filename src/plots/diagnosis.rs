@@ -11,6 +11,10 @@ pub const TIMELINE_PNG: &str = "timeline.png";
 pub const CAUSES_MD: &str = "causes.md";
 /// A third colour of the colour-blind-safe set (Okabe-Ito bluish green).
 const GREEN: RGBColor = RGBColor(0, 158, 115);
+/// Exposure and gain share the sharpness panel's 0-0.5 axis in these units: the loop's
+/// longest exposure (10 ms) and largest gain (16x) sit at its middle.
+const EXPOSURE_UNIT_S: f64 = 0.02;
+const GAIN_UNIT: f64 = 32.0;
 
 /// One frame of the timeline.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,10 +93,13 @@ fn timeline(area: &Area, frames: &[TimelineFrame]) -> DrawResult {
         (0.0, 255.0),
         &light,
     )?;
-    let optics: [Series; 2] = [
+    let optics: [Series; 3] = [
         ("sharpness", BLUE, |f| f.diagnosis.metrics.sharpness),
-        ("exposure (s, when known)", ORANGE, |f| {
-            f.diagnosis.metrics.exposure_s
+        ("exposure / 20 ms (when known)", ORANGE, |f| {
+            f.diagnosis.metrics.exposure_s.map(|s| s / EXPOSURE_UNIT_S)
+        }),
+        ("gain / 32 (when known)", GREEN, |f| {
+            f.diagnosis.metrics.gain.map(|g| g / GAIN_UNIT)
         }),
     ];
     panel(

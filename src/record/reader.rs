@@ -304,37 +304,36 @@ pub fn finished_summary(path: &Path) -> Result<Option<Finished>, RecordError> {
         .iter()
         .find(|index| index.name == topics::OUTCOME_METADATA)
     {
-        Some(index) => read_outcome(&mut file, index).map_err(|e| match e {
-            OutcomeReadError::Io(source) => io_error(source),
-            OutcomeReadError::Mcap(source) => mcap_error(source),
-        })?,
+        Some(index) => read_outcome(&mut file, index, path)?,
         None => None,
     };
     Ok(Some(Finished { outcome, frames }))
-}
-
-enum OutcomeReadError {
-    Io(std::io::Error),
-    Mcap(mcap::McapError),
 }
 
 /// The outcome in the metadata record `index` points at.
 fn read_outcome(
     file: &mut std::fs::File,
     index: &mcap::records::MetadataIndex,
-) -> Result<Option<String>, OutcomeReadError> {
+    path: &Path,
+) -> Result<Option<String>, RecordError> {
     use std::io::{Read, Seek, SeekFrom};
     // The index's length covers the record's opcode and length prefix (9 bytes).
     let mut record = vec![0_u8; usize::try_from(index.length).unwrap_or(0)];
     file.seek(SeekFrom::Start(index.offset))
         .and_then(|_| file.read_exact(&mut record))
-        .map_err(OutcomeReadError::Io)?;
+        .map_err(|source| RecordError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
     let (opcode, body) = match record.split_first() {
         Some((opcode, rest)) if rest.len() >= 8 => (*opcode, &rest[8..]),
         _ => return Ok(None),
     };
     Ok(
-        match mcap::parse_record(opcode, body).map_err(OutcomeReadError::Mcap)? {
+        match mcap::parse_record(opcode, body).map_err(|source| RecordError::Mcap {
+            path: path.display().to_string(),
+            source,
+        })? {
             mcap::records::Record::Metadata(metadata) => metadata.metadata.get("outcome").cloned(),
             _ => None,
         },
