@@ -1,14 +1,16 @@
 //! Criterion benches of the vision hot paths on rendered frames: the virtual-camera warp, NID
-//! over a 144 x 144 window, initial localisation, and one tracked frame.
+//! over a 144 x 144 window, initial localisation, one tracked frame, and the masked match of a
+//! covered fiducial.
 // Test code: a broken set-up should panic with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use atrs::calib::{Calibration, Ring};
 use atrs::camera::{CameraModel, PlaneGrid, WarpLut};
 use atrs::geometry::Pose;
-use atrs::sim::render::{Renderer, Scene};
+use atrs::sim::render::{CoverSide, Occluder, Renderer, Scene};
 use atrs::sim::sequences::docking_sequence;
 use atrs::vision::nid::{ScoreMap, ScoreScratch, score_map};
+use atrs::vision::search::SearchScratch;
 use atrs::vision::template::Template;
 use atrs::vision::{SearchPrior, TrackConfig, Tracker, Vision};
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
@@ -74,6 +76,29 @@ fn vision_benches(c: &mut Criterion) {
             BatchSize::SmallInput,
         )
     });
+    let handoff = Pose::new(-1.8, 0.0, 0.0);
+    let left_print_xy_m = handoff.world_from_chair(calib.site.fiducials_chair_m[0]);
+    let covered = renderer
+        .render(&Scene {
+            occluder: Some(Occluder::flat(0, 0.4, CoverSide::Right)),
+            ..Scene::chair_at(handoff, 40.0, 4)
+        })
+        .expect("render");
+    let views = vision.views().clone();
+    let mut search_scratch = SearchScratch::default();
+    c.bench_function(
+        "covered fiducial: masked templates about its prediction",
+        |b| {
+            b.iter(|| {
+                views.match_covered(
+                    black_box(&covered),
+                    left_print_xy_m,
+                    1.0,
+                    &mut search_scratch,
+                )
+            })
+        },
+    );
     c.bench_function("render one 1024x768 frame", |b| {
         b.iter(|| {
             renderer.render(black_box(&Scene::chair_at(

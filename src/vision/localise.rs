@@ -88,7 +88,8 @@ pub struct FiducialObservation {
     pub nid: f64,
     pub zncc: f64,
     /// Peak ZNCC minus the best ZNCC of its search region away from the peak: how unambiguous
-    /// the detection is (near 0: a look-alike competes).
+    /// the detection is (near 0: a look-alike competes). 0 for a covered fiducial matched while
+    /// tracking, where no competitor is searched for.
     pub margin: f64,
     /// Standard deviation of the matched block, gray levels.
     pub contrast_dn: f64,
@@ -96,6 +97,8 @@ pub struct FiducialObservation {
     pub modulation: f64,
     /// The block's contrast over the search window's median block contrast.
     pub contrast_ratio: f64,
+    /// Share of the print that was matched: 1 whole, less when partly covered while tracked.
+    pub visible_fraction: f64,
 }
 
 /// A found chair.
@@ -441,6 +444,7 @@ impl Localiser {
             contrast_dn: candidate.matched.contrast_dn,
             modulation: candidate.matched.modulation,
             contrast_ratio: candidate.matched.contrast_ratio,
+            visible_fraction: candidate.matched.visible_fraction,
         }
     }
 }

@@ -8,6 +8,7 @@ pub mod composite;
 pub mod localise;
 pub mod nid;
 pub mod not_found;
+pub mod partial;
 pub mod search;
 pub mod template;
 pub mod track;

@@ -7,6 +7,7 @@
 //! and thresholded is computed, with a quadratic sub-pixel fit.
 
 use super::nid::{MIN_BLOCK_SIGMA_DN, ScoreMap, ScoreScratch, nid_from_zncc, score_map};
+use super::partial::CoverBank;
 use super::template::Template;
 use crate::calib::Calibration;
 use crate::camera::{CameraModel, PlaneGrid, WarpLut, WindowPx};
@@ -101,6 +102,9 @@ pub struct Match {
     /// ([`CoarseScan::typical_contrast_dn`]): how far the match stands out of the scene's
     /// texture and noise, whatever the light level.
     pub contrast_ratio: f64,
+    /// Share of the print matched: 1 for the whole template, less for a partly covered
+    /// fiducial matched by a masked template while tracking ([`super::partial`]).
+    pub visible_fraction: f64,
 }
 
 /// The best coarse peak of a region of a coarse scan.
@@ -135,6 +139,9 @@ pub struct MatchViews {
     /// The fine template as a defocused lens shows it ([`DEFOCUS_BANK_SIGMA_PX`]).
     pub defocused_templates: Vec<Template>,
     pub coarse_template: Template,
+    /// The fine template and its defocused ones, each masked by cover edges, for a covered
+    /// fiducial while tracking.
+    pub cover_banks: Vec<CoverBank>,
     /// sigma / mean of the ideal printed design (with its dark surround): the modulation a
     /// perfectly imaged fiducial would have.
     pub design_modulation: f64,
@@ -205,8 +212,14 @@ impl MatchViews {
             .map_or((fine_template, coarse_template), |(fine, coarse, _)| {
                 (fine, coarse)
             });
+        let print_radius_m = site.fiducial_rings.first().map_or(0.0, |r| r.radius_m);
+        let cover_banks = std::iter::once(&fine_template)
+            .chain(&defocused_templates)
+            .map(|t| CoverBank::new(t, config.fine_metres_per_px, print_radius_m))
+            .collect();
         Self {
             template_id,
+            cover_banks,
             design_modulation: design.sigma() / design.mean().max(f64::EPSILON),
             fine: WarpLut::build(&camera, fine_grid),
             coarse: WarpLut::build(&camera, coarse_grid),
@@ -359,7 +372,30 @@ impl MatchViews {
             contrast_dn: f64::from(map.block_sigma[at]),
             modulation: f64::from(map.block_sigma[at] / map.block_mean[at].max(f32::EPSILON)),
             contrast_ratio: f64::from(map.block_sigma[at]) / typical_contrast_dn,
+            visible_fraction: 1.0,
         })
+    }
+
+    /// Warps the `side`-square window of the fine view centred on the fine pixel nearest
+    /// `centre_xy_m` into the scratch; returns that pixel and the window's values.
+    pub(crate) fn warp_fine_square<'a>(
+        &self,
+        frame: &GrayImage,
+        centre_xy_m: [f64; 2],
+        side: usize,
+        scratch: &'a mut SearchScratch,
+    ) -> ([isize; 2], &'a [f32]) {
+        let [col, row] = self.fine.grid().pixel_of(centre_xy_m);
+        let centre = [col.round() as isize, row.round() as isize];
+        let half = (side / 2) as isize;
+        let window = WindowPx {
+            col0: centre[0] - half,
+            row0: centre[1] - half,
+            width: side,
+            height: side,
+        };
+        self.fine.warp_window(frame, window, &mut scratch.view);
+        (centre, &scratch.view)
     }
 
     /// The defocused templates about the sharp peak `(col, row, zncc)` of the fine map (the

@@ -4,13 +4,33 @@
 //! loss the chair is re-localised about its last known pose.
 
 use super::localise::{
-    Localisation, Localiser, NotFound, Outcome, SearchPrior, distance_m, refine_candidate,
+    Candidate, Localisation, Localiser, NotFound, Outcome, SearchPrior, distance_m,
+    refine_candidate,
 };
 use super::search::{CoarseScan, MatchViews, SearchScratch, WorldRect};
 use super::{Vision, VisionError};
-use crate::geometry::pose_from_point_pair;
+use crate::geometry::{Pose, pose_from_point_pair, wrap_angle};
 use image::GrayImage;
 use serde::Serialize;
+
+/// A covered fiducial's visible part must reach this masked ZNCC (measured: see
+/// `tests/vision_covered.rs`).
+pub const COVERED_MIN_ZNCC: f64 = 0.75;
+/// A whole match of a tracked fiducial below this ZNCC is checked against the covered match:
+/// well-lit fiducials score 0.90-0.97 whole, and a cover over a tenth of the print already
+/// drops it to 0.70 and shifts its peak by up to 6 mm (0.6 degrees of heading).
+pub const COVERED_RECHECK_BELOW_ZNCC: f64 = 0.85;
+/// The covered match replaces a whole one that paired only when it scores this much higher.
+pub const COVERED_PREFERRED_BY_ZNCC: f64 = 0.1;
+/// While one fiducial is covered, the chair's heading may differ from the last one measured
+/// with both whole by at most this: a cover's own corner looks like half a ring at this
+/// resolution, and a match that follows a sliding cover from frame to frame would turn the
+/// pose (measured: 3.5 degrees over 7 frames before this limit). A chair that turns further
+/// while covered is lost, and stops.
+pub const COVERED_MAX_TURN_RAD: f64 = 0.0175;
+/// The visible part's contrast must be this share of its whole partner's: the same print in the
+/// same light. A cover over all of it is flat.
+pub const COVERED_MIN_CONTRAST_SHARE: f64 = 0.5;
 
 /// Tracking parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -69,6 +89,9 @@ pub struct Tracker {
     /// Fiducial world positions in the last two found frames, newest last.
     history: Vec<[[f64; 2]; 2]>,
     last_found: Option<Localisation>,
+    /// Heading of the last frame whose two fiducials were matched whole, while tracking holds:
+    /// what a covered fiducial's poses are held to ([`COVERED_MAX_TURN_RAD`]).
+    whole_heading_rad: Option<f64>,
     /// Consecutive found frames up to the last one.
     found_run: usize,
 }
@@ -80,6 +103,7 @@ impl Tracker {
             config,
             history: Vec::with_capacity(2),
             last_found: None,
+            whole_heading_rad: None,
             found_run: 0,
         }
     }
@@ -97,6 +121,7 @@ impl Tracker {
     pub fn reset(&mut self) {
         self.history.clear();
         self.last_found = None;
+        self.whole_heading_rad = None;
         self.found_run = 0;
     }
 
@@ -177,9 +202,13 @@ impl Tracker {
                 ]);
                 self.last_found = Some(*found);
                 self.found_run += 1;
+                if found.fiducials.iter().all(|f| f.visible_fraction >= 1.0) {
+                    self.whole_heading_rad = Some(found.pose.theta_rad);
+                }
             }
             Err(_) => {
                 self.history.clear();
+                self.whole_heading_rad = None;
                 self.found_run = 0;
             }
         }
@@ -197,52 +226,151 @@ impl Tracker {
             * views.fine_grid().metres_per_px;
         let first = track_one(views, frame, predicted[0], half_extent_m, scratch, scan);
         let second = track_one(views, frame, predicted[1], half_extent_m, scratch, scan);
-        let (Some(first), Some(second)) = (first, second) else {
-            return Err(NotFound::TrackScoreLow {
-                zncc: None,
-                threshold: self.config.min_zncc,
-            });
+        let min_zncc = self.config.min_zncc;
+        let whole_heading_rad = self.whole_heading_rad;
+        let whole = whole_pair(localiser, views, first, second, min_zncc);
+        let is_whole =
+            |c: &Candidate| c.matched.zncc >= min_zncc && localiser.is_printed(views, &c.matched);
+        // The fiducial to keep: the better of two whole ones, or the only one. The other is
+        // looked for as covered when the pair fails or when its whole match is weak, since a
+        // cover over a little of the print shifts the whole template's peak.
+        let seen = match (first.filter(is_whole), second.filter(is_whole)) {
+            (Some(a), Some(b)) => Some(usize::from(b.matched.zncc > a.matched.zncc)),
+            (Some(_), None) => Some(0),
+            (None, Some(_)) => Some(1),
+            (None, None) => None,
         };
-        let weakest = first.matched.zncc.min(second.matched.zncc);
-        if weakest < self.config.min_zncc {
-            return Err(NotFound::TrackScoreLow {
-                zncc: Some(weakest),
-                threshold: self.config.min_zncc,
+        let weak_whole = |index: usize| {
+            whole
+                .as_ref()
+                .is_ok_and(|pair| pair[1 - index].matched.zncc < COVERED_RECHECK_BELOW_ZNCC)
+        };
+        let covered = seen
+            .filter(|&index| whole.is_err() || weak_whole(index))
+            .and_then(|index| {
+                let seen = [first, second][index]?;
+                let covered =
+                    track_covered(localiser, views, frame, predicted, (index, &seen), scratch)?;
+                let pair = if index == 0 {
+                    [seen, covered]
+                } else {
+                    [covered, seen]
+                };
+                let turned_rad =
+                    wrap_angle(pair_pose(localiser, &pair).theta_rad - whole_heading_rad?);
+                (turned_rad.abs() <= COVERED_MAX_TURN_RAD).then_some(pair)
             });
-        }
-        if let Some(washed) = [&first, &second]
-            .into_iter()
-            .find(|c| !localiser.is_printed(views, &c.matched))
-        {
-            return Err(NotFound::TrackWashedOut {
-                modulation: washed.matched.modulation,
-            });
-        }
-        validate_pair(
-            localiser,
-            first.matched.world_xy_m,
-            second.matched.world_xy_m,
-        )?;
-        if !localiser.alike(&first.matched, &second.matched) {
-            return Err(NotFound::TrackUnlike {
-                modulation: [first.matched.modulation, second.matched.modulation],
-            });
-        }
-        let [left, right] = localiser.site().fiducials_chair_m;
-        let pose = pose_from_point_pair(
-            left,
-            right,
-            first.matched.world_xy_m,
-            second.matched.world_xy_m,
-        );
+        let [first, second] = match (whole, covered) {
+            (Ok(pair), Some(with_covered)) => {
+                let index = seen.map_or(0, |i| 1 - i);
+                if with_covered[index].matched.zncc
+                    >= pair[index].matched.zncc + COVERED_PREFERRED_BY_ZNCC
+                {
+                    with_covered
+                } else {
+                    pair
+                }
+            }
+            (Ok(pair), None) => pair,
+            (Err(_), Some(with_covered)) => with_covered,
+            (Err(failure), None) => return Err(failure),
+        };
         Ok(Localisation {
-            pose,
+            pose: pair_pose(localiser, &[first, second]),
             fiducials: [
                 localiser.observation(views, &first),
                 localiser.observation(views, &second),
             ],
         })
     }
+}
+
+/// The chair's pose from its (left, right) fiducials.
+fn pair_pose(localiser: &Localiser, [left, right]: &[Candidate; 2]) -> Pose {
+    let [left_chair_m, right_chair_m] = localiser.site().fiducials_chair_m;
+    pose_from_point_pair(
+        left_chair_m,
+        right_chair_m,
+        left.matched.world_xy_m,
+        right.matched.world_xy_m,
+    )
+}
+
+/// Both tracked fiducials found whole: each above the tracking ZNCC and printed, the pair at
+/// the site's spacing and alike.
+fn whole_pair(
+    localiser: &Localiser,
+    views: &MatchViews,
+    first: Option<Candidate>,
+    second: Option<Candidate>,
+    min_zncc: f64,
+) -> Result<[Candidate; 2], NotFound> {
+    let (Some(first), Some(second)) = (first, second) else {
+        return Err(NotFound::TrackScoreLow {
+            zncc: None,
+            threshold: min_zncc,
+        });
+    };
+    let weakest = first.matched.zncc.min(second.matched.zncc);
+    if weakest < min_zncc {
+        return Err(NotFound::TrackScoreLow {
+            zncc: Some(weakest),
+            threshold: min_zncc,
+        });
+    }
+    if let Some(washed) = [&first, &second]
+        .into_iter()
+        .find(|c| !localiser.is_printed(views, &c.matched))
+    {
+        return Err(NotFound::TrackWashedOut {
+            modulation: washed.matched.modulation,
+        });
+    }
+    validate_pair(
+        localiser,
+        first.matched.world_xy_m,
+        second.matched.world_xy_m,
+    )?;
+    if !localiser.alike(&first.matched, &second.matched) {
+        return Err(NotFound::TrackUnlike {
+            modulation: [first.matched.modulation, second.matched.modulation],
+        });
+    }
+    Ok([first, second])
+}
+
+/// The partner of the fiducial `seen` (index, whole match) when it is partly covered: its
+/// predicted position moved as `seen` moved from its own prediction (the chair is rigid and
+/// turns little in a frame), matched there by the masked templates ([`MatchViews::match_covered`]).
+/// Accepted only when the visible part scores [`COVERED_MIN_ZNCC`], is printed, keeps
+/// [`COVERED_MIN_CONTRAST_SHARE`] of its partner's contrast (the same print in the same light)
+/// and leaves the pair at the site's spacing.
+fn track_covered(
+    localiser: &Localiser,
+    views: &MatchViews,
+    frame: &GrayImage,
+    predicted: [[f64; 2]; 2],
+    (seen_index, seen): (usize, &Candidate),
+    scratch: &mut SearchScratch,
+) -> Option<Candidate> {
+    let covered_index = 1 - seen_index;
+    let [x_m, y_m] = seen.matched.world_xy_m;
+    let [seen_x_m, seen_y_m] = predicted[seen_index];
+    let [covered_x_m, covered_y_m] = predicted[covered_index];
+    let guess_xy_m = [covered_x_m + x_m - seen_x_m, covered_y_m + y_m - seen_y_m];
+    let typical_contrast_dn = seen.matched.contrast_dn / seen.matched.contrast_ratio;
+    let matched = views.match_covered(frame, guess_xy_m, typical_contrast_dn, scratch)?;
+    let accepted = matched.zncc >= COVERED_MIN_ZNCC
+        && matched.contrast_dn >= COVERED_MIN_CONTRAST_SHARE * seen.matched.contrast_dn
+        && localiser.is_printed(views, &matched)
+        && validate_pair(localiser, seen.matched.world_xy_m, matched.world_xy_m).is_ok();
+    accepted.then_some(Candidate {
+        matched,
+        // A covered fiducial has no coarse peak of its own; tracking never reads it.
+        coarse: seen.coarse,
+        // No competitor is searched for in so small a window.
+        margin: 0.0,
+    })
 }
 
 fn track_one(

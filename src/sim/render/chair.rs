@@ -98,6 +98,27 @@ impl ChairModel {
         }
     }
 
+    /// Chair-frame points on fiducial `fiducial`'s print (its outermost ring's disc, on the
+    /// armrest's top), on a square grid of `per_diameter` points across.
+    pub fn print_points(&self, fiducial: usize, per_diameter: usize) -> Vec<Vector3<f64>> {
+        let [x_m, y_m] = self.fiducials_chair_m[fiducial.min(1)];
+        let radius_m = self.rings.first().map_or(0.0, |r| r.radius_m);
+        let top_m = self
+            .boxes
+            .iter()
+            .filter(|b| b.fiducial == Some(fiducial.min(1)))
+            .map(|b| b.max.z)
+            .fold(0.0, f64::max);
+        let step_m = 2.0 * radius_m / per_diameter.max(1) as f64;
+        let offsets = (0..per_diameter).map(|i| -radius_m + (i as f64 + 0.5) * step_m);
+        offsets
+            .clone()
+            .flat_map(|dx| offsets.clone().map(move |dy| (dx, dy)))
+            .filter(|(dx, dy)| dx.hypot(*dy) <= radius_m)
+            .map(|(dx, dy)| Vector3::new(x_m + dx, y_m + dy, top_m))
+            .collect()
+    }
+
     /// Adds a cover over part of a fiducial, just above its surface: `covered_fraction` of the
     /// diameter from the `from` side, its top `top_above_print_m` above the print.
     pub fn with_occluder(&self, occluder: &Occluder) -> Self {

@@ -13,6 +13,7 @@ mod ground;
 mod sampling;
 mod scene;
 mod sensor;
+mod visibility;
 
 use crate::calib::{Calibration, Ring};
 use crate::camera::CameraModel;
