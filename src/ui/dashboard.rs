@@ -7,12 +7,15 @@ use super::theme::{self, BIG_BUTTON, STOP_BUTTON};
 use super::view::ViewChoice;
 use super::{DockApp, Screen};
 use crate::control::{ChairLimits, Command};
-use crate::drift::DriftVerdict;
-use crate::engine::DriftState::{self, Checked};
-use crate::engine::links::{LiftCommand, LiftPosition};
+use crate::engine::links::LiftCommand;
 use crate::engine::{DriveMode, EngineCommand, Refusal, SimCommand, Telemetry};
 use crate::sim::bump::CameraBump;
 use egui::{Button, ProgressBar, RichText, Ui};
+use words::{
+    camera_settings_line, covered_lines, drift_text, lift_name, link_text, mode_name, pose_text,
+};
+
+mod words;
 
 /// Step commands of the switch-access driving buttons: speed (m/s) and turn rate (rad/s).
 const STEP_SPEED_MPS: f64 = 0.15;
@@ -203,6 +206,9 @@ impl DockApp {
         ui.separator();
         ui.heading("Chair");
         ui.label(pose_text("Seen", t.estimate.as_ref()));
+        for line in covered_lines(&t.detections) {
+            ui.label(line);
+        }
         if let Some(cause) = &t.cause {
             ui.label(cause.sentence());
         }
@@ -345,102 +351,9 @@ impl DockApp {
     }
 }
 
-/// The drift check's state in words (the dashboard's "Camera check" line).
-fn drift_text(state: &DriftState, now_s: f64) -> String {
-    let Checked { time_s, report } = state else {
-        return match state {
-            DriftState::NoReference => {
-                "Camera check: no reference view (take one on the Calibration screen)".into()
-            }
-            _ => "Camera check: not yet (it runs when Dock is pressed)".into(),
-        };
-    };
-    let ago = format!("{:.0} s ago", (now_s - time_s).max(0.0));
-    let drift_px = report.drift_px.unwrap_or(0.0);
-    match report.verdict {
-        DriftVerdict::Steady => format!("Camera check: in place ({drift_px:.1} px, {ago})"),
-        DriftVerdict::Drifted => format!(
-            "Camera check: MOVED about {drift_px:.0} px ({ago}): recalibrate on the Calibration \
-             screen"
-        ),
-        DriftVerdict::Unchecked => {
-            format!("Camera check: could not tell ({ago}): lift platform hidden or too dark")
-        }
-        DriftVerdict::StaleReference => "Camera check: the reference view is of an older \
-            calibration: take a new one on the Calibration screen"
-            .into(),
-    }
-}
-
-fn mode_name(mode: DriveMode) -> &'static str {
-    match mode {
-        DriveMode::Stopped => "stopped",
-        DriveMode::Manual => "manual",
-        DriveMode::Dock => "docking",
-        DriveMode::Undock => "undocking",
-    }
-}
-
-fn lift_name(position: LiftPosition) -> &'static str {
-    match position {
-        LiftPosition::Stowed => "stowed",
-        LiftPosition::Deploying => "deploying",
-        LiftPosition::AtGround => "at the ground",
-        LiftPosition::Raising => "raising",
-        LiftPosition::AtFloor => "at the vehicle floor",
-        LiftPosition::Lowering => "lowering",
-        LiftPosition::Stowing => "stowing",
-        LiftPosition::Halted => "halted",
-        LiftPosition::Unknown => "not reporting",
-    }
-}
-
-fn link_text(t: &Telemetry) -> String {
-    match (t.link.connected, t.link.silent_s) {
-        (false, _) => "Chair link: DOWN".into(),
-        (true, silent) if silent > 0.3 => format!("Chair link: silent {silent:.1} s"),
-        (true, _) => format!("Chair link: OK, {:.0} % lost", 100.0 * t.link.loss_fraction),
-    }
-}
-
-fn pose_text(what: &str, pose: Option<&crate::geometry::Pose>) -> String {
-    match pose {
-        Some(p) => format!(
-            "{what}: x {:+.3} m, y {:+.3} m, heading {:+.1}°",
-            p.x_m,
-            p.y_m,
-            p.theta_rad.to_degrees()
-        ),
-        None => format!("{what}: not found"),
-    }
-}
-
-/// "Camera: exposure 4.0 ms, gain 1.0x, set on the fiducials", or the camera's own.
-pub(super) fn camera_settings_line(
-    settings: Option<crate::camera::exposure::CameraSettings>,
-) -> String {
-    settings.map_or_else(
-        || "Camera: its own exposure".to_owned(),
-        |s| format!("Camera: {}, set on the fiducials", s.line()),
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_camera_line_says_what_the_loop_set_or_that_the_camera_keeps_its_own() {
-        let set = crate::camera::exposure::CameraSettings {
-            exposure_s: 0.0025,
-            gain: 2.0,
-        };
-        assert_eq!(
-            camera_settings_line(Some(set)),
-            "Camera: exposure 2.5 ms, gain 2.0x, set on the fiducials"
-        );
-        assert_eq!(camera_settings_line(None), "Camera: its own exposure");
-    }
     use crate::engine::reasons::{Action, RefusalReason};
 
     #[test]

@@ -24,8 +24,9 @@ use image::GrayImage;
 pub const EDGE_ORIENTATIONS: usize = 16;
 /// Distances of the cover's edge from the fiducial's centre, towards the cover, metres. A flat
 /// cover over a fraction `f` of the diameter has its edge at `(1 - 2 f) R` (R = 30 mm): 30 %
-/// is 12 mm, 50 % is 0. The last, past the centre, takes an edge through the centre that is
-/// not aligned with the bank's directions.
+/// is 12 mm, 50 % is 0. None goes past the centre: masks that left less than half the print
+/// visible fitted a cover's own corner (a bright corner on the dark pad looks like half the
+/// gray ring at this resolution) and let the track follow a sliding cover.
 pub const EDGE_OFFSETS_M: [f64; 3] = [0.012, 0.006, 0.0];
 /// What a hidden template pixel costs in the choice of the mask, in the NID's units (a pixel's
 /// squared normalised residual): a visible pixel of a well-matched print costs about 0.1, one
@@ -33,8 +34,9 @@ pub const EDGE_OFFSETS_M: [f64; 3] = [0.012, 0.006, 0.0];
 /// mask hides what the cover hides and no more (by the best ZNCC alone the smallest masks won,
 /// their few pixels fitting anywhere within 5 mm).
 pub const HIDDEN_PIXEL_COST: f64 = 0.5;
-/// Fine pixels searched each way about the predicted centre (7.5 mm at 2.5 mm/px): the
-/// prediction from the whole partner is good to a few millimetres at 15 Hz.
+/// Fine pixels searched each way about the predicted centre (5 mm at 2.5 mm/px): the
+/// prediction from the whole partner is good to a few millimetres at 15 Hz, and a wider
+/// window reached the cover's edge.
 pub const SEARCH_RADIUS_PX: usize = 2;
 
 /// One cover edge: the template pixels it leaves visible, the template's zero-mean values there

@@ -13,8 +13,9 @@ use crate::geometry::{Pose, pose_from_point_pair, wrap_angle};
 use image::GrayImage;
 use serde::Serialize;
 
-/// A covered fiducial's visible part must reach this masked ZNCC (measured: see
-/// `tests/vision_covered.rs`).
+/// A covered fiducial's visible part must reach this masked ZNCC. Seen while tuning on
+/// `tests/vision_covered.rs`: half-visible prints mostly 0.83-0.98; with a threshold of 0.80 a
+/// 50 % cover seen through 1.5 px of defocus was lost at 0.796.
 pub const COVERED_MIN_ZNCC: f64 = 0.75;
 /// A whole match of a tracked fiducial below this ZNCC is checked against the covered match:
 /// well-lit fiducials score 0.90-0.97 whole, and a cover over a tenth of the print already
@@ -26,7 +27,7 @@ pub const COVERED_PREFERRED_BY_ZNCC: f64 = 0.1;
 /// with both whole by at most this: a cover's own corner looks like half a ring at this
 /// resolution, and a match that follows a sliding cover from frame to frame would turn the
 /// pose (measured: 3.5 degrees over 7 frames before this limit). A chair that turns further
-/// while covered is lost, and stops.
+/// while covered is lost: the engine then stops it, as on any loss it cannot re-localise.
 pub const COVERED_MAX_TURN_RAD: f64 = 0.0175;
 /// The visible part's contrast must be this share of its whole partner's: the same print in the
 /// same light. A cover over all of it is flat.
