@@ -10,6 +10,7 @@ mod common;
 
 use atrs::geometry::Pose;
 use atrs::sim::render::{CoverSide, Occluder, Renderer, ResponseCurve, Scene};
+use atrs::vision::track::anchor;
 use atrs::vision::{TrackConfig, Tracker, Vision};
 use common::{assert_not_wrong, nominal, pose_error};
 use strum::IntoEnumIterator;
@@ -19,6 +20,9 @@ const DAYLIGHT_KLUX: [f64; 3] = [5.0, 20.0, 95.0];
 const CLEAR_FRAMES: usize = 2;
 /// Chair travel a frame: 0.3 m/s at 15 Hz.
 const STEP_M: f64 = 0.02;
+const FRAME_RATE_HZ: f64 = 15.0;
+/// Covered frames of a turning drive: a second.
+const TURNING_COVERED_FRAMES: usize = 15;
 /// A found pose on a covered frame must be this close. Half a print in view pins its centre
 /// less well than a whole one (the cover's edge blurs into it), so the bounds are twice those
 /// of whole fiducials; the docking tolerance is 4 cm and 15 degrees.
@@ -74,11 +78,29 @@ struct Tally {
     worst_rad: f64,
 }
 
-/// Tracks a chair driving straight from `start`, uncovered for [`CLEAR_FRAMES`], then covered
-/// by `cover(k)` on covered frame k; checks every frame and tallies the covered ones.
+/// Where the chair is on frame k of a drive.
+type Drive = dyn Fn(usize) -> Pose;
+
+/// A drive from `start`, [`STEP_M`] a frame, turning `turn_rad_per_frame` a frame.
+fn arc(start: Pose, turn_rad_per_frame: f64) -> impl Fn(usize) -> Pose {
+    move |k| {
+        let mut pose = start;
+        for _ in 0..k {
+            pose = Pose::new(
+                pose.x_m + STEP_M * pose.theta_rad.cos(),
+                pose.y_m + STEP_M * pose.theta_rad.sin(),
+                pose.theta_rad + turn_rad_per_frame,
+            );
+        }
+        pose
+    }
+}
+
+/// Tracks a chair along `drive`, uncovered for `clear_frames`, then covered by `cover(k)` on
+/// covered frame k; checks every frame and tallies the covered ones.
 fn track_covered(
     (renderer, vision): (&Renderer, &Vision),
-    start: Pose,
+    (drive, clear_frames): (&Drive, usize),
     lux: f64,
     camera: &Camera,
     covered_frames: usize,
@@ -86,14 +108,9 @@ fn track_covered(
     tally: &mut Tally,
 ) {
     let mut tracker = Tracker::new(vision.clone(), TrackConfig::default());
-    for k in 0..CLEAR_FRAMES + covered_frames {
-        let travelled_m = STEP_M * k as f64;
-        let pose = Pose::new(
-            start.x_m + travelled_m * start.theta_rad.cos(),
-            start.y_m + travelled_m * start.theta_rad.sin(),
-            start.theta_rad,
-        );
-        let occluder = k.checked_sub(CLEAR_FRAMES).map(&cover);
+    for k in 0..clear_frames + covered_frames {
+        let pose = drive(k);
+        let occluder = k.checked_sub(clear_frames).map(&cover);
         let scene = Scene {
             occluder,
             response: camera.response,
@@ -155,7 +172,7 @@ fn a_fiducial_half_covered_from_any_side_while_tracked_is_still_found() {
                 for fiducial in 0..2 {
                     track_covered(
                         (&renderer, &vision),
-                        start_pose(run),
+                        (&arc(start_pose(run), 0.0), CLEAR_FRAMES),
                         lux,
                         &CAMERAS[run % CAMERAS.len()],
                         3,
@@ -173,18 +190,68 @@ fn a_fiducial_half_covered_from_any_side_while_tracked_is_still_found() {
     eprintln!("covered and tracked: {tally:?}");
 }
 
+/// A docking chair turns as it drives: up to 10 degrees a second near the lift. With one print
+/// covered for a second, its heading is carried on at the turn its whole frames measured.
+#[test]
+fn a_chair_turning_steadily_while_one_fiducial_is_half_covered_is_still_found() {
+    let (_, renderer, vision) = nominal();
+    let mut tally = Tally::default();
+    let mut run = 0;
+    // Enough whole frames before the cover to measure the turn rate over its full baseline.
+    let clear_frames = 1 + anchor::RATE_BASELINE_MAX_FRAMES as usize;
+    for lux in DAYLIGHT_KLUX {
+        for turn_deg_per_s in [-10.0, 4.0, 10.0] {
+            for (from, covered_fraction) in [
+                (CoverSide::Front, 0.3),
+                (CoverSide::Back, 0.4),
+                (CoverSide::Left, 0.5),
+                (CoverSide::Right, 0.4),
+            ] {
+                let turn_rad_per_frame = f64::to_radians(turn_deg_per_s) / FRAME_RATE_HZ;
+                let start = start_pose(run);
+                track_covered(
+                    (&renderer, &vision),
+                    (&arc(start, turn_rad_per_frame), clear_frames),
+                    lux,
+                    &CAMERAS[run % CAMERAS.len()],
+                    TURNING_COVERED_FRAMES,
+                    |_| Occluder::flat(run % 2, covered_fraction, from),
+                    &mut tally,
+                );
+                run += 1;
+            }
+        }
+    }
+    let share = tally.half_visible_found as f64 / tally.half_visible as f64;
+    assert!(tally.half_visible >= 400, "{tally:?}");
+    assert!(share >= 0.99, "found on {:.1} % ({tally:?})", 100.0 * share);
+    eprintln!("covered, turning and tracked: {tally:?}");
+}
+
 #[test]
 fn a_cover_sliding_over_a_tracked_fiducial_ends_in_not_found_never_a_wrong_pose() {
     let (_, renderer, vision) = nominal();
     let steps = 11;
     let slide = |k: usize| k as f64 / (steps - 1) as f64;
+    // Straight, and turning after enough whole frames for the anchor to carry the turn on: a
+    // cover's edge must not drag the pose off the course the whole frames measured either.
+    let drives = [
+        (0.0, CLEAR_FRAMES),
+        (6.0, 1 + anchor::RATE_BASELINE_MAX_FRAMES as usize),
+        (-10.0, 1 + anchor::RATE_BASELINE_MAX_FRAMES as usize),
+    ];
     for (index, lux) in DAYLIGHT_KLUX.into_iter().enumerate() {
+        let (turn_deg_per_s, clear_frames) = drives[index];
+        let drive = arc(
+            start_pose(index),
+            f64::to_radians(turn_deg_per_s) / FRAME_RATE_HZ,
+        );
         for from in CoverSide::iter() {
             let mut tally = Tally::default();
             let fiducial = index % 2;
             track_covered(
                 (&renderer, &vision),
-                start_pose(index),
+                (&drive, clear_frames),
                 lux,
                 &CAMERAS[index],
                 steps,
@@ -201,7 +268,7 @@ fn a_cover_sliding_over_a_tracked_fiducial_ends_in_not_found_never_a_wrong_pose(
         let mut tally = Tally::default();
         track_covered(
             (&renderer, &vision),
-            start_pose(index + 3),
+            (&arc(start_pose(index + 3), 0.0), CLEAR_FRAMES),
             lux,
             &CAMERAS[index],
             steps,

@@ -10,8 +10,11 @@ use super::localise::{
 use super::search::{CoarseScan, MatchViews, SearchScratch, WorldRect};
 use super::{Vision, VisionError};
 use crate::geometry::{Pose, pose_from_point_pair, wrap_angle};
+use anchor::HeadingAnchor;
 use image::GrayImage;
 use serde::Serialize;
+
+pub mod anchor;
 
 /// A covered fiducial's visible part must reach this masked ZNCC. Seen while tuning on
 /// `tests/vision_covered.rs`: half-visible prints mostly 0.83-0.98; with a threshold of 0.80 a
@@ -23,12 +26,18 @@ pub const COVERED_MIN_ZNCC: f64 = 0.75;
 pub const COVERED_RECHECK_BELOW_ZNCC: f64 = 0.85;
 /// The covered match replaces a whole one that paired only when it scores this much higher.
 pub const COVERED_PREFERRED_BY_ZNCC: f64 = 0.1;
-/// While one fiducial is covered, the chair's heading may differ from the last one measured
-/// with both whole by at most this: a cover's own corner looks like half a ring at this
-/// resolution, and a match that follows a sliding cover from frame to frame would turn the
-/// pose (measured: 3.5 degrees over 7 frames before this limit). A chair that turns further
-/// while covered is lost: the engine then stops it, as on any loss it cannot re-localise.
+/// While one fiducial is covered, the chair's heading may differ from the one the frames with
+/// both whole lead to expect ([`HeadingAnchor`]) by at most this: a cover's own corner looks like
+/// half a ring at this resolution, and a match that follows a sliding cover from frame to frame
+/// would turn the pose (measured: 3.5 degrees over 7 frames before this limit; at 1.5 degrees a
+/// defocused half cover reached 1.03 degrees of error). A chair whose turn changes by more while
+/// covered is lost: the engine then stops it, as on any loss it cannot re-localise.
 pub const COVERED_MAX_TURN_RAD: f64 = 0.0175;
+/// The visible part's masked ZNCC may fall at most this far below its whole partner's: the same
+/// print in the same light through the same lens. Measured on `tests/vision_covered.rs`: at
+/// least half visible, the gap is at most 0.117 (99 % under 0.073); a cover's corner matched with
+/// the whole print hidden, at 0.141-0.149 (its ZNCC, 0.82, clears [`COVERED_MIN_ZNCC`]).
+pub const COVERED_MAX_ZNCC_BELOW_PARTNER: f64 = 0.13;
 /// The visible part's contrast must be this share of its whole partner's: the same print in the
 /// same light. A cover over all of it is flat.
 pub const COVERED_MIN_CONTRAST_SHARE: f64 = 0.5;
@@ -90,9 +99,11 @@ pub struct Tracker {
     /// Fiducial world positions in the last two found frames, newest last.
     history: Vec<[[f64; 2]; 2]>,
     last_found: Option<Localisation>,
-    /// Heading of the last frame whose two fiducials were matched whole, while tracking holds:
-    /// what a covered fiducial's poses are held to ([`COVERED_MAX_TURN_RAD`]).
-    whole_heading_rad: Option<f64>,
+    /// Headings of the recent frames whose two fiducials were matched whole, while tracking
+    /// holds: what a covered fiducial's poses are held to ([`COVERED_MAX_TURN_RAD`]).
+    anchor: HeadingAnchor,
+    /// Frames stepped so far: the anchor's clock.
+    frame_number: u64,
     /// Consecutive found frames up to the last one.
     found_run: usize,
 }
@@ -104,7 +115,8 @@ impl Tracker {
             config,
             history: Vec::with_capacity(2),
             last_found: None,
-            whole_heading_rad: None,
+            anchor: HeadingAnchor::default(),
+            frame_number: 0,
             found_run: 0,
         }
     }
@@ -122,7 +134,7 @@ impl Tracker {
     pub fn reset(&mut self) {
         self.history.clear();
         self.last_found = None;
-        self.whole_heading_rad = None;
+        self.anchor.clear();
         self.found_run = 0;
     }
 
@@ -138,11 +150,13 @@ impl Tracker {
     /// Drops the velocity history (a frame was missed) but keeps the last pose as the prior.
     pub fn forget_motion(&mut self) {
         self.history.clear();
+        self.anchor.forget_rate();
     }
 
     /// Processes the next frame of the sequence.
     pub fn step(&mut self, frame: &GrayImage) -> Result<FrameReport, VisionError> {
         self.vision.check_frame(frame)?;
+        self.frame_number += 1;
         let report = match self.prediction() {
             Some(predicted) => {
                 let tracked = self.track(frame, predicted);
@@ -204,17 +218,22 @@ impl Tracker {
                 self.last_found = Some(*found);
                 self.found_run += 1;
                 if found.fiducials.iter().all(|f| f.visible_fraction >= 1.0) {
-                    self.whole_heading_rad = Some(found.pose.theta_rad);
+                    self.anchor
+                        .record_whole(self.frame_number, found.pose.theta_rad);
                 }
             }
             Err(_) => {
                 self.history.clear();
-                self.whole_heading_rad = None;
+                self.anchor.clear();
                 self.found_run = 0;
             }
         }
     }
 
+    /// Both fiducials searched about their predictions; the pair taken whole, or with one of
+    /// them matched as partly covered ([`track_covered`]) when the pair fails or that one's
+    /// whole match is weak (a cover over a little of the print shifts the whole template's peak).
+    /// A pair with a covered fiducial must keep the heading the whole pairs lead to expect.
     fn track(&mut self, frame: &GrayImage, predicted: [[f64; 2]; 2]) -> Outcome {
         let Vision {
             views,
@@ -225,64 +244,75 @@ impl Tracker {
         let half_extent_m = (self.config.window_px / 2)
             .saturating_sub(views.fine_template.half_px()) as f64
             * views.fine_grid().metres_per_px;
-        let first = track_one(views, frame, predicted[0], half_extent_m, scratch, scan);
-        let second = track_one(views, frame, predicted[1], half_extent_m, scratch, scan);
+        let matches =
+            predicted.map(|xy_m| track_one(views, frame, xy_m, half_extent_m, scratch, scan));
         let min_zncc = self.config.min_zncc;
-        let whole_heading_rad = self.whole_heading_rad;
-        let whole = whole_pair(localiser, views, first, second, min_zncc);
+        let whole = whole_pair(localiser, views, matches, min_zncc);
         let is_whole =
             |c: &Candidate| c.matched.zncc >= min_zncc && localiser.is_printed(views, &c.matched);
-        // The fiducial to keep: the better of two whole ones, or the only one. The other is
-        // looked for as covered when the pair fails or when its whole match is weak, since a
-        // cover over a little of the print shifts the whole template's peak.
-        let seen = match (first.filter(is_whole), second.filter(is_whole)) {
-            (Some(a), Some(b)) => Some(usize::from(b.matched.zncc > a.matched.zncc)),
-            (Some(_), None) => Some(0),
-            (None, Some(_)) => Some(1),
-            (None, None) => None,
-        };
+        let seen = best_whole(matches.map(|c| c.filter(is_whole)));
         let weak_whole = |index: usize| {
             whole
                 .as_ref()
                 .is_ok_and(|pair| pair[1 - index].matched.zncc < COVERED_RECHECK_BELOW_ZNCC)
         };
+        let expected_heading_rad = self.anchor.heading_at(self.frame_number);
         let covered = seen
             .filter(|&index| whole.is_err() || weak_whole(index))
             .and_then(|index| {
-                let seen = [first, second][index]?;
-                let covered =
-                    track_covered(localiser, views, frame, predicted, (index, &seen), scratch)?;
-                let pair = if index == 0 {
-                    [seen, covered]
-                } else {
-                    [covered, seen]
-                };
-                let turned_rad =
-                    wrap_angle(pair_pose(localiser, &pair).theta_rad - whole_heading_rad?);
-                (turned_rad.abs() <= COVERED_MAX_TURN_RAD).then_some(pair)
+                let seen = (index, matches[index]?);
+                let covered = track_covered(localiser, views, frame, predicted, seen, scratch)?;
+                held_to_heading(
+                    localiser,
+                    with_partner(seen, covered),
+                    expected_heading_rad?,
+                )
             });
-        let [first, second] = match (whole, covered) {
+        let pair = match (whole, covered) {
             (Ok(pair), Some(with_covered)) => {
                 let index = seen.map_or(0, |i| 1 - i);
-                if with_covered[index].matched.zncc
-                    >= pair[index].matched.zncc + COVERED_PREFERRED_BY_ZNCC
-                {
-                    with_covered
-                } else {
-                    pair
-                }
+                let preferred = with_covered[index].matched.zncc
+                    >= pair[index].matched.zncc + COVERED_PREFERRED_BY_ZNCC;
+                if preferred { with_covered } else { pair }
             }
             (Ok(pair), None) => pair,
             (Err(_), Some(with_covered)) => with_covered,
             (Err(failure), None) => return Err(failure),
         };
         Ok(Localisation {
-            pose: pair_pose(localiser, &[first, second]),
-            fiducials: [
-                localiser.observation(views, &first),
-                localiser.observation(views, &second),
-            ],
+            pose: pair_pose(localiser, &pair),
+            fiducials: pair.map(|c| localiser.observation(views, &c)),
         })
+    }
+}
+
+/// The index of the fiducial to keep when its partner may be covered: the better of two whole
+/// matches, or the only one.
+fn best_whole([first, second]: [Option<Candidate>; 2]) -> Option<usize> {
+    match (first, second) {
+        (Some(a), Some(b)) => Some(usize::from(b.matched.zncc > a.matched.zncc)),
+        (Some(_), None) => Some(0),
+        (None, Some(_)) => Some(1),
+        (None, None) => None,
+    }
+}
+
+/// `pair` when its pose's heading is within [`COVERED_MAX_TURN_RAD`] of `expected_heading_rad`.
+fn held_to_heading(
+    localiser: &Localiser,
+    pair: [Candidate; 2],
+    expected_heading_rad: f64,
+) -> Option<[Candidate; 2]> {
+    let turned_rad = wrap_angle(pair_pose(localiser, &pair).theta_rad - expected_heading_rad);
+    (turned_rad.abs() <= COVERED_MAX_TURN_RAD).then_some(pair)
+}
+
+/// The (left, right) pair of the whole fiducial `seen` (index, match) and its covered partner.
+fn with_partner((index, seen): (usize, Candidate), covered: Candidate) -> [Candidate; 2] {
+    if index == 0 {
+        [seen, covered]
+    } else {
+        [covered, seen]
     }
 }
 
@@ -302,8 +332,7 @@ fn pair_pose(localiser: &Localiser, [left, right]: &[Candidate; 2]) -> Pose {
 fn whole_pair(
     localiser: &Localiser,
     views: &MatchViews,
-    first: Option<Candidate>,
-    second: Option<Candidate>,
+    [first, second]: [Option<Candidate>; 2],
     min_zncc: f64,
 ) -> Result<[Candidate; 2], NotFound> {
     let (Some(first), Some(second)) = (first, second) else {
@@ -343,7 +372,8 @@ fn whole_pair(
 /// The partner of the fiducial `seen` (index, whole match) when it is partly covered: its
 /// predicted position moved as `seen` moved from its own prediction (the chair is rigid and
 /// turns little in a frame), matched there by the masked templates ([`MatchViews::match_covered`]).
-/// Accepted only when the visible part scores [`COVERED_MIN_ZNCC`], is printed, keeps
+/// Accepted only when the visible part scores [`COVERED_MIN_ZNCC`] and within
+/// [`COVERED_MAX_ZNCC_BELOW_PARTNER`] of its partner, is printed, keeps
 /// [`COVERED_MIN_CONTRAST_SHARE`] of its partner's contrast (the same print in the same light)
 /// and leaves the pair at the site's spacing.
 fn track_covered(
@@ -351,7 +381,7 @@ fn track_covered(
     views: &MatchViews,
     frame: &GrayImage,
     predicted: [[f64; 2]; 2],
-    (seen_index, seen): (usize, &Candidate),
+    (seen_index, seen): (usize, Candidate),
     scratch: &mut SearchScratch,
 ) -> Option<Candidate> {
     let covered_index = 1 - seen_index;
@@ -362,6 +392,7 @@ fn track_covered(
     let typical_contrast_dn = seen.matched.contrast_dn / seen.matched.contrast_ratio;
     let matched = views.match_covered(frame, guess_xy_m, typical_contrast_dn, scratch)?;
     let accepted = matched.zncc >= COVERED_MIN_ZNCC
+        && matched.zncc >= seen.matched.zncc - COVERED_MAX_ZNCC_BELOW_PARTNER
         && matched.contrast_dn >= COVERED_MIN_CONTRAST_SHARE * seen.matched.contrast_dn
         && localiser.is_printed(views, &matched)
         && validate_pair(localiser, seen.matched.world_xy_m, matched.world_xy_m).is_ok();
