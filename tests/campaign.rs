@@ -156,6 +156,35 @@ fn a_chair_read_at_the_dock_a_hair_short_of_the_end_stop_still_docks_locked() {
     assert_eq!(record["verdict"], "docked_before_fault", "{record}");
 }
 
+/// A bag hung over the outer side of the left armrest mid-docking, 40 % of the print's
+/// diameter: the chair is tracked on the rest of that print, steered as the controller turns it,
+/// and docks; where the covered print is lost, it stops. Never a move on a wrong pose. (Before
+/// the heading anchor followed the commanded turns and the jump rule held relocalised poses
+/// back, 1 of 12 such dockings docked and one drove on a pose 14 cm and 25 degrees off.)
+#[test]
+fn a_bag_over_part_of_one_print_mid_docking_is_docked_through_never_driven_on_a_wrong_pose() {
+    let dir = scratch("covered");
+    let campaign = dir.join("covered.json");
+    std::fs::write(
+        &campaign,
+        r#"{"name": "covered", "seed": 3, "trials_per_condition": 6,
+            "faults": ["covered_fiducial"]}"#,
+    )
+    .unwrap();
+    let shard = run_one_shard(&campaign, "covered", 0, 1, &dir);
+    let records = shard["records"].as_array().unwrap();
+    let docked = records.iter().filter(|r| r["verdict"] == "docked").count();
+    for record in records {
+        assert!(
+            ["docked", "safe_stop"].contains(&record["verdict"].as_str().unwrap()),
+            "{record}"
+        );
+        assert_eq!(record["wrong_pose_moves"], 0, "{record}");
+    }
+    assert!(docked >= 5, "{docked} of 6 docked: {records:?}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 /// A camera knocked since it was calibrated: the drift check on the first frame refuses the
 /// docking (`calibration_drift`), and the campaign says so rather than "timeout".
 #[test]

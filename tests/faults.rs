@@ -24,14 +24,16 @@ const ONSET_S: f64 = 2.5;
 /// Steps a docking is given (20 s at 15 Hz).
 const MAX_STEPS: usize = 300;
 
-/// The code each fault must stop on.
-fn expected_code(kind: FaultKind) -> &'static str {
+/// The code each fault must stop on; none for a bag over a print, which the docking may go
+/// through (its own test below).
+fn expected_code(kind: FaultKind) -> Option<&'static str> {
     match kind {
-        FaultKind::RfLoss => "chair_link_silent",
-        FaultKind::DroppedFrames => "stale_frame",
-        FaultKind::FrozenFrames => "frozen_frame",
-        FaultKind::SilentLift => "lift_not_reporting",
-        FaultKind::LyingLiftSensor => "lift_sensors_disagree",
+        FaultKind::RfLoss => Some("chair_link_silent"),
+        FaultKind::DroppedFrames => Some("stale_frame"),
+        FaultKind::FrozenFrames => Some("frozen_frame"),
+        FaultKind::SilentLift => Some("lift_not_reporting"),
+        FaultKind::LyingLiftSensor => Some("lift_sensors_disagree"),
+        FaultKind::CoveredFiducial => None,
     }
 }
 
@@ -71,6 +73,9 @@ fn every_fault_ends_in_its_safe_stop_within_its_limit_and_one_period() {
     let engine = EngineConfig::headless(&calib);
     let site = SiteConfig::at_handoff(&calib);
     for kind in FaultKind::iter() {
+        let Some(code) = expected_code(kind) else {
+            continue;
+        };
         let fault = Fault {
             kind,
             onset_s: ONSET_S,
@@ -78,7 +83,7 @@ fn every_fault_ends_in_its_safe_stop_within_its_limit_and_one_period() {
         let (_, steps) = dock_through(Some(fault), |_| {});
         let last = steps.last().unwrap();
         let why = last.safe_stop.as_ref().map(|stop| stop.code());
-        assert_eq!(why, Some(expected_code(kind)), "{kind:?}: {}", last.status);
+        assert_eq!(why, Some(code), "{kind:?}: {}", last.status);
         let after_s = last.time_s - ONSET_S;
         let allowed_s = stop_allowance_s(kind, &engine, &site);
         assert!(
@@ -90,6 +95,29 @@ fn every_fault_ends_in_its_safe_stop_within_its_limit_and_one_period() {
             "{kind:?}: the chair was driven on a wrong pose"
         );
     }
+}
+
+/// A bag over 40 % of the left print from mid-approach on: the chair is tracked on the rest of
+/// it (the detections say so) and docks, never driven on a wrong pose.
+#[test]
+fn a_bag_over_part_of_a_print_from_mid_approach_is_docked_through() {
+    let fault = Fault {
+        kind: FaultKind::CoveredFiducial,
+        onset_s: ONSET_S,
+    };
+    let (_, steps) = dock_through(Some(fault), |_| {});
+    let last = steps.last().unwrap();
+    assert_eq!(last.docking, DockingState::Docked, "{}", last.status);
+    let tracked_covered = steps
+        .iter()
+        .filter(|t| t.detections.iter().any(|d| d.visible_fraction < 1.0))
+        .count();
+    let covered_steps = steps.iter().filter(|t| t.time_s >= ONSET_S).count();
+    assert!(
+        tracked_covered * 10 >= covered_steps * 9,
+        "tracked on part of the print in {tracked_covered} of {covered_steps} steps"
+    );
+    assert!(!steps.iter().any(drove_on_a_wrong_pose));
 }
 
 #[test]

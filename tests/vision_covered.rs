@@ -10,7 +10,7 @@ mod common;
 
 use atrs::geometry::Pose;
 use atrs::sim::render::{CoverSide, Occluder, Renderer, ResponseCurve, Scene};
-use atrs::vision::track::anchor;
+use atrs::vision::track::{COVERED_MAX_TURN_RAD, anchor};
 use atrs::vision::{TrackConfig, Tracker, Vision};
 use common::{assert_not_wrong, nominal, pose_error};
 use strum::IntoEnumIterator;
@@ -24,10 +24,12 @@ const FRAME_RATE_HZ: f64 = 15.0;
 /// Covered frames of a turning drive: a second.
 const TURNING_COVERED_FRAMES: usize = 15;
 /// A found pose on a covered frame must be this close. Half a print in view pins its centre
-/// less well than a whole one (the cover's edge blurs into it), so the bounds are twice those
-/// of whole fiducials; the docking tolerance is 4 cm and 15 degrees.
+/// less well than a whole one (the cover's edge blurs into it): twice the whole fiducials'
+/// bound in position; in heading, what the tracker admits by construction (the covered
+/// tolerance about the whole pairs' course plus the covered poses' largest pull on it). The
+/// docking tolerance is 4 cm and 15 degrees; a wrong pose is 3 cm or 3 degrees off.
 const FOUND_POSE_M: f64 = 0.01;
-const FOUND_POSE_RAD: f64 = 1.0 * std::f64::consts::PI / 180.0;
+const FOUND_POSE_RAD: f64 = COVERED_MAX_TURN_RAD + anchor::MAX_COVERED_PULL_RAD;
 /// The frames the issue counts: the covered print at least half visible in the image.
 const HALF_VISIBLE: f64 = 0.5;
 

@@ -4,6 +4,7 @@
 
 mod common;
 
+use atrs::geometry::Pose;
 use atrs::sim::render::ShadowEdge;
 use atrs::sim::sequences::docking_sequence;
 use atrs::vision::{Mode, TrackConfig, Tracker};
@@ -74,6 +75,31 @@ fn after_the_chair_leaves_the_view_the_tracker_relocalises_when_it_returns() {
         "re-localised about the last pose"
     );
     assert_eq!(modes[8], (Mode::Track, true));
+}
+
+/// What a look-alike paired after a loss looks like to the tracker: the chair found far from
+/// where it was predicted. Such a pose is confirmed afresh, never acted on at once.
+#[test]
+fn a_pose_found_farther_from_its_prediction_than_a_chair_moves_is_confirmed_afresh() {
+    let (calib, renderer, vision) = nominal();
+    let mut scenes = docking_sequence(&calib.site, 8, 20.0, 4);
+    let jump_m = 3.0 * atrs::vision::track::MAX_JUMP_M;
+    for scene in &mut scenes[4..] {
+        let pose = scene.chair.unwrap();
+        scene.chair = Some(Pose::new(pose.x_m, pose.y_m + jump_m, pose.theta_rad + 0.2));
+    }
+    let mut tracker = Tracker::new(vision, TrackConfig::default());
+    let reports: Vec<_> = scenes
+        .iter()
+        .map(|scene| tracker.step(&renderer.render(scene).unwrap()).unwrap())
+        .collect();
+    assert!(reports.iter().all(|r| r.outcome.is_ok()), "{reports:?}");
+    let confirmed: Vec<bool> = reports.iter().map(|r| r.confirmed).collect();
+    // Confirmed on the third found frame, then again on the third after the jump.
+    assert_eq!(
+        confirmed,
+        [false, false, true, true, false, false, true, true]
+    );
 }
 
 #[test]

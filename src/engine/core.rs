@@ -134,6 +134,9 @@ pub struct Engine {
     pub(super) teleop: Command,
     pub(super) teleop_at_s: f64,
     pub(super) sequence: u32,
+    /// The turn commanded to the chair since the last frame the tracker stepped, radians (the
+    /// covered fiducial's heading anchor follows it).
+    pub(super) turn_since_frame_rad: f64,
     pub(super) refusal: Option<Refusal>,
     /// Why the engine last stopped the chair by itself (watchdog, failure, hand-over).
     pub(super) safe_stop: Option<StopReason>,
@@ -198,6 +201,7 @@ impl Engine {
             teleop: Command::STOP,
             teleop_at_s: f64::NEG_INFINITY,
             sequence: 0,
+            turn_since_frame_rad: 0.0,
             refusal: None,
             safe_stop: None,
             overruns: Overruns::default(),
@@ -410,6 +414,7 @@ impl Engine {
 
     pub(super) fn send(&mut self, command: Command) {
         self.sequence = self.sequence.wrapping_add(1);
+        self.turn_since_frame_rad += command.turn_rate_radps * self.config.period_s;
         if let Err(error) = self.outside.chair.send(ChairCommand {
             command,
             sequence: self.sequence,

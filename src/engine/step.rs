@@ -98,6 +98,8 @@ impl Engine {
         }
         self.check_drift(&frame.image);
         let measured = crate::diagnose::windows_to_measure(&self.tracker);
+        self.tracker
+            .note_commanded_turn(std::mem::take(&mut self.turn_since_frame_rad));
         let report = match self.tracker.step(&frame.image) {
             Ok(report) => report,
             Err(error) => {

@@ -3,7 +3,7 @@
 //! the fiducial plane the tracker will read next (headless runs, several times faster).
 
 use super::bump::CameraBump;
-use super::render::{Motion, PixelRect, Renderer, Scene};
+use super::render::{Motion, Occluder, PixelRect, Renderer, Scene};
 use crate::calib::Calibration;
 use crate::camera::exposure::{CameraSettings, NOMINAL_EXPOSURE_S};
 use crate::control::Command;
@@ -21,6 +21,8 @@ pub struct Shot {
     pub settings: CameraSettings,
     /// The chair's speed and turn rate during the exposure.
     pub chair_motion: Command,
+    /// Something over part of a print (a bag on the armrest), if anything.
+    pub occluder: Option<Occluder>,
 }
 
 impl Shot {
@@ -30,6 +32,7 @@ impl Shot {
             lux_klux,
             settings: CameraSettings::NOMINAL,
             chair_motion: Command::STOP,
+            occluder: None,
         }
     }
 }
@@ -111,6 +114,7 @@ impl SimulatedCamera {
                 turn_rate_radps: shot.chair_motion.turn_rate_radps,
                 exposure_s: shot.settings.exposure_s,
             }),
+            occluder: shot.occluder,
             ..Scene::chair_at(chair_in_world, shot.lux_klux, noise_seed)
         };
         let rendered = match self.pixel_regions(regions) {

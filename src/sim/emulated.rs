@@ -193,6 +193,7 @@ impl FrameSource for EmulatedCamera {
                 lux_klux: site.lux_klux,
                 settings: self.settings,
                 chair_motion: site.moved,
+                occluder: None,
             };
             (site.chair.pose, shot, site.bump)
         };

@@ -4,6 +4,7 @@
 //! Each is what the vehicle's own hardware can do; the engine must end every one of them docked
 //! or in a safe stop, and never drive on a wrong pose.
 
+use super::render::{CoverSide, Occluder};
 use serde::{Deserialize, Serialize};
 use strum::EnumIter;
 
@@ -24,6 +25,20 @@ pub enum FaultKind {
     SilentLift,
     /// The lift's lock sensor reads "engaged" from the onset on, whatever the lock does.
     LyingLiftSensor,
+    /// A bag hangs over the outer side of the left armrest from the onset on, covering
+    /// [`COVERED_FIDUCIAL_FRACTION`] of its print's diameter: not a fault of the vehicle, but
+    /// what a docking meets. The chair may dock on the rest of the print, or stop; never move
+    /// on a wrong pose.
+    CoveredFiducial,
+}
+
+/// The share of the print's diameter the bag of [`FaultKind::CoveredFiducial`] covers: 60 % of
+/// the print stays in view, the half the vision must find and a margin for the slant.
+pub const COVERED_FIDUCIAL_FRACTION: f64 = 0.4;
+
+/// The occluder of [`FaultKind::CoveredFiducial`]: over the left fiducial, from its outer side.
+pub fn covered_fiducial_fault() -> Occluder {
+    Occluder::flat(0, COVERED_FIDUCIAL_FRACTION, CoverSide::Left)
 }
 
 /// How long a burst lasts, seconds: long enough that the engine must notice (the chair link's
@@ -37,7 +52,10 @@ impl FaultKind {
         match self {
             Self::RfLoss => RF_LOSS_BURST_S,
             Self::DroppedFrames => DROPPED_FRAMES_BURST_S,
-            Self::FrozenFrames | Self::SilentLift | Self::LyingLiftSensor => f64::INFINITY,
+            Self::FrozenFrames
+            | Self::SilentLift
+            | Self::LyingLiftSensor
+            | Self::CoveredFiducial => f64::INFINITY,
         }
     }
 
@@ -49,6 +67,7 @@ impl FaultKind {
             Self::FrozenFrames => "frozen_frames",
             Self::SilentLift => "silent_lift",
             Self::LyingLiftSensor => "lying_lift_sensor",
+            Self::CoveredFiducial => "covered_fiducial",
         }
     }
 }

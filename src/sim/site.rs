@@ -5,7 +5,7 @@
 use super::bump::CameraBump;
 use super::camera::{Shot, SimulatedCamera, motion_between};
 use super::dock;
-use super::faults::{Fault, FaultKind};
+use super::faults::{Fault, FaultKind, covered_fiducial_fault};
 use super::lift::SimLift;
 use super::lock_state;
 use super::render::Renderer;
@@ -223,6 +223,8 @@ impl FrameSource for SimCamera {
             lux_klux: world.lux_klux,
             settings: world.camera_settings,
             chair_motion: world.moved,
+            occluder: Fault::is(fault, FaultKind::CoveredFiducial, time_s)
+                .then(covered_fiducial_fault),
         };
         let image =
             world

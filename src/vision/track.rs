@@ -42,6 +42,14 @@ pub const COVERED_MAX_ZNCC_BELOW_PARTNER: f64 = 0.13;
 /// same light. A cover over all of it is flat.
 pub const COVERED_MIN_CONTRAST_SHARE: f64 = 0.5;
 
+/// A found fiducial farther than this from its predicted position is a jump no chair makes in
+/// a frame (the prediction carries the chair's velocity; from a single frame, 0.3 m/s is 2 cm
+/// a frame): the pose starts a new run of [`TrackConfig::confirm_frames`]. Seen in a covered
+/// docking: tracking lost the covered print, and the relocalisation about the last pose paired
+/// its partner with a look-alike 14 cm and 25 degrees off, which the unbroken run of found
+/// frames confirmed at once.
+pub const MAX_JUMP_M: f64 = 0.04;
+
 /// Tracking parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackConfig {
@@ -147,6 +155,13 @@ impl Tracker {
         Some(predicted.map(|xy| WorldRect::around(xy, half_extent_m)))
     }
 
+    /// Tells the tracker how far the chair was commanded to turn since the frame it last
+    /// stepped: a covered fiducial's heading anchor follows the controller's changes of turn.
+    pub fn note_commanded_turn(&mut self, turn_rad: f64) {
+        self.anchor
+            .record_commanded(self.frame_number + 1, turn_rad);
+    }
+
     /// Drops the velocity history (a frame was missed) but keeps the last pose as the prior.
     pub fn forget_motion(&mut self) {
         self.history.clear();
@@ -172,6 +187,15 @@ impl Tracker {
             }
             None => self.relocalise(frame, None),
         };
+        if let (Some(predicted), Ok(found)) = (report.predicted_xy_m, &report.outcome)
+            && jumped(predicted, found)
+        {
+            // A new chair as far as motion can tell: its pose must be confirmed afresh, and
+            // neither the old velocity nor the old heading carries over to it.
+            self.history.clear();
+            self.anchor.clear();
+            self.found_run = 0;
+        }
         self.remember(&report.outcome);
         Ok(FrameReport {
             confirmed: report.outcome.is_ok() && self.found_run >= self.config.confirm_frames,
@@ -220,6 +244,9 @@ impl Tracker {
                 if found.fiducials.iter().all(|f| f.visible_fraction >= 1.0) {
                     self.anchor
                         .record_whole(self.frame_number, found.pose.theta_rad);
+                } else {
+                    self.anchor
+                        .record_covered(self.frame_number, found.pose.theta_rad);
                 }
             }
             Err(_) => {
@@ -314,6 +341,15 @@ fn with_partner((index, seen): (usize, Candidate), covered: Candidate) -> [Candi
     } else {
         [covered, seen]
     }
+}
+
+/// Whether a fiducial of `found` lies farther than [`MAX_JUMP_M`] from where the tracker
+/// predicted it.
+fn jumped(predicted: [[f64; 2]; 2], found: &Localisation) -> bool {
+    predicted
+        .iter()
+        .zip(&found.fiducials)
+        .any(|(xy_m, fiducial)| distance_m(*xy_m, [fiducial.x_m, fiducial.y_m]) > MAX_JUMP_M)
 }
 
 /// The chair's pose from its (left, right) fiducials.

@@ -78,6 +78,9 @@ pub fn stop_allowance_s(kind: FaultKind, engine: &EngineConfig, site: &SiteConfi
         FaultKind::RfLoss => engine.link_silent_s + site.rf_latency_frames as f64 * period_s,
         FaultKind::DroppedFrames => engine.stale_frame_periods * period_s,
         FaultKind::FrozenFrames | FaultKind::SilentLift | FaultKind::LyingLiftSensor => 0.0,
+        // Nothing to detect: the engine may dock through it, and whenever the covered print
+        // is lost, stopping is right.
+        FaultKind::CoveredFiducial => f64::INFINITY,
     };
     limit_s + period_s
 }

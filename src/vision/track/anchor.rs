@@ -3,8 +3,9 @@
 //! a sliding cover from frame to frame would turn the pose (measured: 3.5 degrees over 7
 //! frames). So while one print is covered, the chair's heading must stay near what the frames
 //! with both prints whole said it would be: their last heading, carried on at the turn rate
-//! they measured. A chair turning steadily through a cover is then followed; a pose dragged
-//! off that course by a cover's edge is refused.
+//! they measured, and changed as the turn commanded to the chair changed since (when the
+//! engine tells it). A chair steered through a cover is then followed; a pose dragged off that
+//! course by a cover's edge is refused.
 
 use crate::geometry::wrap_angle;
 use std::collections::VecDeque;
@@ -13,22 +14,43 @@ use std::collections::VecDeque;
 /// heading's noise (a few hundredths of a degree) hardly moves the rate, short enough to follow
 /// the controller's changes of turn.
 pub const RATE_BASELINE_MAX_FRAMES: u64 = 8;
-/// Below this span of whole-pair frames the rate is not trusted and the anchor holds the last
-/// heading: over one frame the noise of two headings is the rate's own size at slow turns.
+/// Below this span of whole-pair frames the rate is not trusted and the anchor carries the
+/// last heading on by the commanded turns alone: over one frame the noise of two headings is
+/// the rate's own size at slow turns.
 pub const RATE_BASELINE_MIN_FRAMES: u64 = 4;
+/// After this many frames (20 s) without a whole pair the anchor expects nothing: what the
+/// chair really turned and what it was told drift apart, and its memory stays bounded.
+pub const MAX_AGE_FRAMES: u64 = 300;
 
-/// Recent headings measured with both fiducials whole, and the rate they turn at.
+/// Each covered pose pulls the expected heading this share of the way towards itself: what the
+/// chair really turns and what it was told drift apart (measured in covered dockings, paper
+/// actuation noise: 1 degree over 5 s, 0.01 degrees a frame, followed within 0.1 degree), while
+/// a pose dragged by a sliding cover (0.5 degrees a frame) runs 5 degrees ahead of it.
+pub const COVERED_PULL: f64 = 0.1;
+/// The covered poses may pull the expected heading at most this far in all: however slowly a
+/// cover drags, the pose stays within this plus the covered tolerance of the whole pairs'
+/// course.
+pub const MAX_COVERED_PULL_RAD: f64 = 0.0175;
+
+/// Recent headings measured with both fiducials whole, the rate they turn at, and the turns
+/// commanded since.
 #[derive(Debug, Clone, Default)]
 pub struct HeadingAnchor {
     /// (frame number, heading) of whole-pair frames, oldest first, spanning at most
     /// [`RATE_BASELINE_MAX_FRAMES`].
     whole_rad: VecDeque<(u64, f64)>,
+    /// (frame number, turn commanded over the period that ended with that frame), oldest first,
+    /// from the first whole-pair frame on.
+    commanded_rad: VecDeque<(u64, f64)>,
+    /// How far the covered poses since the last whole pair have pulled the expected heading.
+    covered_pull_rad: f64,
 }
 
 impl HeadingAnchor {
     /// Adds frame `frame`'s heading, measured with both prints whole.
     pub fn record_whole(&mut self, frame: u64, heading_rad: f64) {
         self.whole_rad.push_back((frame, heading_rad));
+        self.covered_pull_rad = 0.0;
         while self
             .whole_rad
             .front()
@@ -36,11 +58,30 @@ impl HeadingAnchor {
         {
             self.whole_rad.pop_front();
         }
+        self.prune_commanded();
+    }
+
+    /// Adds the turn the chair was commanded over the period ending with frame `frame`.
+    pub fn record_commanded(&mut self, frame: u64, turn_rad: f64) {
+        self.commanded_rad.push_back((frame, turn_rad));
+        self.prune_commanded();
+    }
+
+    /// Lets frame `frame`'s accepted covered pose, heading `heading_rad`, pull the expected
+    /// heading [`COVERED_PULL`] of the way towards it, up to [`MAX_COVERED_PULL_RAD`] in all.
+    pub fn record_covered(&mut self, frame: u64, heading_rad: f64) {
+        if let Some(expected_rad) = self.heading_at(frame) {
+            let pulled_rad =
+                self.covered_pull_rad + COVERED_PULL * wrap_angle(heading_rad - expected_rad);
+            self.covered_pull_rad = pulled_rad.clamp(-MAX_COVERED_PULL_RAD, MAX_COVERED_PULL_RAD);
+        }
     }
 
     /// Forgets everything: the next covered frame has nothing to be held to.
     pub fn clear(&mut self) {
         self.whole_rad.clear();
+        self.commanded_rad.clear();
+        self.covered_pull_rad = 0.0;
     }
 
     /// Forgets the turn rate but keeps the last heading (a frame was missed, so frame numbers
@@ -49,22 +90,61 @@ impl HeadingAnchor {
         while self.whole_rad.len() > 1 {
             self.whole_rad.pop_front();
         }
+        self.commanded_rad.clear();
     }
 
-    /// The heading expected at `frame`: `theta_last + omega (frame - frame_last)`, with `omega`
-    /// the mean turn per frame over the recorded span, or 0 over less than
-    /// [`RATE_BASELINE_MIN_FRAMES`].
+    /// The heading expected at `frame`, from the last whole-pair heading `theta_l` at frame `l`:
+    /// `theta_l + sum over k in (l, frame] of (omega + c_k - c_mean)`, with `omega` the mean
+    /// turn per frame over the whole pairs' span, `c_k` the turn commanded over frame k's
+    /// period and `c_mean` its mean over that span. Over a span shorter than
+    /// [`RATE_BASELINE_MIN_FRAMES`], `omega` and `c_mean` are 0 (the commanded turns alone);
+    /// without commands, `c_k - c_mean` is 0 (the measured rate alone). Plus the covered poses'
+    /// pull ([`Self::record_covered`]).
     pub fn heading_at(&self, frame: u64) -> Option<f64> {
         let &(last_frame, last_rad) = self.whole_rad.back()?;
         let &(first_frame, first_rad) = self.whole_rad.front()?;
+        if frame.saturating_sub(last_frame) > MAX_AGE_FRAMES {
+            return None;
+        }
         let span_frames = last_frame - first_frame;
-        let rate_rad_per_frame = if span_frames >= RATE_BASELINE_MIN_FRAMES {
-            wrap_angle(last_rad - first_rad) / span_frames as f64
-        } else {
-            0.0
+        let commanded = |k: u64| {
+            self.commanded_rad
+                .iter()
+                .find(|&&(at, _)| at == k)
+                .map(|&(_, turn_rad)| turn_rad)
         };
-        let ahead_frames = frame.saturating_sub(last_frame) as f64;
-        Some(wrap_angle(last_rad + rate_rad_per_frame * ahead_frames))
+        let (rate_rad_per_frame, command_mean_rad) = if span_frames >= RATE_BASELINE_MIN_FRAMES {
+            let baseline: Vec<f64> = (first_frame + 1..=last_frame)
+                .filter_map(commanded)
+                .collect();
+            let mean = (!baseline.is_empty())
+                .then(|| baseline.iter().sum::<f64>() / baseline.len() as f64);
+            (wrap_angle(last_rad - first_rad) / span_frames as f64, mean)
+        } else {
+            (0.0, Some(0.0))
+        };
+        let turned_rad: f64 = (last_frame + 1..=frame)
+            .map(|k| {
+                let change_rad = match (commanded(k), command_mean_rad) {
+                    (Some(turn_rad), Some(mean_rad)) => turn_rad - mean_rad,
+                    _ => 0.0,
+                };
+                rate_rad_per_frame + change_rad
+            })
+            .sum();
+        Some(wrap_angle(last_rad + turned_rad + self.covered_pull_rad))
+    }
+
+    /// Drops commanded turns from before the whole pairs' span, and those of more than
+    /// [`MAX_AGE_FRAMES`] since the last whole pair.
+    fn prune_commanded(&mut self) {
+        let first_whole = self.whole_rad.front().map_or(u64::MAX, |&(frame, _)| frame);
+        while self.commanded_rad.front().is_some_and(|&(frame, _)| {
+            frame <= first_whole
+                || self.commanded_rad.len() as u64 > RATE_BASELINE_MAX_FRAMES + MAX_AGE_FRAMES
+        }) {
+            self.commanded_rad.pop_front();
+        }
     }
 }
 
@@ -122,6 +202,61 @@ mod tests {
             wrap_angle(expected - (start + 6.0 * step)).abs() < 1e-9,
             "{expected}"
         );
+    }
+
+    #[test]
+    fn a_change_of_commanded_turn_is_added_to_the_measured_rate() {
+        // Whole pairs turning 0.01 rad a frame as commanded; then the command drops to 0.
+        let mut anchor = HeadingAnchor::default();
+        for k in 0..6 {
+            anchor.record_commanded(k, 0.01);
+            anchor.record_whole(k, 0.01 * k as f64);
+        }
+        for k in 6..10 {
+            anchor.record_commanded(k, 0.0);
+        }
+        let expected = anchor.heading_at(9).unwrap();
+        assert!((expected - 0.05).abs() < 1e-12, "{expected}");
+    }
+
+    #[test]
+    fn a_short_span_carries_the_heading_on_by_the_commanded_turns() {
+        let mut anchor = anchor_of(&[(0, 0.0), (1, 0.0)]);
+        for k in 2..5 {
+            anchor.record_commanded(k, 0.02);
+        }
+        let expected = anchor.heading_at(4).unwrap();
+        assert!((expected - 0.06).abs() < 1e-12, "{expected}");
+    }
+
+    #[test]
+    fn an_anchor_too_old_expects_nothing() {
+        let anchor = anchor_of(&[(0, 0.0)]);
+        assert!(anchor.heading_at(MAX_AGE_FRAMES).is_some());
+        assert_eq!(anchor.heading_at(MAX_AGE_FRAMES + 1), None);
+    }
+
+    #[test]
+    fn the_commanded_turns_kept_are_bounded_however_long_the_cover() {
+        let mut anchor = anchor_of(&[(0, 0.0)]);
+        for k in 1..5_000 {
+            anchor.record_commanded(k, 0.001);
+        }
+        assert!(anchor.commanded_rad.len() as u64 <= RATE_BASELINE_MAX_FRAMES + MAX_AGE_FRAMES);
+    }
+
+    #[test]
+    fn covered_poses_pull_the_expected_heading_a_little_and_within_a_bound() {
+        let mut anchor = anchor_of(&[(0, 0.0)]);
+        anchor.record_covered(1, 0.01);
+        let pulled = anchor.heading_at(2).unwrap();
+        assert!((pulled - COVERED_PULL * 0.01).abs() < 1e-12, "{pulled}");
+        for k in 2..200 {
+            anchor.record_covered(k, 1.0);
+        }
+        assert!((anchor.heading_at(200).unwrap() - MAX_COVERED_PULL_RAD).abs() < 1e-12);
+        anchor.record_whole(200, 0.0);
+        assert_eq!(anchor.heading_at(201), Some(0.0));
     }
 
     #[test]
