@@ -283,7 +283,6 @@ impl Tracker {
                 .as_ref()
                 .is_ok_and(|pair| pair[1 - index].matched.zncc < COVERED_RECHECK_BELOW_ZNCC)
         };
-        let expected_heading_rad = self.anchor.heading_at(self.frame_number);
         let covered = seen
             .filter(|&index| whole.is_err() || weak_whole(index))
             .and_then(|index| {
@@ -292,7 +291,8 @@ impl Tracker {
                 held_to_heading(
                     localiser,
                     with_partner(seen, covered),
-                    expected_heading_rad?,
+                    // Only here: most tracked frames never ask.
+                    self.anchor.heading_at(self.frame_number)?,
                 )
             });
         let pair = match (whole, covered) {

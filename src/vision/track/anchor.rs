@@ -107,31 +107,28 @@ impl HeadingAnchor {
             return None;
         }
         let span_frames = last_frame - first_frame;
-        let commanded = |k: u64| {
+        // The commanded turns of the frames in (from, to], one pass over the kept ones.
+        let commanded_in = |from: u64, to: u64| {
             self.commanded_rad
                 .iter()
-                .find(|&&(at, _)| at == k)
+                .filter(move |&&(at, _)| at > from && at <= to)
                 .map(|&(_, turn_rad)| turn_rad)
         };
         let (rate_rad_per_frame, command_mean_rad) = if span_frames >= RATE_BASELINE_MIN_FRAMES {
-            let baseline: Vec<f64> = (first_frame + 1..=last_frame)
-                .filter_map(commanded)
-                .collect();
-            let mean = (!baseline.is_empty())
-                .then(|| baseline.iter().sum::<f64>() / baseline.len() as f64);
+            let (sum_rad, count) = commanded_in(first_frame, last_frame)
+                .fold((0.0, 0usize), |(sum, n), turn_rad| (sum + turn_rad, n + 1));
+            let mean = (count > 0).then(|| sum_rad / count as f64);
             (wrap_angle(last_rad - first_rad) / span_frames as f64, mean)
         } else {
             (0.0, Some(0.0))
         };
-        let turned_rad: f64 = (last_frame + 1..=frame)
-            .map(|k| {
-                let change_rad = match (commanded(k), command_mean_rad) {
-                    (Some(turn_rad), Some(mean_rad)) => turn_rad - mean_rad,
-                    _ => 0.0,
-                };
-                rate_rad_per_frame + change_rad
-            })
-            .sum();
+        let ahead_frames = frame.saturating_sub(last_frame);
+        let changed_rad: f64 = command_mean_rad.map_or(0.0, |mean_rad| {
+            commanded_in(last_frame, frame)
+                .map(|turn_rad| turn_rad - mean_rad)
+                .sum()
+        });
+        let turned_rad = rate_rad_per_frame * ahead_frames as f64 + changed_rad;
         Some(wrap_angle(last_rad + turned_rad + self.covered_pull_rad))
     }
 
