@@ -160,14 +160,16 @@ fn a_chair_read_at_the_dock_a_hair_short_of_the_end_stop_still_docks_locked() {
 /// diameter: the chair is tracked on the rest of that print, steered as the controller turns it,
 /// and docks; where the covered print is lost, it stops. Never a move on a wrong pose. (Before
 /// the heading anchor followed the commanded turns and the jump rule held relocalised poses
-/// back, 1 of 12 such dockings docked and one drove on a pose 14 cm and 25 degrees off.)
+/// back, 1 of 12 such dockings docked and one drove on a pose 14 cm and 25 degrees off; before
+/// the covered print was looked for at the last pose turned by the commanded turn, these 12
+/// docked 10.)
 #[test]
 fn a_bag_over_part_of_one_print_mid_docking_is_docked_through_never_driven_on_a_wrong_pose() {
     let dir = scratch("covered");
     let campaign = dir.join("covered.json");
     std::fs::write(
         &campaign,
-        r#"{"name": "covered", "seed": 3, "trials_per_condition": 6,
+        r#"{"name": "covered", "seed": 11, "trials_per_condition": 12, "lux_klux": [20],
             "faults": ["covered_fiducial"]}"#,
     )
     .unwrap();
@@ -181,7 +183,7 @@ fn a_bag_over_part_of_one_print_mid_docking_is_docked_through_never_driven_on_a_
         );
         assert_eq!(record["wrong_pose_moves"], 0, "{record}");
     }
-    assert!(docked >= 5, "{docked} of 6 docked: {records:?}");
+    assert!(docked >= 11, "{docked} of 12 docked: {records:?}");
     std::fs::remove_dir_all(dir).unwrap();
 }
 

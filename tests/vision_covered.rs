@@ -23,6 +23,9 @@ const STEP_M: f64 = 0.02;
 const FRAME_RATE_HZ: f64 = 15.0;
 /// Covered frames of a turning drive: a second.
 const TURNING_COVERED_FRAMES: usize = 15;
+/// Whole frames before a turning drive's cover: enough to measure the turn rate over the
+/// anchor's full baseline.
+const TURNING_CLEAR_FRAMES: usize = 1 + anchor::RATE_BASELINE_MAX_FRAMES as usize;
 /// A found pose on a covered frame must be this close. Half a print in view pins its centre
 /// less well than a whole one (the cover's edge blurs into it): twice the whole fiducials'
 /// bound in position; in heading, what the tracker admits by construction (the covered
@@ -80,18 +83,44 @@ struct Tally {
     worst_rad: f64,
 }
 
+/// The share of half-visible covered frames that must be found (the bar).
+const FOUND_SHARE: f64 = 0.99;
+
+impl Tally {
+    /// Asserts at least `at_least` half-visible covered frames, [`FOUND_SHARE`] of them found.
+    fn assert_nearly_all_found(&self, at_least: usize) {
+        let share = self.half_visible_found as f64 / self.half_visible as f64;
+        assert!(self.half_visible >= at_least, "{self:?}");
+        assert!(
+            share >= FOUND_SHARE,
+            "found on {:.1} % ({self:?})",
+            100.0 * share
+        );
+    }
+}
+
 /// Where the chair is on frame k of a drive.
 type Drive = dyn Fn(usize) -> Pose;
 
+/// The turn the chair was told over the period ending with frame k, when the test plays the
+/// engine's part ([`Tracker::note_commanded_turn`]).
+type Commanded = dyn Fn(usize) -> f64;
+
 /// A drive from `start`, [`STEP_M`] a frame, turning `turn_rad_per_frame` a frame.
 fn arc(start: Pose, turn_rad_per_frame: f64) -> impl Fn(usize) -> Pose {
+    steered(start, move |_| turn_rad_per_frame)
+}
+
+/// A drive from `start`, [`STEP_M`] a frame, turning `turn_at(k)` over the period ending with
+/// frame k.
+fn steered(start: Pose, turn_at: impl Fn(usize) -> f64) -> impl Fn(usize) -> Pose {
     move |k| {
         let mut pose = start;
-        for _ in 0..k {
+        for j in 1..=k {
             pose = Pose::new(
                 pose.x_m + STEP_M * pose.theta_rad.cos(),
                 pose.y_m + STEP_M * pose.theta_rad.sin(),
-                pose.theta_rad + turn_rad_per_frame,
+                pose.theta_rad + turn_at(j),
             );
         }
         pose
@@ -99,10 +128,11 @@ fn arc(start: Pose, turn_rad_per_frame: f64) -> impl Fn(usize) -> Pose {
 }
 
 /// Tracks a chair along `drive`, uncovered for `clear_frames`, then covered by `cover(k)` on
-/// covered frame k; checks every frame and tallies the covered ones.
+/// covered frame k; checks every frame and tallies the covered ones. With `commanded`, the
+/// tracker is told each period's turn as the engine tells it.
 fn track_covered(
     (renderer, vision): (&Renderer, &Vision),
-    (drive, clear_frames): (&Drive, usize),
+    (drive, commanded, clear_frames): (&Drive, Option<&Commanded>, usize),
     lux: f64,
     camera: &Camera,
     covered_frames: usize,
@@ -122,6 +152,9 @@ fn track_covered(
             ..Scene::chair_at(pose, lux, 7_000 + 31 * k as u64 + (lux * 10.0) as u64)
         };
         let frame = renderer.render(&scene).unwrap();
+        if let Some(commanded) = commanded {
+            tracker.note_commanded_turn(commanded(k));
+        }
         let report = tracker.step(&frame).unwrap();
         let what = format!(
             "{occluder:?} at {pose:?}, {lux} kLux, {:?}",
@@ -153,6 +186,28 @@ fn track_covered(
     }
 }
 
+/// Run `run` of a turning drive: [`TURNING_COVERED_FRAMES`] covered by a flat cover over
+/// `fraction` of the print from `from` (fiducial and camera alternating with `run`), after
+/// [`TURNING_CLEAR_FRAMES`].
+fn track_turning(
+    renderer_vision: (&Renderer, &Vision),
+    (drive, commanded): (&Drive, Option<&Commanded>),
+    lux: f64,
+    run: usize,
+    (from, fraction): (CoverSide, f64),
+    tally: &mut Tally,
+) {
+    track_covered(
+        renderer_vision,
+        (drive, commanded, TURNING_CLEAR_FRAMES),
+        lux,
+        &CAMERAS[run % CAMERAS.len()],
+        TURNING_COVERED_FRAMES,
+        |_| Occluder::flat(run % 2, fraction, from),
+        tally,
+    );
+}
+
 /// A start pose about the handoff, varied with `index`.
 fn start_pose(index: usize) -> Pose {
     let k = index as f64;
@@ -174,7 +229,7 @@ fn a_fiducial_half_covered_from_any_side_while_tracked_is_still_found() {
                 for fiducial in 0..2 {
                     track_covered(
                         (&renderer, &vision),
-                        (&arc(start_pose(run), 0.0), CLEAR_FRAMES),
+                        (&arc(start_pose(run), 0.0), None, CLEAR_FRAMES),
                         lux,
                         &CAMERAS[run % CAMERAS.len()],
                         3,
@@ -186,9 +241,7 @@ fn a_fiducial_half_covered_from_any_side_while_tracked_is_still_found() {
             }
         }
     }
-    let share = tally.half_visible_found as f64 / tally.half_visible as f64;
-    assert!(tally.half_visible >= 250, "{tally:?}");
-    assert!(share >= 0.99, "found on {:.1} % ({tally:?})", 100.0 * share);
+    tally.assert_nearly_all_found(250);
     eprintln!("covered and tracked: {tally:?}");
 }
 
@@ -199,8 +252,6 @@ fn a_chair_turning_steadily_while_one_fiducial_is_half_covered_is_still_found() 
     let (_, renderer, vision) = nominal();
     let mut tally = Tally::default();
     let mut run = 0;
-    // Enough whole frames before the cover to measure the turn rate over its full baseline.
-    let clear_frames = 1 + anchor::RATE_BASELINE_MAX_FRAMES as usize;
     for lux in DAYLIGHT_KLUX {
         for turn_deg_per_s in [-10.0, 4.0, 10.0] {
             for (from, covered_fraction) in [
@@ -210,24 +261,54 @@ fn a_chair_turning_steadily_while_one_fiducial_is_half_covered_is_still_found() 
                 (CoverSide::Right, 0.4),
             ] {
                 let turn_rad_per_frame = f64::to_radians(turn_deg_per_s) / FRAME_RATE_HZ;
-                let start = start_pose(run);
-                track_covered(
+                let drive = arc(start_pose(run), turn_rad_per_frame);
+                let cover = (from, covered_fraction);
+                track_turning(
                     (&renderer, &vision),
-                    (&arc(start, turn_rad_per_frame), clear_frames),
+                    (&drive, None),
                     lux,
-                    &CAMERAS[run % CAMERAS.len()],
-                    TURNING_COVERED_FRAMES,
-                    |_| Occluder::flat(run % 2, covered_fraction, from),
+                    run,
+                    cover,
                     &mut tally,
                 );
                 run += 1;
             }
         }
     }
-    let share = tally.half_visible_found as f64 / tally.half_visible as f64;
-    assert!(tally.half_visible >= 400, "{tally:?}");
-    assert!(share >= 0.99, "found on {:.1} % ({tally:?})", 100.0 * share);
+    tally.assert_nearly_all_found(400);
     eprintln!("covered, turning and tracked: {tally:?}");
+}
+
+/// A docking changes its turn at once where a recovery curve ends (15 degrees a second to none,
+/// in the covered campaign): a centimetre at the covered armrest in one frame, twice the covered
+/// search's reach. Told the turn, the tracker looks where the chair went.
+#[test]
+fn a_chair_told_to_change_its_turn_while_one_fiducial_is_half_covered_is_still_found() {
+    let (_, renderer, vision) = nominal();
+    let mut tally = Tally::default();
+    let change_frame = TURNING_CLEAR_FRAMES + 4;
+    let mut run = 0;
+    for lux in DAYLIGHT_KLUX {
+        for (before_deg_per_s, after_deg_per_s) in [(-15.0, 0.0), (0.0, 15.0), (15.0, -5.0)] {
+            for (from, covered_fraction) in [(CoverSide::Front, 0.4), (CoverSide::Left, 0.5)] {
+                let turn_at = move |k: usize| {
+                    let deg_per_s = if k < change_frame {
+                        before_deg_per_s
+                    } else {
+                        after_deg_per_s
+                    };
+                    f64::to_radians(deg_per_s) / FRAME_RATE_HZ
+                };
+                let drive = steered(start_pose(run), turn_at);
+                let cover = (from, covered_fraction);
+                let told = (&drive as &Drive, Some(&turn_at as &Commanded));
+                track_turning((&renderer, &vision), told, lux, run, cover, &mut tally);
+                run += 1;
+            }
+        }
+    }
+    tally.assert_nearly_all_found(200);
+    eprintln!("covered, told to change its turn and tracked: {tally:?}");
 }
 
 #[test]
@@ -239,21 +320,21 @@ fn a_cover_sliding_over_a_tracked_fiducial_ends_in_not_found_never_a_wrong_pose(
     // cover's edge must not drag the pose off the course the whole frames measured either.
     let drives = [
         (0.0, CLEAR_FRAMES),
-        (6.0, 1 + anchor::RATE_BASELINE_MAX_FRAMES as usize),
-        (-10.0, 1 + anchor::RATE_BASELINE_MAX_FRAMES as usize),
+        (6.0, TURNING_CLEAR_FRAMES),
+        (-10.0, TURNING_CLEAR_FRAMES),
     ];
     for (index, lux) in DAYLIGHT_KLUX.into_iter().enumerate() {
         let (turn_deg_per_s, clear_frames) = drives[index];
-        let drive = arc(
-            start_pose(index),
-            f64::to_radians(turn_deg_per_s) / FRAME_RATE_HZ,
-        );
+        let turn_rad_per_frame = f64::to_radians(turn_deg_per_s) / FRAME_RATE_HZ;
+        let drive = arc(start_pose(index), turn_rad_per_frame);
+        // Told its turns as the engine tells them, which lets the covered poses pull further.
+        let commanded = move |_| turn_rad_per_frame;
         for from in CoverSide::iter() {
             let mut tally = Tally::default();
             let fiducial = index % 2;
             track_covered(
                 (&renderer, &vision),
-                (&drive, clear_frames),
+                (&drive, Some(&commanded), clear_frames),
                 lux,
                 &CAMERAS[index],
                 steps,
@@ -270,7 +351,7 @@ fn a_cover_sliding_over_a_tracked_fiducial_ends_in_not_found_never_a_wrong_pose(
         let mut tally = Tally::default();
         track_covered(
             (&renderer, &vision),
-            (&arc(start_pose(index + 3), 0.0), CLEAR_FRAMES),
+            (&arc(start_pose(index + 3), 0.0), None, CLEAR_FRAMES),
             lux,
             &CAMERAS[index],
             steps,

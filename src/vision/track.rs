@@ -1,7 +1,9 @@
 //! 15 Hz tracking (PAPER_NOTES, "Tracking"): each fiducial's next position is predicted at
 //! constant velocity from its two previous world positions, a 144 x 144 px window of the fine
 //! virtual view centred there is searched, the pair is validated as in localisation, and after a
-//! loss the chair is re-localised about its last known pose.
+//! loss the chair is re-localised about its last known pose. A fiducial partly covered while
+//! its partner is found whole is tracked on its visible part ([`covered`]), held to the heading
+//! the whole frames lead to expect ([`anchor`]).
 
 use super::localise::{
     Candidate, Localisation, Localiser, NotFound, Outcome, SearchPrior, distance_m,
@@ -11,36 +13,17 @@ use super::search::{CoarseScan, MatchViews, SearchScratch, WorldRect};
 use super::{Vision, VisionError};
 use crate::geometry::{Pose, pose_from_point_pair, wrap_angle};
 use anchor::HeadingAnchor;
+use covered::{best_whole, held_to_heading, track_covered, with_partner};
 use image::GrayImage;
 use serde::Serialize;
 
 pub mod anchor;
+mod covered;
 
-/// A covered fiducial's visible part must reach this masked ZNCC. Seen while tuning on
-/// `tests/vision_covered.rs`: half-visible prints mostly 0.83-0.98; with a threshold of 0.80 a
-/// 50 % cover seen through 1.5 px of defocus was lost at 0.796.
-pub const COVERED_MIN_ZNCC: f64 = 0.75;
-/// A whole match of a tracked fiducial below this ZNCC is checked against the covered match:
-/// well-lit fiducials score 0.90-0.97 whole, and a cover over a tenth of the print already
-/// drops it to 0.70 and shifts its peak by up to 6 mm (0.6 degrees of heading).
-pub const COVERED_RECHECK_BELOW_ZNCC: f64 = 0.85;
-/// The covered match replaces a whole one that paired only when it scores this much higher.
-pub const COVERED_PREFERRED_BY_ZNCC: f64 = 0.1;
-/// While one fiducial is covered, the chair's heading may differ from the one the frames with
-/// both whole lead to expect ([`HeadingAnchor`]) by at most this: a cover's own corner looks like
-/// half a ring at this resolution, and a match that follows a sliding cover from frame to frame
-/// would turn the pose (measured: 3.5 degrees over 7 frames before this limit; at 1.5 degrees a
-/// defocused half cover reached 1.03 degrees of error). A chair whose turn changes by more while
-/// covered is lost: the engine then stops it, as on any loss it cannot re-localise.
-pub const COVERED_MAX_TURN_RAD: f64 = 0.0175;
-/// The visible part's masked ZNCC may fall at most this far below its whole partner's: the same
-/// print in the same light through the same lens. Measured on `tests/vision_covered.rs`: at
-/// least half visible, the gap is at most 0.117 (99 % under 0.073); a cover's corner matched with
-/// the whole print hidden, at 0.141-0.149 (its ZNCC, 0.82, clears [`COVERED_MIN_ZNCC`]).
-pub const COVERED_MAX_ZNCC_BELOW_PARTNER: f64 = 0.13;
-/// The visible part's contrast must be this share of its whole partner's: the same print in the
-/// same light. A cover over all of it is flat.
-pub const COVERED_MIN_CONTRAST_SHARE: f64 = 0.5;
+pub use covered::{
+    COVERED_MAX_TURN_RAD, COVERED_MAX_ZNCC_BELOW_PARTNER, COVERED_MIN_CONTRAST_SHARE,
+    COVERED_MIN_ZNCC, COVERED_PREFERRED_BY_ZNCC, COVERED_RECHECK_BELOW_ZNCC,
+};
 
 /// A found fiducial farther than this from its predicted position is a jump no chair makes in
 /// a frame (the prediction carries the chair's velocity; from a single frame, 0.3 m/s is 2 cm
@@ -112,6 +95,9 @@ pub struct Tracker {
     anchor: HeadingAnchor,
     /// Frames stepped so far: the anchor's clock.
     frame_number: u64,
+    /// The turn commanded to the chair since the last frame, when the engine has told it
+    /// ([`Self::note_commanded_turn`]): a covered fiducial is looked for where it puts the chair.
+    commanded_turn_rad: Option<f64>,
     /// Consecutive found frames up to the last one.
     found_run: usize,
 }
@@ -125,6 +111,7 @@ impl Tracker {
             last_found: None,
             anchor: HeadingAnchor::default(),
             frame_number: 0,
+            commanded_turn_rad: None,
             found_run: 0,
         }
     }
@@ -158,6 +145,7 @@ impl Tracker {
     /// Tells the tracker how far the chair was commanded to turn since the frame it last
     /// stepped: a covered fiducial's heading anchor follows the controller's changes of turn.
     pub fn note_commanded_turn(&mut self, turn_rad: f64) {
+        self.commanded_turn_rad = Some(turn_rad);
         self.anchor
             .record_commanded(self.frame_number + 1, turn_rad);
     }
@@ -172,9 +160,10 @@ impl Tracker {
     pub fn step(&mut self, frame: &GrayImage) -> Result<FrameReport, VisionError> {
         self.vision.check_frame(frame)?;
         self.frame_number += 1;
+        let commanded_turn_rad = self.commanded_turn_rad.take();
         let report = match self.prediction() {
             Some(predicted) => {
-                let tracked = self.track(frame, predicted);
+                let tracked = self.track(frame, predicted, commanded_turn_rad);
                 match tracked {
                     Ok(found) => FrameReport {
                         mode: Mode::Track,
@@ -257,11 +246,32 @@ impl Tracker {
         }
     }
 
+    /// The chair's heading in the frame being tracked: the last pose's turned by the turn
+    /// commanded since, when the engine has told it (the controller's changes of turn show at
+    /// once: a change of 0.26 rad/s, ending a recovery curve, is a centimetre at the other
+    /// armrest in one frame); else the constant-velocity prediction's.
+    fn heading_ahead(&self, predicted: [[f64; 2]; 2], commanded_turn_rad: Option<f64>) -> f64 {
+        match (self.last_found, commanded_turn_rad) {
+            (Some(last), Some(turn_rad)) => wrap_angle(last.pose.theta_rad + turn_rad),
+            _ => {
+                let [left_chair_m, right_chair_m] = self.vision.localiser.site().fiducials_chair_m;
+                pose_from_point_pair(left_chair_m, right_chair_m, predicted[0], predicted[1])
+                    .theta_rad
+            }
+        }
+    }
+
     /// Both fiducials searched about their predictions; the pair taken whole, or with one of
     /// them matched as partly covered ([`track_covered`]) when the pair fails or that one's
     /// whole match is weak (a cover over a little of the print shifts the whole template's peak).
     /// A pair with a covered fiducial must keep the heading the whole pairs lead to expect.
-    fn track(&mut self, frame: &GrayImage, predicted: [[f64; 2]; 2]) -> Outcome {
+    fn track(
+        &mut self,
+        frame: &GrayImage,
+        predicted: [[f64; 2]; 2],
+        commanded_turn_rad: Option<f64>,
+    ) -> Outcome {
+        let covered_heading_rad = self.heading_ahead(predicted, commanded_turn_rad);
         let Vision {
             views,
             localiser,
@@ -287,13 +297,11 @@ impl Tracker {
             .filter(|&index| whole.is_err() || weak_whole(index))
             .and_then(|index| {
                 let seen = (index, matches[index]?);
-                let covered = track_covered(localiser, views, frame, predicted, seen, scratch)?;
-                held_to_heading(
-                    localiser,
-                    with_partner(seen, covered),
-                    // Only here: most tracked frames never ask.
-                    self.anchor.heading_at(self.frame_number)?,
-                )
+                // Only here: most tracked frames never ask.
+                let expected_heading_rad = self.anchor.heading_at(self.frame_number)?;
+                let covered =
+                    track_covered(localiser, views, frame, covered_heading_rad, seen, scratch)?;
+                held_to_heading(localiser, with_partner(seen, covered), expected_heading_rad)
             });
         let pair = match (whole, covered) {
             (Ok(pair), Some(with_covered)) => {
@@ -310,36 +318,6 @@ impl Tracker {
             pose: pair_pose(localiser, &pair),
             fiducials: pair.map(|c| localiser.observation(views, &c)),
         })
-    }
-}
-
-/// The index of the fiducial to keep when its partner may be covered: the better of two whole
-/// matches, or the only one.
-fn best_whole([first, second]: [Option<Candidate>; 2]) -> Option<usize> {
-    match (first, second) {
-        (Some(a), Some(b)) => Some(usize::from(b.matched.zncc > a.matched.zncc)),
-        (Some(_), None) => Some(0),
-        (None, Some(_)) => Some(1),
-        (None, None) => None,
-    }
-}
-
-/// `pair` when its pose's heading is within [`COVERED_MAX_TURN_RAD`] of `expected_heading_rad`.
-fn held_to_heading(
-    localiser: &Localiser,
-    pair: [Candidate; 2],
-    expected_heading_rad: f64,
-) -> Option<[Candidate; 2]> {
-    let turned_rad = wrap_angle(pair_pose(localiser, &pair).theta_rad - expected_heading_rad);
-    (turned_rad.abs() <= COVERED_MAX_TURN_RAD).then_some(pair)
-}
-
-/// The (left, right) pair of the whole fiducial `seen` (index, match) and its covered partner.
-fn with_partner((index, seen): (usize, Candidate), covered: Candidate) -> [Candidate; 2] {
-    if index == 0 {
-        [seen, covered]
-    } else {
-        [covered, seen]
     }
 }
 
@@ -403,42 +381,6 @@ fn whole_pair(
         });
     }
     Ok([first, second])
-}
-
-/// The partner of the fiducial `seen` (index, whole match) when it is partly covered: its
-/// predicted position moved as `seen` moved from its own prediction (the chair is rigid and
-/// turns little in a frame), matched there by the masked templates ([`MatchViews::match_covered`]).
-/// Accepted only when the visible part scores [`COVERED_MIN_ZNCC`] and within
-/// [`COVERED_MAX_ZNCC_BELOW_PARTNER`] of its partner, is printed, keeps
-/// [`COVERED_MIN_CONTRAST_SHARE`] of its partner's contrast (the same print in the same light)
-/// and leaves the pair at the site's spacing.
-fn track_covered(
-    localiser: &Localiser,
-    views: &MatchViews,
-    frame: &GrayImage,
-    predicted: [[f64; 2]; 2],
-    (seen_index, seen): (usize, Candidate),
-    scratch: &mut SearchScratch,
-) -> Option<Candidate> {
-    let covered_index = 1 - seen_index;
-    let [x_m, y_m] = seen.matched.world_xy_m;
-    let [seen_x_m, seen_y_m] = predicted[seen_index];
-    let [covered_x_m, covered_y_m] = predicted[covered_index];
-    let guess_xy_m = [covered_x_m + x_m - seen_x_m, covered_y_m + y_m - seen_y_m];
-    let typical_contrast_dn = seen.matched.contrast_dn / seen.matched.contrast_ratio;
-    let matched = views.match_covered(frame, guess_xy_m, typical_contrast_dn, scratch)?;
-    let accepted = matched.zncc >= COVERED_MIN_ZNCC
-        && matched.zncc >= seen.matched.zncc - COVERED_MAX_ZNCC_BELOW_PARTNER
-        && matched.contrast_dn >= COVERED_MIN_CONTRAST_SHARE * seen.matched.contrast_dn
-        && localiser.is_printed(views, &matched)
-        && validate_pair(localiser, seen.matched.world_xy_m, matched.world_xy_m).is_ok();
-    accepted.then_some(Candidate {
-        matched,
-        // A covered fiducial has no coarse peak of its own; tracking never reads it.
-        coarse: seen.coarse,
-        // No competitor is searched for in so small a window.
-        margin: 0.0,
-    })
 }
 
 fn track_one(

@@ -31,6 +31,12 @@ pub const COVERED_PULL: f64 = 0.1;
 /// cover drags, the pose stays within this plus the covered tolerance of the whole pairs'
 /// course.
 pub const MAX_COVERED_PULL_RAD: f64 = 0.0175;
+/// And beyond it, this share of the turn commanded since the last whole pair: what a chair
+/// turns differs from what it is told by a share of the turn (wheel slip, a softer tyre; the
+/// simulated chair's actuation noise is 5 % a period), so a long covered stretch through turns
+/// drifts off the whole pairs' course. Measured in a covered docking that turned 1.07 rad under
+/// cover: the covered poses, within 0.1 degree of the truth, ended 2.0 degrees off the course.
+pub const COMMANDED_TURN_UNCERTAINTY: f64 = 0.03;
 
 /// Recent headings measured with both fiducials whole, the rate they turn at, and the turns
 /// commanded since.
@@ -68,13 +74,27 @@ impl HeadingAnchor {
     }
 
     /// Lets frame `frame`'s accepted covered pose, heading `heading_rad`, pull the expected
-    /// heading [`COVERED_PULL`] of the way towards it, up to [`MAX_COVERED_PULL_RAD`] in all.
+    /// heading [`COVERED_PULL`] of the way towards it, up to [`Self::max_pull_rad`] in all.
     pub fn record_covered(&mut self, frame: u64, heading_rad: f64) {
         if let Some(expected_rad) = self.heading_at(frame) {
             let pulled_rad =
                 self.covered_pull_rad + COVERED_PULL * wrap_angle(heading_rad - expected_rad);
-            self.covered_pull_rad = pulled_rad.clamp(-MAX_COVERED_PULL_RAD, MAX_COVERED_PULL_RAD);
+            let bound_rad = self.max_pull_rad();
+            self.covered_pull_rad = pulled_rad.clamp(-bound_rad, bound_rad);
         }
+    }
+
+    /// How far the covered poses may pull the expected heading: [`MAX_COVERED_PULL_RAD`] plus
+    /// [`COMMANDED_TURN_UNCERTAINTY`] of `sum |c_k|` over the frames since the last whole pair.
+    fn max_pull_rad(&self) -> f64 {
+        let last_whole = self.whole_rad.back().map_or(0, |&(frame, _)| frame);
+        let commanded_rad: f64 = self
+            .commanded_rad
+            .iter()
+            .filter(|&&(at, _)| at > last_whole)
+            .map(|&(_, turn_rad)| turn_rad.abs())
+            .sum();
+        MAX_COVERED_PULL_RAD + COMMANDED_TURN_UNCERTAINTY * commanded_rad
     }
 
     /// Forgets everything: the next covered frame has nothing to be held to.
@@ -254,6 +274,23 @@ mod tests {
         assert!((anchor.heading_at(200).unwrap() - MAX_COVERED_PULL_RAD).abs() < 1e-12);
         anchor.record_whole(200, 0.0);
         assert_eq!(anchor.heading_at(201), Some(0.0));
+    }
+
+    #[test]
+    fn the_turn_commanded_under_cover_lets_the_covered_poses_pull_further() {
+        let mut anchor = anchor_of(&[(0, 0.0)]);
+        // A radian commanded since the last whole pair, a hundredth a frame.
+        for k in 1..=100 {
+            anchor.record_commanded(k, 0.01);
+        }
+        let course_rad = anchor.heading_at(100).unwrap();
+        assert!((course_rad - 1.0).abs() < 1e-9, "{course_rad}");
+        for _ in 0..200 {
+            anchor.record_covered(100, course_rad + 1.0);
+        }
+        let pulled_rad = anchor.heading_at(100).unwrap() - course_rad;
+        let bound_rad = MAX_COVERED_PULL_RAD + COMMANDED_TURN_UNCERTAINTY * 1.0;
+        assert!((pulled_rad - bound_rad).abs() < 1e-9, "{pulled_rad}");
     }
 
     #[test]
