@@ -2,21 +2,20 @@
 //! few camera pixels, and a cover's own corner matches it about as well: a match that followed
 //! a sliding cover from frame to frame would turn the pose (measured: 3.5 degrees over 7
 //! frames). So while one print is covered, the chair's heading must stay near what the frames
-//! with both prints whole said it would be: their last heading, carried on at the turn rate
-//! they measured, and changed as the turn commanded to the chair changed since (when the
-//! engine tells it). A chair steered through a cover is then followed; a pose dragged off that
+//! with both prints whole said it would be: their last heading, turned since by the turns
+//! commanded to the chair (when the engine tells them) or else carried on at the turn rate
+//! they measured. A chair steered through a cover is then followed; a pose dragged off that
 //! course by a cover's edge is refused.
 
 use crate::geometry::wrap_angle;
 use std::collections::VecDeque;
 
-/// The turn rate is measured over at most this many frames of whole pairs: long enough that a
-/// heading's noise (a few hundredths of a degree) hardly moves the rate, short enough to follow
-/// the controller's changes of turn.
+/// Without commanded turns, the turn rate is measured over at most this many frames of whole
+/// pairs: long enough that a heading's noise (a few hundredths of a degree) hardly moves the
+/// rate, short enough to follow a change of turn.
 pub const RATE_BASELINE_MAX_FRAMES: u64 = 8;
-/// Below this span of whole-pair frames the rate is not trusted and the anchor carries the
-/// last heading on by the commanded turns alone: over one frame the noise of two headings is
-/// the rate's own size at slow turns.
+/// Below this span of whole-pair frames the rate is not trusted and the anchor holds the last
+/// heading: over one frame the noise of two headings is the rate's own size at slow turns.
 pub const RATE_BASELINE_MIN_FRAMES: u64 = 4;
 /// After this many frames (20 s) without a whole pair the anchor expects nothing: what the
 /// chair really turned and what it was told drift apart, and its memory stays bounded.
@@ -113,43 +112,46 @@ impl HeadingAnchor {
         self.commanded_rad.clear();
     }
 
-    /// The heading expected at `frame`, from the last whole-pair heading `theta_l` at frame `l`:
-    /// `theta_l + sum over k in (l, frame] of (omega + c_k - c_mean)`, with `omega` the mean
-    /// turn per frame over the whole pairs' span, `c_k` the turn commanded over frame k's
-    /// period and `c_mean` its mean over that span. Over a span shorter than
-    /// [`RATE_BASELINE_MIN_FRAMES`], `omega` and `c_mean` are 0 (the commanded turns alone);
-    /// without commands, `c_k - c_mean` is 0 (the measured rate alone). Plus the covered poses'
-    /// pull ([`Self::record_covered`]).
+    /// The heading expected at `frame`, from the last whole-pair heading `theta_l` at frame `l`.
+    /// When the engine tells the commanded turns: `theta_l + sum over k in (l, frame] of c_k`,
+    /// with `c_k` the turn commanded over frame k's period. Else `theta_l + omega (frame - l)`,
+    /// with `omega` the mean turn per frame over the whole pairs' span (0 over a span shorter
+    /// than [`RATE_BASELINE_MIN_FRAMES`]). Plus the covered poses' pull
+    /// ([`Self::record_covered`]).
+    ///
+    /// The measured rate is not added to the commands: over 8 frames it differs from their mean
+    /// by the actuation noise of those frames (5 % a period averages to 2 %), and carried on,
+    /// that difference is a constant drift. Measured in a covered docking: 0.02 degrees a frame
+    /// left over from a fast turn, 1 degree off the chair 60 frames after the turn had ended.
+    /// What the chair turns apart from its commands is left to the covered poses' pull.
     pub fn heading_at(&self, frame: u64) -> Option<f64> {
         let &(last_frame, last_rad) = self.whole_rad.back()?;
-        let &(first_frame, first_rad) = self.whole_rad.front()?;
         if frame.saturating_sub(last_frame) > MAX_AGE_FRAMES {
             return None;
         }
-        let span_frames = last_frame - first_frame;
-        // The commanded turns of the frames in (from, to], one pass over the kept ones.
-        let commanded_in = |from: u64, to: u64| {
+        let turned_rad = if self.commanded_rad.is_empty() {
+            self.measured_rate_rad_per_frame() * frame.saturating_sub(last_frame) as f64
+        } else {
             self.commanded_rad
                 .iter()
-                .filter(move |&&(at, _)| at > from && at <= to)
+                .filter(|&&(at, _)| at > last_frame && at <= frame)
                 .map(|&(_, turn_rad)| turn_rad)
-        };
-        let (rate_rad_per_frame, command_mean_rad) = if span_frames >= RATE_BASELINE_MIN_FRAMES {
-            let (sum_rad, count) = commanded_in(first_frame, last_frame)
-                .fold((0.0, 0usize), |(sum, n), turn_rad| (sum + turn_rad, n + 1));
-            let mean = (count > 0).then(|| sum_rad / count as f64);
-            (wrap_angle(last_rad - first_rad) / span_frames as f64, mean)
-        } else {
-            (0.0, Some(0.0))
-        };
-        let ahead_frames = frame.saturating_sub(last_frame);
-        let changed_rad: f64 = command_mean_rad.map_or(0.0, |mean_rad| {
-            commanded_in(last_frame, frame)
-                .map(|turn_rad| turn_rad - mean_rad)
                 .sum()
-        });
-        let turned_rad = rate_rad_per_frame * ahead_frames as f64 + changed_rad;
+        };
         Some(wrap_angle(last_rad + turned_rad + self.covered_pull_rad))
+    }
+
+    /// The mean turn per frame over the whole pairs' span; 0 over a span shorter than
+    /// [`RATE_BASELINE_MIN_FRAMES`].
+    fn measured_rate_rad_per_frame(&self) -> f64 {
+        match (self.whole_rad.front(), self.whole_rad.back()) {
+            (Some(&(first_frame, first_rad)), Some(&(last_frame, last_rad)))
+                if last_frame - first_frame >= RATE_BASELINE_MIN_FRAMES =>
+            {
+                wrap_angle(last_rad - first_rad) / (last_frame - first_frame) as f64
+            }
+            _ => 0.0,
+        }
     }
 
     /// Drops commanded turns from before the whole pairs' span, and those of more than
@@ -222,7 +224,7 @@ mod tests {
     }
 
     #[test]
-    fn a_change_of_commanded_turn_is_added_to_the_measured_rate() {
+    fn a_change_of_commanded_turn_is_followed_from_the_last_whole_heading() {
         // Whole pairs turning 0.01 rad a frame as commanded; then the command drops to 0.
         let mut anchor = HeadingAnchor::default();
         for k in 0..6 {
@@ -234,6 +236,24 @@ mod tests {
         }
         let expected = anchor.heading_at(9).unwrap();
         assert!((expected - 0.05).abs() < 1e-12, "{expected}");
+    }
+
+    #[test]
+    fn a_chair_that_turned_more_than_told_is_not_expected_to_keep_drifting() {
+        // The whole pairs turned 5 % more than commanded (actuation noise); then the chair is
+        // told to drive straight for 100 frames.
+        let mut anchor = HeadingAnchor::default();
+        for k in 0..=RATE_BASELINE_MAX_FRAMES {
+            anchor.record_commanded(k, 0.01);
+            anchor.record_whole(k, 0.0105 * k as f64);
+        }
+        let last_rad = 0.0105 * RATE_BASELINE_MAX_FRAMES as f64;
+        let straight_from = RATE_BASELINE_MAX_FRAMES + 1;
+        for k in straight_from..straight_from + 100 {
+            anchor.record_commanded(k, 0.0);
+        }
+        let expected = anchor.heading_at(straight_from + 99).unwrap();
+        assert!((expected - last_rad).abs() < 1e-12, "{expected}");
     }
 
     #[test]
