@@ -3,7 +3,9 @@
 //! summed NID, up to two window expansions, then not-found with a reason.
 
 pub use super::not_found::{Gate, NotFound, Rejected, Strongest};
-use super::search::{CoarsePeak, CoarseScan, Match, MatchViews, SearchScratch, WorldRect};
+use super::search::{
+    CoarsePeak, CoarseScan, ContrastGate, Match, MatchViews, SearchScratch, WorldRect,
+};
 use crate::calib::SiteCalib;
 use crate::geometry::{Pose, pose_from_point_pair, wrap_angle};
 use nalgebra::Vector3;
@@ -234,9 +236,11 @@ impl Localiser {
                 if peak.zncc < self.config.coarse_candidate_min_zncc {
                     continue;
                 }
-                if let Some(candidate) =
-                    refine_candidate(views, frame, peak, scan.typical_contrast_dn, scratch)
-                {
+                let contrast = ContrastGate {
+                    typical_contrast_dn: scan.typical_contrast_dn,
+                    min_ratio: self.config.min_contrast_ratio,
+                };
+                if let Some(candidate) = refine_candidate(views, frame, peak, contrast, scratch) {
                     merge_candidate(&mut candidates, candidate, self.site.fiducial_radius_m());
                 }
             }
@@ -453,11 +457,11 @@ pub(crate) fn refine_candidate(
     views: &MatchViews,
     frame: &image::GrayImage,
     peak: CoarsePeak,
-    typical_contrast_dn: f64,
+    contrast: ContrastGate,
     scratch: &mut SearchScratch,
 ) -> Option<Candidate> {
     views
-        .refine(frame, peak.world_xy_m, typical_contrast_dn, scratch)
+        .refine(frame, peak.world_xy_m, contrast, scratch)
         .map(|matched| Candidate {
             matched,
             coarse: peak,

@@ -146,41 +146,90 @@ pub fn score_map(
         return;
     }
     integral_images(image, width, height, scratch);
-    map.zncc.reserve(map.width * map.height);
-    map.block_sigma.reserve(map.width * map.height);
-    map.block_mean.reserve(map.width * map.height);
+    let positions = map.width * map.height;
+    map.zncc.resize(positions, 0.0);
+    map.block_sigma.resize(positions, 0.0);
+    map.block_mean.resize(positions, 0.0);
+    scratch.correlation.clear();
+    scratch.correlation.resize(map.width, 0.0);
     let area = template.area_px() as f64;
-    let normaliser = area * template.sigma();
-    let stride = width + 1;
-    for row in 0..map.height {
-        correlate_row(
-            template.zero_mean(),
-            side,
-            image,
-            width,
-            row,
-            map.width,
-            &mut scratch.correlation,
-        );
-        for col in 0..map.width {
-            let rect = |table: &[f64]| {
-                table[(row + side) * stride + col + side]
-                    - table[row * stride + col + side]
-                    - table[(row + side) * stride + col]
-                    + table[row * stride + col]
+    let inputs = RowInputs {
+        zero_mean: template.zero_mean(),
+        side,
+        image,
+        width,
+        integral: &scratch.integral,
+        integral_sq: &scratch.integral_sq,
+        area,
+        normaliser: area * template.sigma(),
+    };
+    let rows = map
+        .zncc
+        .chunks_exact_mut(map.width)
+        .zip(map.block_sigma.chunks_exact_mut(map.width))
+        .zip(map.block_mean.chunks_exact_mut(map.width));
+    for (row, ((zncc, sigma), mean)) in rows.enumerate() {
+        let outputs = RowOutputs {
+            correlation: &mut scratch.correlation,
+            zncc,
+            sigma,
+            mean,
+        };
+        score_row(&inputs, row, outputs);
+    }
+}
+
+/// What every row of a score map reads: the template, the image and its integral images.
+struct RowInputs<'a> {
+    zero_mean: &'a [f32],
+    side: usize,
+    image: &'a [f32],
+    width: usize,
+    integral: &'a [f64],
+    integral_sq: &'a [f64],
+    /// `m n`, the template's pixel count.
+    area: f64,
+    /// `m n sigmaT`: the correlation over `normaliser * sigmaB` is the ZNCC.
+    normaliser: f64,
+}
+
+/// One row of block positions' results, each slice the map's width.
+struct RowOutputs<'a> {
+    correlation: &'a mut [f32],
+    zncc: &'a mut [f32],
+    sigma: &'a mut [f32],
+    mean: &'a mut [f32],
+}
+
+/// Scores one row of block positions, with AVX2 when the CPU has it.
+fn score_row(inputs: &RowInputs, row: usize, mut outputs: RowOutputs) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // The crate's one unsafe site outside the `v4l` feature (Cargo.toml [lints]).
+            // SAFETY: the CPU supports the features the function is compiled for (checked above).
+            #[allow(unsafe_code)]
+            unsafe {
+                score_row_avx2(inputs, row, &mut outputs)
             };
-            let mean = rect(&scratch.integral) / area;
-            let variance = (rect(&scratch.integral_sq) / area - mean * mean).max(0.0);
-            let sigma = variance.sqrt();
-            map.block_sigma.push(sigma as f32);
-            map.block_mean.push(mean as f32);
-            map.zncc.push(if sigma < MIN_BLOCK_SIGMA_DN {
-                FLAT_BLOCK_ZNCC
-            } else {
-                (f64::from(scratch.correlation[col]) / (normaliser * sigma)).clamp(-1.0, 1.0) as f32
-            });
+            return;
         }
     }
+    score_row_portable(inputs, row, &mut outputs);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn score_row_avx2(inputs: &RowInputs, row: usize, outputs: &mut RowOutputs) {
+    score_row_portable(inputs, row, outputs);
+}
+
+#[inline(always)]
+fn score_row_portable(inputs: &RowInputs, row: usize, outputs: &mut RowOutputs) {
+    outputs.correlation.fill(0.0);
+    correlate_row(inputs, row, outputs.correlation);
+    normalise_row(inputs, row, outputs);
 }
 
 /// Integral images of B and B^2 with a zero first row and column.
@@ -203,62 +252,16 @@ fn integral_images(image: &[f32], width: usize, height: usize, scratch: &mut Sco
     }
 }
 
-/// `out[col] = sum_{i,j} T'(i, j) B(row + i, col + j)` for one row of block positions.
-fn correlate_row(
-    zero_mean: &[f32],
-    side: usize,
-    image: &[f32],
-    width: usize,
-    row: usize,
-    out_width: usize,
-    out: &mut Vec<f32>,
-) {
-    out.clear();
-    out.resize(out_width, 0.0);
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // The crate's one unsafe site outside the `v4l` feature (Cargo.toml [lints]).
-            // SAFETY: the CPU supports the features the function is compiled for (checked above).
-            #[allow(unsafe_code)]
-            unsafe {
-                correlate_row_avx2(zero_mean, side, image, width, row, out)
-            };
-            return;
-        }
-    }
-    correlate_row_portable(zero_mean, side, image, width, row, out);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn correlate_row_avx2(
-    zero_mean: &[f32],
-    side: usize,
-    image: &[f32],
-    width: usize,
-    row: usize,
-    out: &mut [f32],
-) {
-    correlate_row_portable(zero_mean, side, image, width, row, out);
-}
-
-/// The kernel: for each template row, four template columns at a time are applied to a whole
-/// row of outputs, a loop the compiler vectorises along the outputs.
+/// `out[col] = sum_{i,j} T'(i, j) B(row + i, col + j)` for one row of block positions. For each
+/// template row, four template columns at a time are applied to a whole row of outputs, a loop
+/// the compiler vectorises along the outputs.
 #[inline(always)]
-fn correlate_row_portable(
-    zero_mean: &[f32],
-    side: usize,
-    image: &[f32],
-    width: usize,
-    row: usize,
-    out: &mut [f32],
-) {
+fn correlate_row(inputs: &RowInputs, row: usize, out: &mut [f32]) {
+    let (side, width) = (inputs.side, inputs.width);
     let out_width = out.len();
     for i in 0..side {
-        let image_row = &image[(row + i) * width..][..width];
-        let template_row = &zero_mean[i * side..][..side];
+        let image_row = &inputs.image[(row + i) * width..][..width];
+        let template_row = &inputs.zero_mean[i * side..][..side];
         let mut j = 0;
         while j + KERNEL_COLUMNS <= side {
             let (t0, t1, t2, t3) = (
@@ -283,6 +286,51 @@ fn correlate_row_portable(
             }
         }
     }
+}
+
+/// Each block's mean and sigma from the integral images (the sum over a block is
+/// `I(r+m, c+n) - I(r, c+n) - I(r+m, c) + I(r, c)`), and its ZNCC, `sum T'B / (m n sigmaT
+/// sigmaB)`; a flat block gets [`FLAT_BLOCK_ZNCC`]. Written over whole rows of slices of the
+/// same length, so that the compiler vectorises it.
+#[inline(always)]
+fn normalise_row(inputs: &RowInputs, row: usize, outputs: &mut RowOutputs) {
+    let n = outputs.zncc.len();
+    let (side, stride) = (inputs.side, inputs.width + 1);
+    let corners = |table| block_corners(table, row * stride, (row + side) * stride, side, n);
+    let [top_left, top_right, bottom_left, bottom_right] = corners(inputs.integral);
+    let [sq_top_left, sq_top_right, sq_bottom_left, sq_bottom_right] = corners(inputs.integral_sq);
+    let correlation = &outputs.correlation[..n];
+    let (zncc, sigma_out, mean_out) = (
+        &mut outputs.zncc[..n],
+        &mut outputs.sigma[..n],
+        &mut outputs.mean[..n],
+    );
+    for c in 0..n {
+        let sum = bottom_right[c] - top_right[c] - bottom_left[c] + top_left[c];
+        let sum_sq = sq_bottom_right[c] - sq_top_right[c] - sq_bottom_left[c] + sq_top_left[c];
+        let mean = sum / inputs.area;
+        let sigma = (sum_sq / inputs.area - mean * mean).max(0.0).sqrt();
+        let score = (f64::from(correlation[c]) / (inputs.normaliser * sigma)).clamp(-1.0, 1.0);
+        sigma_out[c] = sigma as f32;
+        mean_out[c] = mean as f32;
+        zncc[c] = if sigma < MIN_BLOCK_SIGMA_DN {
+            FLAT_BLOCK_ZNCC
+        } else {
+            score as f32
+        };
+    }
+}
+
+/// The four corners' rows of `n` blocks `side` wide in an integral image: top-left, top-right,
+/// bottom-left, bottom-right, the top row starting at `top` and the bottom one at `bottom`.
+#[inline(always)]
+fn block_corners(table: &[f64], top: usize, bottom: usize, side: usize, n: usize) -> [&[f64]; 4] {
+    [
+        &table[top..][..n],
+        &table[top + side..][..n],
+        &table[bottom..][..n],
+        &table[bottom + side..][..n],
+    ]
 }
 
 #[cfg(test)]

@@ -13,23 +13,15 @@ use crate::calib::Calibration;
 use crate::camera::{CameraModel, PlaneGrid, WarpLut, WindowPx};
 use image::GrayImage;
 
+mod defocus;
+
+pub use defocus::DEFOCUS_BANK_SIGMA_PX;
+
 /// How far past the docked fiducials the views reach towards the vehicle, metres.
 const DOCK_SIDE_MARGIN_M: f64 = 0.2;
 
-/// Defocus (Gaussian sigma, real pixels) of the extra fine templates a refinement also tries:
-/// a real lens focused for 1.8 m spreads up to ~1.5 px over the approach; the best-fitting
-/// template wins, so a sharp camera loses nothing and a soft one keeps its score.
-pub const DEFOCUS_BANK_SIGMA_PX: [f64; 2] = [0.8, 1.5];
 /// Every this many block contrasts of a window enter its median.
 const MEDIAN_SAMPLE_STRIDE: usize = 7;
-/// Fine pixels about the sharp peak where the defocused templates are tried.
-const DEFOCUS_BANK_RADIUS_PX: usize = 1;
-/// Below this sharp ZNCC a defocused template cannot lift a match to acceptance (measured
-/// gains: at most +0.15 on fiducials at 1.5 px of defocus), so it is not tried.
-const DEFOCUS_BANK_MIN_SHARP_ZNCC: f64 = 0.5;
-/// From this sharp ZNCC on the lens is in focus where it matters: the sharp match is kept.
-const DEFOCUS_BANK_MAX_SHARP_ZNCC: f64 = 0.92;
-
 /// Matching parameters that fix the virtual views.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ViewConfig {
@@ -82,6 +74,15 @@ impl WorldRect {
             max_xy_m: [self.max_xy_m[0] + by_m, self.max_xy_m[1] + by_m],
         }
     }
+}
+
+/// What a refined match's contrast is measured against: the scene's typical block contrast
+/// ([`CoarseScan::typical_contrast_dn`]) and the least ratio to it the caller's gate accepts
+/// ([`super::DetectConfig::min_contrast_ratio`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContrastGate {
+    pub typical_contrast_dn: f64,
+    pub min_ratio: f64,
 }
 
 /// One refined template match.
@@ -158,6 +159,8 @@ pub struct SearchScratch {
     /// The blocks about a sharp peak, and their scores against a defocused template.
     bank_view: Vec<f32>,
     bank_map: ScoreMap,
+    /// The best defocused template's map so far.
+    bank_best: ScoreMap,
 }
 
 impl MatchViews {
@@ -326,7 +329,7 @@ impl MatchViews {
         &self,
         frame: &GrayImage,
         guess_xy_m: [f64; 2],
-        typical_contrast_dn: f64,
+        contrast: ContrastGate,
         scratch: &mut SearchScratch,
     ) -> Option<Match> {
         let grid = self.fine.grid();
@@ -351,13 +354,11 @@ impl MatchViews {
         let sharp = scratch
             .fine_map
             .best_in(0, 0, window.width, window.height)?;
-        let (map, best_col, best_row, zncc, view_col0, view_row0) =
-            match self.defocused_peak(sharp, window.width, scratch) {
-                Some((col0, row0, col, row, zncc)) => {
-                    (&scratch.bank_map, col, row, zncc, col0, row0)
-                }
-                None => (&scratch.fine_map, sharp.0, sharp.1, sharp.2, 0, 0),
-            };
+        let defocused = self.defocused_peak(sharp, window.width, contrast, scratch);
+        let (map, best_col, best_row, zncc, view_col0, view_row0) = match defocused {
+            Some((col0, row0, col, row, zncc)) => (&scratch.bank_best, col, row, zncc, col0, row0),
+            None => (&scratch.fine_map, sharp.0, sharp.1, sharp.2, 0, 0),
+        };
         let [dcol, drow] = map.subpixel_offset(best_col, best_row);
         let world_xy_m = grid.world_of(
             (window.col0 + half + (view_col0 + best_col) as isize) as f64 + dcol,
@@ -371,7 +372,7 @@ impl MatchViews {
             nid: nid_from_zncc(&self.fine_template, zncc),
             contrast_dn: f64::from(map.block_sigma[at]),
             modulation: f64::from(map.block_sigma[at] / map.block_mean[at].max(f32::EPSILON)),
-            contrast_ratio: f64::from(map.block_sigma[at]) / typical_contrast_dn,
+            contrast_ratio: f64::from(map.block_sigma[at]) / contrast.typical_contrast_dn,
             visible_fraction: 1.0,
         })
     }
@@ -398,69 +399,10 @@ impl MatchViews {
         (centre, &scratch.view)
     }
 
-    /// The defocused templates about the sharp peak `(col, row, zncc)` of the fine map (the
-    /// view is `view_width` wide): only the positions within [`DEFOCUS_BANK_RADIUS_PX`] of it
-    /// (defocus spreads a ring symmetrically, so the peak stays put), and only when the sharp
-    /// score leaves a defocused one a chance to matter. The winner's map is left in
-    /// `scratch.bank_map`; returns its sub-view origin, peak and score when it beats the sharp.
-    fn defocused_peak(
-        &self,
-        (col, row, sharp_zncc): (usize, usize, f32),
-        view_width: usize,
-        scratch: &mut SearchScratch,
-    ) -> Option<(usize, usize, usize, usize, f32)> {
-        let sharp = f64::from(sharp_zncc);
-        if !(DEFOCUS_BANK_MIN_SHARP_ZNCC..DEFOCUS_BANK_MAX_SHARP_ZNCC).contains(&sharp) {
-            return None;
-        }
-        let map = &scratch.fine_map;
-        let span = 2 * DEFOCUS_BANK_RADIUS_PX + 1;
-        let col0 = col
-            .saturating_sub(DEFOCUS_BANK_RADIUS_PX)
-            .min(map.width.saturating_sub(span));
-        let row0 = row
-            .saturating_sub(DEFOCUS_BANK_RADIUS_PX)
-            .min(map.height.saturating_sub(span));
-        let side = self.fine_template.side_px() + span.min(map.width).min(map.height) - 1;
-        scratch.bank_view.clear();
-        for r in row0..row0 + side {
-            let start = r * view_width + col0;
-            scratch
-                .bank_view
-                .extend_from_slice(&scratch.view[start..start + side]);
-        }
-        let mut best: Option<(usize, usize, usize, f32)> = None;
-        for (index, template) in self.defocused_templates.iter().enumerate() {
-            bank_score(template, side, scratch);
-            let peak = scratch.bank_map.best_in(0, 0, side, side)?;
-            if peak.2 > best.map_or(sharp_zncc, |b| b.3) {
-                best = Some((index, peak.0, peak.1, peak.2));
-            }
-        }
-        let (winner, best_col, best_row, zncc) = best?;
-        if winner + 1 < self.defocused_templates.len() {
-            // The map left in the scratch is the last template's, not the winner's.
-            bank_score(&self.defocused_templates[winner], side, scratch);
-        }
-        Some((col0, row0, best_col, best_row, zncc))
-    }
-
     /// The fine template's side, pixels (m = n).
     pub fn fine_template_side_px(&self) -> usize {
         self.fine_template.side_px()
     }
-}
-
-/// Scores the `side x side` blocks about a sharp peak (`scratch.bank_view`) into `bank_map`.
-fn bank_score(template: &Template, side: usize, scratch: &mut SearchScratch) {
-    score_map(
-        template,
-        &scratch.bank_view,
-        side,
-        side,
-        &mut scratch.score,
-        &mut scratch.bank_map,
-    );
 }
 
 /// The median of `values` (of every [`MEDIAN_SAMPLE_STRIDE`]-th: neighbouring blocks overlap

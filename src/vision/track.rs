@@ -9,7 +9,7 @@ use super::localise::{
     Candidate, Localisation, Localiser, NotFound, Outcome, SearchPrior, distance_m,
     refine_candidate,
 };
-use super::search::{CoarseScan, MatchViews, SearchScratch, WorldRect};
+use super::search::{CoarseScan, ContrastGate, MatchViews, SearchScratch, WorldRect};
 use super::{Vision, VisionError};
 use crate::geometry::{Pose, pose_from_point_pair, wrap_angle};
 use anchor::HeadingAnchor;
@@ -246,21 +246,6 @@ impl Tracker {
         }
     }
 
-    /// The chair's heading in the frame being tracked: the last pose's turned by the turn
-    /// commanded since, when the engine has told it (the controller's changes of turn show at
-    /// once: a change of 0.26 rad/s, ending a recovery curve, is a centimetre at the other
-    /// armrest in one frame); else the constant-velocity prediction's.
-    fn heading_ahead(&self, predicted: [[f64; 2]; 2], commanded_turn_rad: Option<f64>) -> f64 {
-        match (self.last_found, commanded_turn_rad) {
-            (Some(last), Some(turn_rad)) => wrap_angle(last.pose.theta_rad + turn_rad),
-            _ => {
-                let [left_chair_m, right_chair_m] = self.vision.localiser.site().fiducials_chair_m;
-                pose_from_point_pair(left_chair_m, right_chair_m, predicted[0], predicted[1])
-                    .theta_rad
-            }
-        }
-    }
-
     /// Both fiducials searched about their predictions; the pair taken whole, or with one of
     /// them matched as partly covered ([`track_covered`]) when the pair fails or that one's
     /// whole match is weak (a cover over a little of the print shifts the whole template's peak).
@@ -271,7 +256,6 @@ impl Tracker {
         predicted: [[f64; 2]; 2],
         commanded_turn_rad: Option<f64>,
     ) -> Outcome {
-        let covered_heading_rad = self.heading_ahead(predicted, commanded_turn_rad);
         let Vision {
             views,
             localiser,
@@ -281,8 +265,11 @@ impl Tracker {
         let half_extent_m = (self.config.window_px / 2)
             .saturating_sub(views.fine_template.half_px()) as f64
             * views.fine_grid().metres_per_px;
-        let matches =
-            predicted.map(|xy_m| track_one(views, frame, xy_m, half_extent_m, scratch, scan));
+        let min_contrast_ratio = localiser.config().min_contrast_ratio;
+        let matches = predicted.map(|xy_m| {
+            let window = (xy_m, half_extent_m, min_contrast_ratio);
+            track_one(views, frame, window, scratch, scan)
+        });
         let min_zncc = self.config.min_zncc;
         let whole = whole_pair(localiser, views, matches, min_zncc);
         let is_whole =
@@ -299,6 +286,8 @@ impl Tracker {
                 let seen = (index, matches[index]?);
                 // Only here: most tracked frames never ask.
                 let expected_heading_rad = self.anchor.heading_at(self.frame_number)?;
+                let covered_heading_rad =
+                    heading_ahead(localiser, self.last_found, predicted, commanded_turn_rad);
                 let covered =
                     track_covered(localiser, views, frame, covered_heading_rad, seen, scratch)?;
                 held_to_heading(localiser, with_partner(seen, covered), expected_heading_rad)
@@ -318,6 +307,25 @@ impl Tracker {
             pose: pair_pose(localiser, &pair),
             fiducials: pair.map(|c| localiser.observation(views, &c)),
         })
+    }
+}
+
+/// The chair's heading in the frame being tracked: the last pose's turned by the turn commanded
+/// since, when the engine has told it (the controller's changes of turn show at once: a change
+/// of 0.26 rad/s, ending a recovery curve, is a centimetre at the other armrest in one frame);
+/// else the constant-velocity prediction's.
+fn heading_ahead(
+    localiser: &Localiser,
+    last_found: Option<Localisation>,
+    predicted: [[f64; 2]; 2],
+    commanded_turn_rad: Option<f64>,
+) -> f64 {
+    match (last_found, commanded_turn_rad) {
+        (Some(last), Some(turn_rad)) => wrap_angle(last.pose.theta_rad + turn_rad),
+        _ => {
+            let [left_chair_m, right_chair_m] = localiser.site().fiducials_chair_m;
+            pose_from_point_pair(left_chair_m, right_chair_m, predicted[0], predicted[1]).theta_rad
+        }
     }
 }
 
@@ -383,22 +391,23 @@ fn whole_pair(
     Ok([first, second])
 }
 
+/// The best match in a tracking window, `(predicted centre, half extent, the contrast gate's
+/// ratio)`, with its margin over the window.
 fn track_one(
     views: &MatchViews,
     frame: &GrayImage,
-    predicted_xy_m: [f64; 2],
-    half_extent_m: f64,
+    (predicted_xy_m, half_extent_m, min_contrast_ratio): ([f64; 2], f64, f64),
     scratch: &mut SearchScratch,
     scan: &mut CoarseScan,
 ) -> Option<super::localise::Candidate> {
-    views.coarse_scan(
-        frame,
-        WorldRect::around(predicted_xy_m, half_extent_m),
-        scratch,
-        scan,
-    );
+    let window = WorldRect::around(predicted_xy_m, half_extent_m);
+    views.coarse_scan(frame, window, scratch, scan);
     let peak = views.coarse_peak(scan, 0..scan.map.width, 0..scan.map.height)?;
-    let mut candidate = refine_candidate(views, frame, peak, scan.typical_contrast_dn, scratch)?;
+    let contrast = ContrastGate {
+        typical_contrast_dn: scan.typical_contrast_dn,
+        min_ratio: min_contrast_ratio,
+    };
+    let mut candidate = refine_candidate(views, frame, peak, contrast, scratch)?;
     candidate.margin = views.margin(scan, &peak, half_extent_m);
     Some(candidate)
 }

@@ -69,7 +69,7 @@ pub(super) fn with_partner(
 }
 
 /// The partner of the fiducial `seen` (index, whole match) when it is partly covered: where the
-/// rigid chair puts it from `seen` at heading `heading_rad` ([`super::Tracker::heading_ahead`]), matched
+/// rigid chair puts it from `seen` at heading `heading_rad` ([`super::heading_ahead`]), matched
 /// there by the masked templates ([`MatchViews::match_covered`]).
 /// Accepted only when the visible part scores [`COVERED_MIN_ZNCC`] and within
 /// [`COVERED_MAX_ZNCC_BELOW_PARTNER`] of its partner, is printed, keeps
