@@ -79,6 +79,34 @@ fn defocus_up_to_1_5_px_still_localises() {
     }
 }
 
+/// A real lens's defocus is the image of its round aperture, a disc, not a Gaussian: a disc of
+/// radius R spreads a point as far as a Gaussian of sigma R / 2 but keeps no sharp core. Discs up
+/// to 2.5 px (sigma 1.25) are found as the Gaussians are; a 3 px one on 83 % of the frames
+/// (the coarse scan's sharp template then scores the print 0.66-0.83, barely over the blurred
+/// ground), never at a wrong pose.
+#[test]
+fn a_lens_whose_blur_is_a_disc_up_to_2_5_px_still_localises_and_a_wider_one_is_never_wrong() {
+    let disc = |radius: f64| {
+        move |scene| Scene {
+            defocus_disc_radius_px: radius,
+            ..scene
+        }
+    };
+    let (calib, renderer, _) = nominal();
+    let sharp = Scene::chair_at(calib.site.handoff_pose, 20.0, 1);
+    assert_ne!(
+        renderer.render(&disc(2.0)(sharp.clone())).unwrap(),
+        renderer.render(&sharp).unwrap(),
+        "the renderer ignores the disc"
+    );
+    for radius in [1.0, 1.5, 2.0, 2.5] {
+        assert_found_everywhere(&format!("disc {radius} px"), disc(radius));
+    }
+    // Wrong poses panic inside; the share is for the record.
+    let share = found_share("disc 3 px", disc(3.0));
+    eprintln!("disc of 3 px: found on {:.1} % of frames", 100.0 * share);
+}
+
 #[test]
 fn the_strongest_curve_with_the_softest_lens_still_localises() {
     // The pair that lowers the print's modulation most, the floor's reason to be where it is.

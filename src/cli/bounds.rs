@@ -35,6 +35,8 @@ pub const FRACTION: RangeInclusive<f64> = 0.0..=1.0;
 pub const EXPOSURE_SCALE: RangeInclusive<f64> = 0.01..=100.0;
 /// Defocus blur sigma, pixels.
 pub const DEFOCUS_SIGMA_PX: RangeInclusive<f64> = 0.0..=20.0;
+/// `render --defocus-disc`: the circle of confusion's radius, pixels (a 21 x 21 kernel at most).
+pub const DEFOCUS_DISC_RADIUS_PX: RangeInclusive<f64> = 0.0..=10.0;
 /// A response curve's gamma exponent (0.4 lifts the dark tones strongly, 1 is linear).
 pub const GAMMA_EXPONENT: RangeInclusive<f64> = 0.2..=3.0;
 /// How long an emulator runs, seconds (a week).
@@ -80,6 +82,11 @@ pub fn lux_klux(text: &str) -> Result<f64, String> {
 /// `--defocus`: the blur's sigma, pixels.
 pub fn defocus_sigma_px(text: &str) -> Result<f64, String> {
     number_in(text, DEFOCUS_SIGMA_PX)
+}
+
+/// `--defocus-disc`: the blur disc's radius, pixels.
+pub fn defocus_disc_radius_px(text: &str) -> Result<f64, String> {
+    number_in(text, DEFOCUS_DISC_RADIUS_PX)
 }
 
 /// `--response`: `linear`, `srgb` or `gamma:G`.
@@ -250,5 +257,7 @@ mod tests {
                 .contains("linear, srgb or gamma:G")
         );
         assert!(defocus_sigma_px("-1").is_err());
+        assert!(defocus_disc_radius_px("10.5").is_err());
+        assert_eq!(defocus_disc_radius_px("2.5"), Ok(2.5));
     }
 }

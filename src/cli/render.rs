@@ -38,6 +38,10 @@ pub struct RenderArgs {
     /// Defocus blur, the sigma of a Gaussian spread, pixels (0 to 20).
     #[arg(long, default_value_t = 0.0, value_parser = bounds::defocus_sigma_px)]
     defocus: f64,
+    /// Defocus blur as a round aperture makes it: the radius of the disc each point is spread
+    /// over, pixels (0 to 10; its sigma per axis is half the radius).
+    #[arg(long, default_value_t = 0.0, value_parser = bounds::defocus_disc_radius_px)]
+    defocus_disc: f64,
     /// The camera's response curve: linear, srgb or gamma:G (G 0.2 to 3).
     #[arg(long, default_value = "linear", value_parser = bounds::response_curve)]
     response: ResponseCurve,
@@ -102,6 +106,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
             exposure_s: EXPOSURE_S,
         }),
         defocus_sigma_px: args.defocus,
+        defocus_disc_radius_px: args.defocus_disc,
         response: args.response,
         jpeg_quality: args.jpeg,
         vignetting: args.vignetting,

@@ -260,6 +260,7 @@ impl Renderer {
                 let (width, height) = (rect.u1 - rect.u0, rect.v1 - rect.v0);
                 veil(&mut radiance, scene.haze);
                 sensor::gaussian_blur(&mut radiance, width, height, scene.defocus_sigma_px);
+                sensor::disc_blur(&mut radiance, width, height, scene.defocus_disc_radius_px);
                 let vignetting = scene.vignetting.clamp(0.0, 1.0) as f32;
                 let exposure = (scene.lux_klux * scene.exposure_scale * scene.gain).max(0.0) as f32
                     * sensor::EXPOSURE_DN_PER_KLUX;

@@ -94,6 +94,9 @@ pub struct Scene {
     pub motion: Option<Motion>,
     /// Defocus blur, the standard deviation of a Gaussian point spread, pixels (0: sharp).
     pub defocus_sigma_px: f64,
+    /// Defocus blur as a round aperture makes it, the radius of the uniform disc a point is
+    /// spread over, pixels (0: none; [`super::sensor::disc_blur`]).
+    pub defocus_disc_radius_px: f64,
     /// How the camera encodes the linear signal (gamma, sRGB or linear).
     pub response: ResponseCurve,
     /// JPEG quality of an MJPEG camera (None: raw).
@@ -123,6 +126,7 @@ impl Scene {
             shadow: None,
             motion: None,
             defocus_sigma_px: 0.0,
+            defocus_disc_radius_px: 0.0,
             response: ResponseCurve::Linear,
             jpeg_quality: None,
             vignetting: 0.0,

@@ -96,6 +96,54 @@ fn convolve_line(
     }
 }
 
+/// Sub-samples per pixel side when a disc kernel's weights are integrated over its pixels.
+const DISC_KERNEL_SUBSAMPLES: usize = 8;
+
+/// Defocus as a lens with a round aperture makes it: every point spread uniformly over a disc of
+/// `radius_px` (the circle of confusion), in place; edges clamp. Each kernel weight is the share
+/// of its pixel inside the disc. Its standard deviation per axis is `radius_px / 2`, but unlike
+/// a Gaussian of that sigma it keeps no sharp core. A radius of 0 leaves the values as they are.
+pub fn disc_blur(values: &mut [f32], width: usize, height: usize, radius_px: f64) {
+    if radius_px <= 0.0 {
+        return;
+    }
+    let reach = radius_px.ceil() as isize;
+    let subsample_offsets: Vec<f64> = (0..DISC_KERNEL_SUBSAMPLES)
+        .map(|k| (k as f64 + 0.5) / DISC_KERNEL_SUBSAMPLES as f64 - 0.5)
+        .collect();
+    let share_inside = |dx: isize, dy: isize| {
+        let inside = subsample_offsets
+            .iter()
+            .flat_map(|ox| subsample_offsets.iter().map(move |oy| (ox, oy)))
+            .filter(|(ox, oy)| (dx as f64 + *ox).hypot(dy as f64 + *oy) <= radius_px)
+            .count();
+        inside as f64 / subsample_offsets.len().pow(2) as f64
+    };
+    let weights: Vec<(isize, isize, f64)> = (-reach..=reach)
+        .flat_map(|dy| (-reach..=reach).map(move |dx| (dx, dy)))
+        .map(|(dx, dy)| (dx, dy, share_inside(dx, dy)))
+        .filter(|(_, _, w)| *w > 0.0)
+        .collect();
+    let total: f64 = weights.iter().map(|(_, _, w)| w).sum();
+    let source = values.to_vec();
+    let clamp = |i: isize, len: usize| i.clamp(0, len as isize - 1) as usize;
+    for row in 0..height {
+        for col in 0..width {
+            let sum: f64 = weights
+                .iter()
+                .map(|&(dx, dy, w)| {
+                    let (c, r) = (
+                        clamp(col as isize + dx, width),
+                        clamp(row as isize + dy, height),
+                    );
+                    w * f64::from(source[r * width + c])
+                })
+                .sum();
+            values[row * width + col] = (sum / total) as f32;
+        }
+    }
+}
+
 /// Box blur of radius `radius` (a `2r+1` square), separable, in place; edges clamp.
 pub fn box_blur(values: &mut [f32], width: usize, height: usize, radius: usize) {
     if radius == 0 {
@@ -210,6 +258,24 @@ pub fn jpeg_round_trip(frame: &GrayImage, quality: u8) -> Result<GrayImage, imag
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_disc_blur_spreads_a_spike_evenly_over_its_radius_and_nowhere_beyond() {
+        let side = 15;
+        let mut spike = vec![0.0f32; side * side];
+        spike[7 * side + 7] = 100.0;
+        disc_blur(&mut spike, side, side, 3.0);
+        let at = |dx: usize, dy: usize| spike[(7 + dy) * side + 7 + dx];
+        assert!((spike.iter().sum::<f32>() - 100.0).abs() < 1e-3);
+        // Pixels wholly inside the disc get the same share; those wholly outside, none.
+        assert!((at(0, 0) - at(2, 0)).abs() < 1e-5 && (at(0, 0) - at(1, 1)).abs() < 1e-5);
+        assert!(at(0, 0) > 0.0);
+        assert_eq!(at(4, 0), 0.0);
+        assert_eq!(at(3, 3), 0.0);
+        let mut flat = vec![3.0f32; 49];
+        disc_blur(&mut flat, 7, 7, 2.5);
+        assert!(flat.iter().all(|v| (v - 3.0).abs() < 1e-5));
+    }
 
     #[test]
     fn box_blur_preserves_a_constant_and_the_mean_of_a_spike() {
