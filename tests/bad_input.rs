@@ -156,7 +156,13 @@ fn simulate_trials_beyond_reason_are_refused() {
 fn render_flags_that_are_not_numbers_are_refused() {
     let out = std::env::temp_dir().join("atrs-bad-nan.png");
     let out = out.to_str().unwrap();
-    for flag in ["--lux", "--speed", "--shadow-x", "--vignetting", "--defocus-disc"] {
+    for flag in [
+        "--lux",
+        "--speed",
+        "--shadow-x",
+        "--vignetting",
+        "--defocus-disc",
+    ] {
         refused(&["render", "--out", out, flag, "nan"], &[flag]);
     }
     assert!(!Path::new(out).exists(), "no image was written");

@@ -203,3 +203,45 @@ fn four_dockings_searching_at_0_2_klux_never_act_on_a_wrong_pose() {
         assert!(summary["locate_steps"].as_u64().unwrap() > 100, "{summary}");
     }
 }
+
+/// A calibration is never exact: the frames come from the true camera, the vision works with
+/// the technician's estimate of it (focal length 0.3 % long, principal point a pixel off each
+/// way, the first distortion term 3 % strong: a good calibration's residuals). The chair is
+/// still found on every frame, and the pose moves only as far as that error moves the
+/// geometry (about 1 cm a pixel at the handoff; 19.8 mm at worst here, inside the dock's 4 cm).
+#[test]
+fn a_calibration_a_little_off_still_finds_the_chair_where_its_geometry_puts_it() {
+    let (calib, renderer, _) = nominal();
+    let mut estimate = calib.clone();
+    estimate.camera.fx *= 1.003;
+    estimate.camera.fy *= 1.003;
+    estimate.camera.cx += 1.0;
+    estimate.camera.cy -= 1.0;
+    estimate.camera.dist[0] *= 1.03;
+    let mut vision = atrs::vision::Vision::new(&estimate);
+    let (mut found, mut worst_m, mut worst_rad) = (0, 0.0f64, 0.0f64);
+    for lux in DAYLIGHT_KLUX {
+        for (index, (pose, _)) in random_handoff_poses(&calib.site, POSES, 37)
+            .into_iter()
+            .enumerate()
+        {
+            let frame = renderer
+                .render(&Scene::chair_at(pose, lux, 700 + index as u64))
+                .unwrap();
+            let outcome = vision.locate(&frame, SearchPrior::Handoff).unwrap();
+            if let Some((metres, radians)) = common::pose_error(&outcome, pose) {
+                found += 1;
+                worst_m = worst_m.max(metres);
+                worst_rad = worst_rad.max(radians);
+            }
+        }
+    }
+    eprintln!(
+        "found {found} of {}, worst {:.1} mm / {:.2} deg",
+        POSES * DAYLIGHT_KLUX.len(),
+        1e3 * worst_m,
+        worst_rad.to_degrees()
+    );
+    assert_eq!(found, POSES * DAYLIGHT_KLUX.len());
+    assert!(worst_m < 0.025 && worst_rad < 0.5f64.to_radians());
+}
