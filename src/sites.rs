@@ -99,8 +99,8 @@ fn emulated_engine(calib: &Calibration) -> Result<EngineSetup, SiteError> {
     })
 }
 
-/// The vehicle: its links from the hardware file, the chair's silence timeout from there too,
-/// and the camera pacing the engine.
+/// The vehicle: its links from the hardware file, the chair's silence timeout and response time
+/// from there too, and the camera pacing the engine.
 fn vehicle_engine(calib: &Calibration, path: &Path) -> Result<EngineSetup, SiteError> {
     let hardware = HardwareConfig::load(path)?;
     let outside = vehicle_outside(calib, &hardware).map_err(|source| SiteError::Vehicle {
@@ -111,6 +111,7 @@ fn vehicle_engine(calib: &Calibration, path: &Path) -> Result<EngineSetup, SiteE
         outside,
         config: EngineConfig {
             link_silent_s: hardware.chair.timeout_s,
+            chair_response_time_s: hardware.chair_response_time_s,
             // A manual exposure in hardware.json is the technician's choice: the loop stays off.
             exposure: match hardware.camera.exposure_us {
                 Some(_) => None,

@@ -165,17 +165,34 @@ fn a_chair_read_at_the_dock_a_hair_short_of_the_end_stop_still_docks_locked() {
 /// docked 10.)
 #[test]
 fn a_bag_over_part_of_one_print_mid_docking_is_docked_through_never_driven_on_a_wrong_pose() {
-    let dir = scratch("covered");
+    let docked = covered_dockings("covered", "");
+    assert!(docked >= 11, "{docked} of 12 docked");
+}
+
+/// The same dockings with a chair that ramps to each command (a first-order lag of 0.2 s, as a
+/// real chair's motors and drive have) and an engine that knows it: the turn told to the
+/// tracker is the chair's expected one. With the commanded turn told instead, 12 of 30 such
+/// dockings docked (18 lost the covered print: it was looked for where the chair had not yet
+/// turned); with the expected one, 29 of 30.
+#[test]
+fn a_chair_that_ramps_to_its_commands_is_docked_through_a_bag_as_a_prompt_one_is() {
+    let docked = covered_dockings("covered-ramp", r#", "chair_response_time_s": 0.2"#);
+    assert!(docked >= 11, "{docked} of 12 docked");
+}
+
+/// Runs 12 dockings of seed 11 at 20 kLux with a bag over part of one print (and `extra`
+/// fields of the campaign file); asserts each ended docked or in a safe stop and none moved on
+/// a wrong pose; returns how many docked.
+fn covered_dockings(name: &str, extra: &str) -> usize {
+    let dir = scratch(name);
     let campaign = dir.join("covered.json");
-    std::fs::write(
-        &campaign,
-        r#"{"name": "covered", "seed": 11, "trials_per_condition": 12, "lux_klux": [20],
-            "faults": ["covered_fiducial"]}"#,
-    )
-    .unwrap();
-    let shard = run_one_shard(&campaign, "covered", 0, 1, &dir);
+    let file = format!(
+        r#"{{"name": "{name}", "seed": 11, "trials_per_condition": 12, "lux_klux": [20],
+            "faults": ["covered_fiducial"]{extra}}}"#
+    );
+    std::fs::write(&campaign, file).unwrap();
+    let shard = run_one_shard(&campaign, name, 0, 1, &dir);
     let records = shard["records"].as_array().unwrap();
-    let docked = records.iter().filter(|r| r["verdict"] == "docked").count();
     for record in records {
         assert!(
             ["docked", "safe_stop"].contains(&record["verdict"].as_str().unwrap()),
@@ -183,8 +200,8 @@ fn a_bag_over_part_of_one_print_mid_docking_is_docked_through_never_driven_on_a_
         );
         assert_eq!(record["wrong_pose_moves"], 0, "{record}");
     }
-    assert!(docked >= 11, "{docked} of 12 docked: {records:?}");
     std::fs::remove_dir_all(dir).unwrap();
+    records.iter().filter(|r| r["verdict"] == "docked").count()
 }
 
 /// A camera knocked since it was calibrated: the drift check on the first frame refuses the

@@ -119,6 +119,26 @@ fn rotated_sin_cos((sin_a, cos_a): (f64, f64), turn: f64) -> Option<(f64, f64)> 
     Some((sin_a * cos_d + cos_a * sin_d, cos_a * cos_d - sin_a * sin_d))
 }
 
+/// The chair's speed and turn rate after one period of `period_s` commanded `command`, from
+/// `velocity`: a first-order lag of time constant `response_time_s`,
+/// `v_{k+1} = v_k + (1 - exp(-T / tau)) (v_c - v_k)` (at once when `tau` is 0).
+pub fn chair_response(
+    velocity: Command,
+    command: Command,
+    period_s: f64,
+    response_time_s: f64,
+) -> Command {
+    if response_time_s <= 0.0 {
+        return command;
+    }
+    let share = 1.0 - (-period_s / response_time_s).exp();
+    let toward = |now: f64, target: f64| now + share * (target - now);
+    Command::new(
+        toward(velocity.speed_mps, command.speed_mps),
+        toward(velocity.turn_rate_radps, command.turn_rate_radps),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -176,5 +196,28 @@ mod tests {
             Command::new(0.3, -0.25)
         );
         assert_eq!(Command::new(f64::NAN, 0.1).limited(&limits), Command::STOP);
+    }
+
+    #[test]
+    fn a_chair_with_a_response_time_reaches_63_percent_of_a_step_after_one_time_constant() {
+        let (period_s, response_time_s) = (1.0 / 15.0, 0.2);
+        let command = Command::new(0.3, -0.25);
+        let mut velocity = Command::STOP;
+        for _ in 0..3 {
+            velocity = chair_response(velocity, command, period_s, response_time_s);
+        }
+        // Three periods are exactly one time constant: 1 - 1/e of the step.
+        let reached = 1.0 - (-1.0f64).exp();
+        assert!((velocity.speed_mps - 0.3 * reached).abs() < 1e-12);
+        assert!((velocity.turn_rate_radps + 0.25 * reached).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_chair_without_a_response_time_executes_its_command_at_once() {
+        let command = Command::new(0.2, 0.1);
+        assert_eq!(
+            chair_response(Command::STOP, command, 1.0 / 15.0, 0.0),
+            command
+        );
     }
 }

@@ -8,7 +8,9 @@ pub mod fusion;
 pub mod kinematics;
 
 pub use follower::{PathFollower, SpeedProfile};
-pub use kinematics::{ChairLimits, Command, advance, integrate_arc, sin_cos_of_sum};
+pub use kinematics::{
+    ChairLimits, Command, advance, chair_response, integrate_arc, sin_cos_of_sum,
+};
 pub mod path;
 pub mod planner;
 pub mod recovery;

@@ -15,6 +15,7 @@ use crate::camera::exposure::{CameraSettings, ExposureConfig, ExposureControl};
 use crate::camera::{PlaneGrid, WarpLut};
 use crate::control::{
     ChairLimits, Command, DockingState, PathFollower, SpeedProfile, Supervisor, SupervisorConfig,
+    chair_response,
 };
 use crate::geometry::Pose;
 use crate::vision::search::{MatchViews, ViewConfig};
@@ -79,6 +80,11 @@ pub struct EngineConfig {
     /// The exposure loop aimed at the fiducials (`camera::exposure`); `None`: the camera keeps
     /// its own exposure.
     pub exposure: Option<ExposureConfig>,
+    /// How long the chair takes to follow a change of command, seconds (a first-order lag,
+    /// [`crate::control::chair_response`]; 0: at once). The turn told to the tracker and the
+    /// travel the motion watch expects are the chair's expected motion, not the command's: a
+    /// chair that ramps is otherwise looked for where it has not yet turned.
+    pub chair_response_time_s: f64,
 }
 
 /// The docking controller the engine runs: the hybrid supervisor around PD kp = 2.0,
@@ -104,6 +110,7 @@ impl EngineConfig {
             overview_metres_per_px: 0.01,
             make_views: true,
             exposure: Some(ExposureConfig::default()),
+            chair_response_time_s: 0.0,
         }
     }
 
@@ -137,6 +144,9 @@ pub struct Engine {
     /// The turn commanded to the chair since the last frame the tracker stepped, radians (the
     /// covered fiducial's heading anchor follows it).
     pub(super) turn_since_frame_rad: f64,
+    /// The speed and turn rate the chair is expected to have reached under the commands sent
+    /// ([`EngineConfig::chair_response_time_s`]).
+    pub(super) expected_velocity: Command,
     pub(super) refusal: Option<Refusal>,
     /// Why the engine last stopped the chair by itself (watchdog, failure, hand-over).
     pub(super) safe_stop: Option<StopReason>,
@@ -202,6 +212,7 @@ impl Engine {
             teleop_at_s: f64::NEG_INFINITY,
             sequence: 0,
             turn_since_frame_rad: 0.0,
+            expected_velocity: Command::STOP,
             refusal: None,
             safe_stop: None,
             overruns: Overruns::default(),
@@ -412,9 +423,20 @@ impl Engine {
         self.safe_stop = Some(why);
     }
 
+    /// The chair's expected speed and turn rate over the period after `command` is sent.
+    pub(super) fn expected_after(&self, command: Command) -> Command {
+        chair_response(
+            self.expected_velocity,
+            command,
+            self.config.period_s,
+            self.config.chair_response_time_s,
+        )
+    }
+
     pub(super) fn send(&mut self, command: Command) {
         self.sequence = self.sequence.wrapping_add(1);
-        self.turn_since_frame_rad += command.turn_rate_radps * self.config.period_s;
+        self.expected_velocity = self.expected_after(command);
+        self.turn_since_frame_rad += self.expected_velocity.turn_rate_radps * self.config.period_s;
         if let Err(error) = self.outside.chair.send(ChairCommand {
             command,
             sequence: self.sequence,

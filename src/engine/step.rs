@@ -262,7 +262,8 @@ impl Engine {
         };
         let command = command.limited(&self.config.supervisor.limits);
         if self.drives_itself() {
-            self.motion.sent(self.outside.clock.now_s(), command);
+            let expected = self.expected_after(command);
+            self.motion.sent(self.outside.clock.now_s(), expected);
         }
         command
     }

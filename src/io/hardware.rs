@@ -13,6 +13,8 @@ const CHAIR_FIELDS: [&str; 3] = ["chair.port", "chair.baud", "chair.timeout_s"];
 const LIFT_FIELDS: [&str; 3] = ["lift.port", "lift.baud", "lift.timeout_s"];
 /// Timeouts above this would let the chair run blind too long, seconds.
 const MAX_TIMEOUT_S: f64 = 2.0;
+/// A chair slower than this to follow its command is broken, seconds.
+const MAX_CHAIR_RESPONSE_TIME_S: f64 = 2.0;
 /// The camera's frame rate range, frames per second.
 const MIN_FPS: f64 = 1.0;
 const MAX_FPS: f64 = 240.0;
@@ -53,6 +55,11 @@ pub struct HardwareConfig {
     pub camera: CameraDevice,
     pub chair: SerialDevice,
     pub lift: SerialDevice,
+    /// How long the chair takes to follow a change of command, seconds: the time constant of
+    /// its speed's first-order response, measured on the vehicle (optional; 0: at once). The
+    /// engine expects the chair's motion through it ([`crate::engine::EngineConfig`]).
+    #[serde(default)]
+    pub chair_response_time_s: f64,
 }
 
 impl HardwareConfig {
@@ -105,6 +112,12 @@ impl HardwareConfig {
                 ));
             }
         }
+        if !(0.0..=MAX_CHAIR_RESPONSE_TIME_S).contains(&config.chair_response_time_s) {
+            return Err(check.fail(
+                "chair_response_time_s",
+                format!("must be 0 to {MAX_CHAIR_RESPONSE_TIME_S} s"),
+            ));
+        }
         Ok(config)
     }
 }
@@ -141,6 +154,32 @@ mod tests {
         let error = load_text("baud", &committed().replacen("19200", "12345", 1)).unwrap_err();
         assert!(
             error.to_string().contains("`lift.baud` must be one of"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn the_chair_response_time_is_optional_and_checked() {
+        assert_eq!(
+            HardwareConfig::parse(Path::new("h.json"), committed().as_bytes())
+                .unwrap()
+                .chair_response_time_s,
+            0.0
+        );
+        let with = |value: &str| {
+            committed().replacen(
+                "\"lift\":",
+                &format!("\"chair_response_time_s\": {value}, \"lift\":"),
+                1,
+            )
+        };
+        let config = load_text("response", &with("0.2")).unwrap();
+        assert_eq!(config.chair_response_time_s, 0.2);
+        let error = load_text("slow", &with("5")).unwrap_err();
+        assert!(
+            error
+                .to_string()
+                .contains("`chair_response_time_s` must be 0 to"),
             "{error}"
         );
     }

@@ -11,7 +11,7 @@ use super::lock_state;
 use super::render::Renderer;
 use crate::calib::{Calibration, SiteCalib};
 use crate::camera::exposure::CameraSettings;
-use crate::control::{Command, integrate_arc};
+use crate::control::{Command, chair_response, integrate_arc};
 use crate::engine::Outside;
 use crate::engine::SiteControl;
 use crate::engine::links::{
@@ -48,6 +48,10 @@ pub struct SiteConfig {
     pub rf_latency_frames: usize,
     pub rf_loss_fraction: f64,
     pub actuation_sigma: f64,
+    /// How long the chair takes to follow a change of command, seconds: its speed and turn rate
+    /// approach the command executed as a first-order lag with this time constant
+    /// ([`chair_response`]; 0: at once, as the paper's model assumes). A real chair ramps.
+    pub chair_response_time_s: f64,
     /// Render whole frames (the app shows them) or only the regions the tracker reads.
     pub full_frames: bool,
     /// The camera knocked since it was calibrated, from the start.
@@ -65,6 +69,7 @@ impl SiteConfig {
             rf_latency_frames: 1,
             rf_loss_fraction: 0.01,
             actuation_sigma: ACTUATION_SIGMA,
+            chair_response_time_s: 0.0,
             full_frames: true,
             bump: CameraBump::default(),
             fault: None,
@@ -98,6 +103,8 @@ struct World {
     camera_settings: CameraSettings,
     /// How the chair moved over the last period (the next frame's motion blur).
     moved: Command,
+    /// The speed and turn rate the chair has reached (its command, lagged).
+    velocity: Command,
 }
 
 type Shared = Arc<Mutex<World>>;
@@ -130,19 +137,25 @@ impl World {
 
     fn move_chair(&mut self) {
         if dock::held_by_lock(&mut self.lift, self.executing.speed_mps) {
+            self.velocity = Command::STOP;
             return;
         }
+        self.velocity = chair_response(
+            self.velocity,
+            self.executing,
+            self.period_s,
+            self.config.chair_response_time_s,
+        );
+        let velocity = self.velocity;
         let mut noisy = |value: f64| {
             let n: f64 = StandardNormal.sample(&mut self.rng);
             value * (1.0 + self.config.actuation_sigma * n)
         };
-        let executed = Command::new(
-            noisy(self.executing.speed_mps),
-            noisy(self.executing.turn_rate_radps),
-        );
+        let executed = Command::new(noisy(velocity.speed_mps), noisy(velocity.turn_rate_radps));
         let next = integrate_arc(self.chair, executed, self.period_s);
         self.chair = if next.x_m >= 0.0 {
             let speed_mps = std::mem::replace(&mut self.executing, Command::STOP).speed_mps;
+            self.velocity = Command::STOP;
             dock::contact(
                 next,
                 speed_mps,
@@ -186,6 +199,7 @@ pub fn simulated_site(calib: &Calibration, renderer: Arc<Renderer>, config: Site
         last_frame: None,
         camera_settings: CameraSettings::NOMINAL,
         moved: Command::STOP,
+        velocity: Command::STOP,
     }));
     Outside {
         source: Box::new(SimCamera(world.clone())),

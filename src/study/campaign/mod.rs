@@ -58,6 +58,10 @@ pub struct CampaignFile {
     /// A fault starts at a time drawn uniformly in this range, seconds of site time.
     #[serde(default = "default_onset")]
     pub fault_onset_s: [f64; 2],
+    /// The simulated chair's response time to a change of command, seconds (a first-order
+    /// lag; 0, the default: at once).
+    #[serde(default)]
+    pub chair_response_time_s: f64,
 }
 
 /// A fault, or none: written as the fault's name, or `"none"`.
@@ -137,6 +141,9 @@ const MAX_BUMP_DEG: f64 = 10.0;
 const MAX_KP: f64 = 20.0;
 /// The latest fault onset, seconds (dockings time out at two minutes).
 const MAX_ONSET_S: f64 = 120.0;
+/// The slowest chair response a campaign may ask for, seconds (a chair that takes longer to
+/// follow its command is broken).
+const MAX_RESPONSE_TIME_S: f64 = 2.0;
 
 /// Why a campaign file cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -255,6 +262,12 @@ impl CampaignFile {
                 format!("must be [first, last] with 0 <= first <= last <= {MAX_ONSET_S}"),
             ));
         }
+        if !(0.0..=MAX_RESPONSE_TIME_S).contains(&self.chair_response_time_s) {
+            return Err((
+                "chair_response_time_s",
+                format!("must be within 0 to {MAX_RESPONSE_TIME_S} s"),
+            ));
+        }
         let trials = self
             .trials_per_condition
             .saturating_mul(self.conditions().len());
@@ -351,6 +364,10 @@ mod tests {
             (
                 r#"{"name": "x", "camera_bumps_deg": [[45, 0]]}"#,
                 "`camera_bumps_deg`",
+            ),
+            (
+                r#"{"name": "x", "chair_response_time_s": -0.1}"#,
+                "`chair_response_time_s`",
             ),
         ];
         for (text, expected) in cases {

@@ -98,6 +98,8 @@ fn engine_in(kit: &SimulationKit, file: &CampaignFile, condition: &Condition) ->
     follower.kd = 2.0 * condition.kp.sqrt();
     engine.supervisor.recovery.plan_curves =
         file.recovery == crate::study::montecarlo::RecoveryKind::Curve;
+    // A commissioned vehicle's engine knows its chair's response (as hardware.json states it).
+    engine.chair_response_time_s = file.chair_response_time_s;
     engine
 }
 
@@ -122,6 +124,7 @@ fn run_trial(
         lux_klux: cell.lux_klux,
         bump: cell.bump(),
         actuation_sigma: cell.noise.model().actuation_sigma,
+        chair_response_time_s: file.chair_response_time_s,
         fault,
     };
     let engine = engine_in(kit, file, cell);

@@ -94,6 +94,9 @@ pub struct DockingConditions {
     pub bump: CameraBump,
     /// Multiplicative noise on the chair's executed speed and turn rate.
     pub actuation_sigma: f64,
+    /// The chair's response time to a change of command, seconds
+    /// ([`crate::sim::site::SiteConfig::chair_response_time_s`]).
+    pub chair_response_time_s: f64,
     pub fault: Option<Fault>,
 }
 
@@ -104,6 +107,7 @@ impl DockingConditions {
             lux_klux,
             bump: CameraBump::default(),
             actuation_sigma: crate::sim::site::ACTUATION_SIGMA,
+            chair_response_time_s: 0.0,
             fault: None,
         }
     }
@@ -225,6 +229,7 @@ pub fn run_docking(
                 chair: start,
                 full_frames: false,
                 actuation_sigma: conditions.actuation_sigma,
+                chair_response_time_s: conditions.chair_response_time_s,
                 bump: conditions.bump,
                 fault: conditions.fault,
                 ..SiteConfig::at_handoff(&kit.calib)
