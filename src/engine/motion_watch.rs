@@ -66,8 +66,17 @@ impl MotionWatch {
         self.last_sent = None;
     }
 
-    /// Records the command sent at `now_s`.
+    /// Records the command sent at `now_s` (the motion expected of it). When it reverses the
+    /// chair's direction the window starts again: the seen travel is the net displacement, which
+    /// a chair that backs up within the window brings back towards nothing (a recovery with a
+    /// lagging chair: 0.06 m seen against 0.29 m of travel over a second, forwards then back).
     pub fn sent(&mut self, now_s: f64, command: Command) {
+        let reverses = self
+            .last_sent
+            .is_some_and(|(_, last)| last.speed_mps * command.speed_mps < 0.0);
+        if reverses {
+            self.reset();
+        }
         self.accumulate(now_s);
         self.last_sent = Some((now_s, command));
     }
@@ -162,6 +171,38 @@ mod tests {
             assert_eq!(watch.seen(now_s, Some(pose)), None, "period {k}");
             watch.sent(now_s, Command::new(0.0, 0.4));
         }
+    }
+
+    #[test]
+    fn a_chair_seen_backing_up_as_commanded_after_going_forwards_is_left_alone() {
+        let mut watch = MotionWatch::default();
+        let mut x_m = -0.6;
+        for k in 0..30 {
+            let now_s = k as f64 * PERIOD_S;
+            assert_eq!(
+                watch.seen(now_s, Some(Pose::new(x_m, 0.0, 0.0))),
+                None,
+                "period {k}"
+            );
+            // Forwards for 0.5 s, then back at the same speed: the net displacement over a
+            // second is nothing.
+            let speed_mps = if k < 8 { 0.25 } else { -0.25 };
+            watch.sent(now_s, Command::new(speed_mps, 0.0));
+            x_m += speed_mps * PERIOD_S;
+        }
+    }
+
+    #[test]
+    fn a_pose_that_stays_put_through_a_reversal_is_still_caught() {
+        let mut watch = MotionWatch::default();
+        let still = Some(Pose::new(-0.6, 0.0, 0.0));
+        let caught = (0..40).find_map(|k| {
+            let now_s = k as f64 * PERIOD_S;
+            let finding = watch.seen(now_s, still);
+            watch.sent(now_s, Command::new(if k < 8 { 0.25 } else { -0.25 }, 0.0));
+            finding
+        });
+        assert!(caught.is_some());
     }
 
     #[test]
