@@ -119,6 +119,11 @@ fn rotated_sin_cos((sin_a, cos_a): (f64, f64), turn: f64) -> Option<(f64, f64)> 
     Some((sin_a * cos_d + cos_a * sin_d, cos_a * cos_d - sin_a * sin_d))
 }
 
+/// The slowest response to a change of command a chair may be said to have, seconds (a chair
+/// that takes longer to follow its command is broken): the bound of hardware.json's and a
+/// campaign's `chair_response_time_s`.
+pub const MAX_CHAIR_RESPONSE_TIME_S: f64 = 2.0;
+
 /// The chair's speed and turn rate after one period of `period_s` commanded `command`, from
 /// `velocity`: a first-order lag of time constant `response_time_s`,
 /// `v_{k+1} = v_k + (1 - exp(-T / tau)) (v_c - v_k)` (at once when `tau` is 0).

@@ -3,6 +3,7 @@
 //! name the file and the field (the same checker as the calibration files).
 
 use crate::calib::{CalibError, Checker, parse_json, read_json};
+use crate::control::kinematics::MAX_CHAIR_RESPONSE_TIME_S;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -13,8 +14,6 @@ const CHAIR_FIELDS: [&str; 3] = ["chair.port", "chair.baud", "chair.timeout_s"];
 const LIFT_FIELDS: [&str; 3] = ["lift.port", "lift.baud", "lift.timeout_s"];
 /// Timeouts above this would let the chair run blind too long, seconds.
 const MAX_TIMEOUT_S: f64 = 2.0;
-/// A chair slower than this to follow its command is broken, seconds.
-const MAX_CHAIR_RESPONSE_TIME_S: f64 = 2.0;
 /// The camera's frame rate range, frames per second.
 const MIN_FPS: f64 = 1.0;
 const MAX_FPS: f64 = 240.0;

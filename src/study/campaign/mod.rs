@@ -20,6 +20,7 @@ pub use report::{
 };
 pub use run::{CampaignRecord, TrialVerdict, run_campaign_shard, stop_allowance_s};
 
+use crate::control::kinematics::MAX_CHAIR_RESPONSE_TIME_S;
 use crate::sim::bump::CameraBump;
 use crate::sim::faults::FaultKind;
 use crate::study::montecarlo::{NoisePreset, RecoveryKind};
@@ -141,9 +142,6 @@ const MAX_BUMP_DEG: f64 = 10.0;
 const MAX_KP: f64 = 20.0;
 /// The latest fault onset, seconds (dockings time out at two minutes).
 const MAX_ONSET_S: f64 = 120.0;
-/// The slowest chair response a campaign may ask for, seconds (a chair that takes longer to
-/// follow its command is broken).
-const MAX_RESPONSE_TIME_S: f64 = 2.0;
 
 /// Why a campaign file cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -262,10 +260,10 @@ impl CampaignFile {
                 format!("must be [first, last] with 0 <= first <= last <= {MAX_ONSET_S}"),
             ));
         }
-        if !(0.0..=MAX_RESPONSE_TIME_S).contains(&self.chair_response_time_s) {
+        if !(0.0..=MAX_CHAIR_RESPONSE_TIME_S).contains(&self.chair_response_time_s) {
             return Err((
                 "chair_response_time_s",
-                format!("must be within 0 to {MAX_RESPONSE_TIME_S} s"),
+                format!("must be within 0 to {MAX_CHAIR_RESPONSE_TIME_S} s"),
             ));
         }
         let trials = self
