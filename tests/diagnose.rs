@@ -118,8 +118,10 @@ fn a_veiled_frame_has_low_contrast() {
 #[test]
 fn a_badly_defocused_frame_is_blurred() {
     assert_mostly(
+        // Past what the vision can still read: through a Gaussian of 4 px it finds about one
+        // frame in five (and says so: `Ok`), through 5 px none.
         &causes(|scene| Scene {
-            defocus_sigma_px: 4.0,
+            defocus_sigma_px: 5.0,
             ..scene
         }),
         Cause::Blurred,

@@ -33,7 +33,9 @@ fn painted_decoy_site() -> Calibration {
 fn driving_on_painted_decoys_with_the_chair_out_of_view_stops_within_a_second() {
     let calib = painted_decoy_site();
     let outside = site_outside(&calib, |site| site.chair = OUT_OF_VIEW);
-    let mut engine = Engine::new(&calib, EngineConfig::headless(&calib), outside);
+    // Marks the site file does not list: the localiser passes over those it lists.
+    let unaware = common::unaware_of_marks(&calib);
+    let mut engine = Engine::new(&unaware, EngineConfig::headless(&unaware), outside);
     dock_for(&mut engine, 0);
     let (mut first_motion_s, mut stopped) = (None, None);
     for _ in 0..150 {

@@ -85,7 +85,7 @@ fn defocus_up_to_1_5_px_still_localises() {
 /// (the coarse scan's sharp template then scores the print 0.66-0.83, barely over the blurred
 /// ground), never at a wrong pose.
 #[test]
-fn a_lens_whose_blur_is_a_disc_up_to_2_5_px_still_localises_and_a_wider_one_is_never_wrong() {
+fn a_lens_whose_blur_is_a_disc_up_to_3_px_still_localises_and_a_wider_one_is_never_wrong() {
     let disc = |radius: f64| {
         move |scene| Scene {
             defocus_disc_radius_px: radius,
@@ -99,12 +99,13 @@ fn a_lens_whose_blur_is_a_disc_up_to_2_5_px_still_localises_and_a_wider_one_is_n
         renderer.render(&sharp).unwrap(),
         "the renderer ignores the disc"
     );
-    for radius in [1.0, 1.5, 2.0, 2.5] {
+    // A 3 px disc spreads a point by 1.5 px (its sigma per axis), the softest lens.
+    for radius in [1.0, 1.5, 2.0, 2.5, 3.0] {
         assert_found_everywhere(&format!("disc {radius} px"), disc(radius));
     }
     // Wrong poses panic inside; the share is for the record.
-    let share = found_share("disc 3 px", disc(3.0));
-    eprintln!("disc of 3 px: found on {:.1} % of frames", 100.0 * share);
+    let share = found_share("disc 4 px", disc(4.0));
+    eprintln!("disc of 4 px: found on {:.1} % of frames", 100.0 * share);
 }
 
 #[test]

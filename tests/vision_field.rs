@@ -150,7 +150,8 @@ fn painted_marks_one_behind_the_other_are_never_a_chair() {
     let calib =
         common::with_painted_marks([[-1.4, 1.0], [-1.4, -1.0], [-2.4, 1.0], [-2.4, -1.0]], 0.07);
     let renderer = atrs::sim::render::Renderer::new(&calib);
-    let mut vision = atrs::vision::Vision::new(&calib);
+    // Marks the site file does not list: the localiser passes over those it lists.
+    let mut vision = atrs::vision::Vision::new(&common::unaware_of_marks(&calib));
     let mut turned = 0;
     for lux in [5.0, 20.0, 95.0] {
         for (seed, defocus_sigma_px) in [(1, 0.0), (2, 1.2), (3, 0.0)] {
@@ -174,4 +175,26 @@ fn painted_marks_one_behind_the_other_are_never_a_chair() {
         turned >= 6,
         "only {turned} of 9 frames refused a turned pair"
     );
+}
+
+/// Painted squares where the camera sees a handoff chair's fiducials (the motion watch's
+/// decoys, tests/engine_motion_watch.rs): a vision not told of them takes them for a chair,
+/// one that has them in its site file passes over them and finds nothing.
+#[test]
+fn painted_marks_the_site_file_lists_are_never_candidates() {
+    let calib = common::with_painted_marks(
+        [[-2.6, 0.508], [-2.6, -0.508], [-3.3, 0.508], [-3.3, -0.508]],
+        0.07,
+    );
+    let frame = atrs::sim::render::Renderer::new(&calib)
+        .render(&Scene::empty(20.0, 4))
+        .unwrap();
+    let mut unaware = atrs::vision::Vision::new(&common::unaware_of_marks(&calib));
+    let decoy = unaware.locate(&frame, SearchPrior::Handoff).unwrap();
+    assert!(decoy.is_ok(), "the decoys were not seen: {decoy:?}");
+    let mut aware = atrs::vision::Vision::new(&calib);
+    match aware.locate(&frame, SearchPrior::Handoff).unwrap() {
+        Err(atrs::vision::NotFound::NoCandidate { .. }) => {}
+        other => panic!("the listed marks were candidates: {other:?}"),
+    }
 }

@@ -14,6 +14,9 @@ use crate::camera::{CameraModel, PlaneGrid, WarpLut, WindowPx};
 use image::GrayImage;
 
 mod defocus;
+mod margin;
+
+pub use margin::Competitors;
 
 pub use defocus::DEFOCUS_BANK_SIGMA_PX;
 
@@ -298,30 +301,6 @@ impl MatchViews {
             map_col,
             map_row,
         })
-    }
-
-    /// The margin of a peak: the best ZNCC within one template radius of it (a peak found at a
-    /// subregion's edge may lie just across it) minus the best ZNCC of the scan within
-    /// `half_extent_m` (a square) but beyond twice that radius. Near 0, a look-alike competes.
-    pub fn margin(&self, scan: &CoarseScan, peak: &CoarsePeak, half_extent_m: f64) -> f64 {
-        let half = (half_extent_m / self.coarse_grid().metres_per_px).ceil() as usize;
-        let exclusion = self.coarse_template.half_px() as isize;
-        let (col, row) = (peak.map_col as isize, peak.map_row as isize);
-        let (mut own, mut runner_up) = (-1.0f32, -1.0f32);
-        for r in peak.map_row.saturating_sub(half)..(peak.map_row + half + 1).min(scan.map.height) {
-            for c in
-                peak.map_col.saturating_sub(half)..(peak.map_col + half + 1).min(scan.map.width)
-            {
-                let (dc, dr) = (c as isize - col, r as isize - row);
-                let score = scan.map.at(c, r);
-                if dc * dc + dr * dr > 4 * exclusion * exclusion {
-                    runner_up = runner_up.max(score);
-                } else if dc * dc + dr * dr <= exclusion * exclusion {
-                    own = own.max(score);
-                }
-            }
-        }
-        f64::from(own - runner_up)
     }
 
     /// Re-matches around `guess_xy_m` in the fine view, with a sub-pixel peak.

@@ -9,7 +9,7 @@ use super::localise::{
     Candidate, Localisation, Localiser, NotFound, Outcome, SearchPrior, distance_m,
     refine_candidate,
 };
-use super::search::{CoarseScan, ContrastGate, MatchViews, SearchScratch, WorldRect};
+use super::search::{CoarseScan, Competitors, ContrastGate, MatchViews, SearchScratch, WorldRect};
 use super::{Vision, VisionError};
 use crate::geometry::{Pose, pose_from_point_pair, wrap_angle};
 use anchor::HeadingAnchor;
@@ -408,7 +408,7 @@ fn track_one(
         min_ratio: min_contrast_ratio,
     };
     let mut candidate = refine_candidate(views, frame, peak, contrast, scratch)?;
-    candidate.margin = views.margin(scan, &peak, half_extent_m);
+    candidate.margin = views.margin(scan, &peak, half_extent_m, Competitors::All);
     Some(candidate)
 }
 

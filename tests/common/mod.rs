@@ -71,6 +71,17 @@ pub fn with_painted_marks(centres_m: [[f64; 2]; 4], side_m: f64) -> Calibration 
     calib
 }
 
+/// `calib` as seen by a vision not told of its painted marks (marks painted after the site was
+/// surveyed): the same landmarks, none of them painted, so the localiser does not know to pass
+/// them over.
+pub fn unaware_of_marks(calib: &Calibration) -> Calibration {
+    let mut unaware = calib.clone();
+    for landmark in &mut unaware.site.landmarks {
+        landmark.painted_side_m = None;
+    }
+    unaware
+}
+
 pub fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
     values[values.len() / 2]
