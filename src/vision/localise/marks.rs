@@ -3,32 +3,31 @@
 
 use crate::calib::SiteCalib;
 use crate::camera::CameraModel;
+use nalgebra::Vector3;
 
 /// Where the site's painted marks (`landmarks` with a `painted_side_m`, on the ground) appear
 /// on the fiducial plane, seen from `camera`, with the radius of each one's corners there. A
 /// mark is no fiducial, but through a blurred or dim view its square can score, be modulated
 /// and stand out like one (measured: a 10 cm mark at 0.73-0.78, 6.6-7.2 times the scene's
 /// contrast), and its candidate would then read as a fiducial seen whose partner is covered.
-/// The ray from the camera's centre `C` through a ground point `P` meets the plane `z = zf` at
-/// `C + (Cz - zf) / (Cz - Pz) (P - C)`.
+/// The mark's centre and a corner are projected into the image and back onto the plane
+/// (`CameraModel::project`, `CameraModel::pixel_to_plane`): the camera sees them there.
 pub(super) fn painted_marks_on_plane(
     site: &SiteCalib,
     camera: &CameraModel,
 ) -> Vec<([f64; 2], f64)> {
-    let centre = camera.centre_in_world();
+    let on_plane = |point_m: [f64; 3]| {
+        let pixel = camera.project(Vector3::from(point_m))?;
+        camera.pixel_to_plane(pixel, site.fiducial_height_m)
+    };
     site.landmarks
         .iter()
         .filter_map(|mark| {
-            let side_m = mark.painted_side_m?;
+            let half_side_m = 0.5 * mark.painted_side_m?;
             let [x, y, z] = mark.world_m;
-            let scale = (centre.z - site.fiducial_height_m) / (centre.z - z);
-            (centre.z > site.fiducial_height_m && centre.z > z).then(|| {
-                let on_plane = [
-                    centre.x + scale * (x - centre.x),
-                    centre.y + scale * (y - centre.y),
-                ];
-                (on_plane, scale * side_m * std::f64::consts::FRAC_1_SQRT_2)
-            })
+            let centre = on_plane(mark.world_m)?;
+            let corner = on_plane([x + half_side_m, y + half_side_m, z])?;
+            Some((centre, (corner[0] - centre[0]).hypot(corner[1] - centre[1])))
         })
         .collect()
 }
