@@ -134,29 +134,75 @@ impl WarpLut {
     /// Bilinear interpolation in fixed point:
     /// `v = ((p00 (1-a) + p01 a)(1-b) + (p10 (1-a) + p11 a) b)` with a, b in 1/256 steps.
     pub fn warp_window(&self, image: &GrayImage, window: WindowPx, out: &mut Vec<f32>) {
+        self.warp_window_around(image, window, None, out);
+    }
+
+    /// [`Self::warp_window`], copying the pixels of `known` (a window of this grid already
+    /// warped from the same image, with its values) where it lies inside `window` instead of
+    /// warping them again: each virtual pixel depends only on its own table entry, so the
+    /// result is the same to the bit.
+    pub fn warp_window_around(
+        &self,
+        image: &GrayImage,
+        window: WindowPx,
+        known: Option<(WindowPx, &[f32])>,
+        out: &mut Vec<f32>,
+    ) {
         debug_assert_eq!(image.width(), self.source_width_px);
         debug_assert_eq!(image.height(), self.source_height_px);
         out.clear();
         out.resize(window.width * window.height, 0.0);
-        let pixels = image.as_raw();
-        let stride = self.source_width_px as usize;
-        let scale = 1.0 / (WEIGHT_ONE * WEIGHT_ONE) as f32;
+        let known = known.filter(|(inner, values)| {
+            values.len() == inner.width * inner.height && window.holds(inner)
+        });
+        let first_col = (-window.col0).max(0) as usize;
+        let last_col =
+            (self.grid.width_px as isize - window.col0).clamp(0, window.width as isize) as usize;
         for out_row in 0..window.height {
             let grid_row = window.row0 + out_row as isize;
             if grid_row < 0 || grid_row as usize >= self.grid.height_px {
                 continue;
             }
-            let lut_row =
-                &self.entries[grid_row as usize * self.grid.width_px..][..self.grid.width_px];
+            let grid_row = grid_row as usize;
             let dest = &mut out[out_row * window.width..][..window.width];
-            let first_col = (-window.col0).max(0) as usize;
-            let last_col = (self.grid.width_px as isize - window.col0)
-                .clamp(0, window.width as isize) as usize;
-            for (out_col, value) in dest.iter_mut().enumerate().take(last_col).skip(first_col) {
-                let entry = lut_row[(window.col0 + out_col as isize) as usize];
-                if entry.source_index != OUTSIDE_IMAGE {
-                    *value = bilinear(pixels, stride, entry) as f32 * scale;
+            let known_row = known.and_then(|(inner, values)| {
+                let row = usize::try_from(grid_row as isize - inner.row0).ok()?;
+                let start = usize::try_from(inner.col0 - window.col0).ok()?;
+                (row < inner.height).then(|| (start, &values[row * inner.width..][..inner.width]))
+            });
+            // The columns [lo, hi) of this row that lie on the grid, warped.
+            let warp = |dest: &mut [f32], lo: usize, hi: usize| {
+                let (lo, hi) = (lo.max(first_col), hi.min(last_col));
+                if lo < hi {
+                    self.warp_run(
+                        image,
+                        (grid_row, window.col0 + lo as isize),
+                        &mut dest[lo..hi],
+                    );
                 }
+            };
+            match known_row {
+                Some((start, values)) => {
+                    dest[start..start + values.len()].copy_from_slice(values);
+                    warp(dest, 0, start);
+                    warp(dest, start + values.len(), window.width);
+                }
+                None => warp(dest, 0, window.width),
+            }
+        }
+    }
+
+    /// Warps the run `dest` of grid row `row` starting at grid column `col` (every pixel of the
+    /// run on the grid).
+    fn warp_run(&self, image: &GrayImage, (row, col): (usize, isize), dest: &mut [f32]) {
+        let pixels = image.as_raw();
+        let stride = self.source_width_px as usize;
+        let scale = 1.0 / (WEIGHT_ONE * WEIGHT_ONE) as f32;
+        let lut_row = &self.entries[row * self.grid.width_px..][..self.grid.width_px];
+        let entries = &lut_row[col as usize..][..dest.len()];
+        for (value, entry) in dest.iter_mut().zip(entries) {
+            if entry.source_index != OUTSIDE_IMAGE {
+                *value = bilinear(pixels, stride, *entry) as f32 * scale;
             }
         }
     }
@@ -196,6 +242,18 @@ pub struct WindowPx {
     pub row0: isize,
     pub width: usize,
     pub height: usize,
+}
+
+impl WindowPx {
+    /// Whether `inner` lies wholly inside this window.
+    pub fn holds(&self, inner: &WindowPx) -> bool {
+        let ends = |w: &WindowPx| (w.col0 + w.width as isize, w.row0 + w.height as isize);
+        let ((col1, row1), (inner_col1, inner_row1)) = (ends(self), ends(inner));
+        inner.col0 >= self.col0
+            && inner.row0 >= self.row0
+            && inner_col1 <= col1
+            && inner_row1 <= row1
+    }
 }
 
 fn lut_entry(source: Option<[f64; 2]>, width_px: u32, height_px: u32) -> LutEntry {
@@ -299,6 +357,43 @@ mod tests {
                 assert_eq!(part[r * 50 + c], full[(r + 40) * grid.width_px + c + 30]);
             }
         }
+    }
+
+    #[test]
+    fn a_window_grown_about_a_warped_one_equals_the_same_window_warped_afresh() {
+        let camera = camera();
+        let image =
+            plane_textured_image(&camera, |w| 100.0 + 60.0 * (w[0] * 9.0).sin() + 40.0 * w[1]);
+        let grid = PlaneGrid::covering([-2.0, -0.5], [-1.0, 0.5], 0.005, 0.75);
+        let lut = WarpLut::build(&camera, grid);
+        let (inner, outer) = (
+            WindowPx {
+                col0: 30,
+                row0: 40,
+                width: 50,
+                height: 20,
+            },
+            // Past the grid's top-left corner too.
+            WindowPx {
+                col0: -5,
+                row0: -3,
+                width: 120,
+                height: 90,
+            },
+        );
+        let (mut inner_values, mut fresh, mut grown) = (Vec::new(), Vec::new(), Vec::new());
+        lut.warp_window(&image, inner, &mut inner_values);
+        lut.warp_window(&image, outer, &mut fresh);
+        lut.warp_window_around(&image, outer, Some((inner, &inner_values)), &mut grown);
+        assert_eq!(grown, fresh);
+        // And the inner window's values are what it copies: altered, they show through.
+        inner_values.iter_mut().for_each(|v| *v = -1.0);
+        lut.warp_window_around(&image, outer, Some((inner, &inner_values)), &mut grown);
+        let inside = (40 + 3) * 120 + 30 + 5;
+        assert_eq!(
+            (grown[inside], grown[inside - 1]),
+            (-1.0, fresh[inside - 1])
+        );
     }
 
     #[test]

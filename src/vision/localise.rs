@@ -117,7 +117,12 @@ impl Localiser {
             expansions: 0,
         });
         for expansions in 0..=self.config.max_expansions {
-            let candidates = self.candidates(views, frame, rect, scratch, scan);
+            if expansions == 0 {
+                views.coarse_scan(frame, rect, scratch, scan);
+            } else {
+                views.coarse_scan_grown(frame, rect, scratch, scan);
+            }
+            let candidates = self.candidates(views, frame, scratch, scan);
             outcome = self.best_pair(views, scan, &candidates, reference, expansions);
             if outcome.is_ok() {
                 break;
@@ -159,16 +164,15 @@ impl Localiser {
         }
     }
 
-    /// The best coarse peak of every subregion, refined in the fine view and de-duplicated.
+    /// The best coarse peak of every subregion of the window `scan` scanned, refined in the fine
+    /// view and de-duplicated.
     fn candidates(
         &self,
         views: &MatchViews,
         frame: &image::GrayImage,
-        rect: WorldRect,
         scratch: &mut SearchScratch,
-        scan: &mut CoarseScan,
+        scan: &CoarseScan,
     ) -> Vec<Candidate> {
-        views.coarse_scan(frame, rect, scratch, scan);
         let marks = marks::painted_marks_on_plane(&self.site, &views.camera);
         let tile_px = ((self.tile_m / views.coarse_grid().metres_per_px) as usize).max(1);
         let mut candidates: Vec<Candidate> = Vec::new();

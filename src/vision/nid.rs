@@ -134,6 +134,30 @@ pub fn score_map(
     scratch: &mut ScoreScratch,
     map: &mut ScoreMap,
 ) {
+    score_map_around(template, image, (width, height), None, scratch, map);
+}
+
+/// Positions of a map already scored: `known` holds the scores of the blocks whose top-left
+/// corner is at `(col, row) + at` in the map being filled, of the very same pixels.
+#[derive(Debug, Clone, Copy)]
+pub struct KnownScores<'a> {
+    pub known: &'a ScoreMap,
+    pub at: [usize; 2],
+}
+
+/// [`score_map`], copying the scores of `known` (when it lies inside the map) instead of
+/// computing them again: a search window grown about the one already scanned computes only
+/// its new border. Each block's correlation is summed in the same order wherever the image
+/// starts; its mean and sigma come from integral images summed from another corner, which
+/// may differ in the last bits.
+pub fn score_map_around(
+    template: &Template,
+    image: &[f32],
+    (width, height): (usize, usize),
+    known: Option<KnownScores>,
+    scratch: &mut ScoreScratch,
+    map: &mut ScoreMap,
+) {
     let side = template.side_px();
     map.width = (width + 1).saturating_sub(side);
     map.height = (height + 1).saturating_sub(side);
@@ -145,6 +169,8 @@ pub fn score_map(
         map.height = 0;
         return;
     }
+    let known = known
+        .filter(|k| k.at[0] + k.known.width <= map.width && k.at[1] + k.known.height <= map.height);
     integral_images(image, width, height, scratch);
     let positions = map.width * map.height;
     map.zncc.resize(positions, 0.0);
@@ -163,19 +189,44 @@ pub fn score_map(
         area,
         normaliser: area * template.sigma(),
     };
+    let map_width = map.width;
     let rows = map
         .zncc
-        .chunks_exact_mut(map.width)
-        .zip(map.block_sigma.chunks_exact_mut(map.width))
-        .zip(map.block_mean.chunks_exact_mut(map.width));
+        .chunks_exact_mut(map_width)
+        .zip(map.block_sigma.chunks_exact_mut(map_width))
+        .zip(map.block_mean.chunks_exact_mut(map_width));
     for (row, ((zncc, sigma), mean)) in rows.enumerate() {
-        let outputs = RowOutputs {
-            correlation: &mut scratch.correlation,
-            zncc,
-            sigma,
-            mean,
+        let known_row = known.and_then(|k| {
+            let known_row = row.checked_sub(k.at[1]).filter(|r| *r < k.known.height)?;
+            Some((k, known_row))
+        });
+        let Some((k, known_row)) = known_row else {
+            let outputs = RowOutputs {
+                correlation: &mut scratch.correlation,
+                zncc,
+                sigma,
+                mean,
+            };
+            score_row(&inputs, (row, 0), outputs);
+            continue;
         };
-        score_row(&inputs, row, outputs);
+        let (from, to) = (k.at[0], k.at[0] + k.known.width);
+        let copied = known_row * k.known.width..(known_row + 1) * k.known.width;
+        zncc[from..to].copy_from_slice(&k.known.zncc[copied.clone()]);
+        sigma[from..to].copy_from_slice(&k.known.block_sigma[copied.clone()]);
+        mean[from..to].copy_from_slice(&k.known.block_mean[copied]);
+        for cols in [0..from, to..map_width] {
+            if cols.is_empty() {
+                continue;
+            }
+            let outputs = RowOutputs {
+                correlation: &mut scratch.correlation[..cols.len()],
+                zncc: &mut zncc[cols.clone()],
+                sigma: &mut sigma[cols.clone()],
+                mean: &mut mean[cols.clone()],
+            };
+            score_row(&inputs, (row, cols.start), outputs);
+        }
     }
 }
 
@@ -193,7 +244,7 @@ struct RowInputs<'a> {
     normaliser: f64,
 }
 
-/// One row of block positions' results, each slice the map's width.
+/// One run of a row of block positions' results, each slice the run's length.
 struct RowOutputs<'a> {
     correlation: &'a mut [f32],
     zncc: &'a mut [f32],
@@ -201,8 +252,9 @@ struct RowOutputs<'a> {
     mean: &'a mut [f32],
 }
 
-/// Scores one row of block positions, with AVX2 when the CPU has it.
-fn score_row(inputs: &RowInputs, row: usize, mut outputs: RowOutputs) {
+/// Scores a run of one row of block positions, starting at `(row, col)`, with AVX2 when the CPU
+/// has it.
+fn score_row(inputs: &RowInputs, at: (usize, usize), mut outputs: RowOutputs) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
@@ -211,25 +263,25 @@ fn score_row(inputs: &RowInputs, row: usize, mut outputs: RowOutputs) {
             // SAFETY: the CPU supports the features the function is compiled for (checked above).
             #[allow(unsafe_code)]
             unsafe {
-                score_row_avx2(inputs, row, &mut outputs)
+                score_row_avx2(inputs, at, &mut outputs)
             };
             return;
         }
     }
-    score_row_portable(inputs, row, &mut outputs);
+    score_row_portable(inputs, at, &mut outputs);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn score_row_avx2(inputs: &RowInputs, row: usize, outputs: &mut RowOutputs) {
-    score_row_portable(inputs, row, outputs);
+fn score_row_avx2(inputs: &RowInputs, at: (usize, usize), outputs: &mut RowOutputs) {
+    score_row_portable(inputs, at, outputs);
 }
 
 #[inline(always)]
-fn score_row_portable(inputs: &RowInputs, row: usize, outputs: &mut RowOutputs) {
+fn score_row_portable(inputs: &RowInputs, at: (usize, usize), outputs: &mut RowOutputs) {
     outputs.correlation.fill(0.0);
-    correlate_row(inputs, row, outputs.correlation);
-    normalise_row(inputs, row, outputs);
+    correlate_row(inputs, at, outputs.correlation);
+    normalise_row(inputs, at, outputs);
 }
 
 /// Integral images of B and B^2 with a zero first row and column.
@@ -252,15 +304,15 @@ fn integral_images(image: &[f32], width: usize, height: usize, scratch: &mut Sco
     }
 }
 
-/// `out[col] = sum_{i,j} T'(i, j) B(row + i, col + j)` for one row of block positions. For each
-/// template row, four template columns at a time are applied to a whole row of outputs, a loop
-/// the compiler vectorises along the outputs.
+/// `out[k] = sum_{i,j} T'(i, j) B(row + i, col + k + j)` for a run of one row of block
+/// positions. For each template row, four template columns at a time are applied to the whole
+/// run of outputs, a loop the compiler vectorises along the outputs.
 #[inline(always)]
-fn correlate_row(inputs: &RowInputs, row: usize, out: &mut [f32]) {
+fn correlate_row(inputs: &RowInputs, (row, col): (usize, usize), out: &mut [f32]) {
     let (side, width) = (inputs.side, inputs.width);
     let out_width = out.len();
     for i in 0..side {
-        let image_row = &inputs.image[(row + i) * width..][..width];
+        let image_row = &inputs.image[(row + i) * width + col..][..out_width + side - 1];
         let template_row = &inputs.zero_mean[i * side..][..side];
         let mut j = 0;
         while j + KERNEL_COLUMNS <= side {
@@ -293,10 +345,11 @@ fn correlate_row(inputs: &RowInputs, row: usize, out: &mut [f32]) {
 /// sigmaB)`; a flat block gets [`FLAT_BLOCK_ZNCC`]. Written over whole rows of slices of the
 /// same length, so that the compiler vectorises it.
 #[inline(always)]
-fn normalise_row(inputs: &RowInputs, row: usize, outputs: &mut RowOutputs) {
+fn normalise_row(inputs: &RowInputs, (row, col): (usize, usize), outputs: &mut RowOutputs) {
     let n = outputs.zncc.len();
     let (side, stride) = (inputs.side, inputs.width + 1);
-    let corners = |table| block_corners(table, row * stride, (row + side) * stride, side, n);
+    let (top, bottom) = (row * stride + col, (row + side) * stride + col);
+    let corners = |table| block_corners(table, top, bottom, side, n);
     let [top_left, top_right, bottom_left, bottom_right] = corners(inputs.integral);
     let [sq_top_left, sq_top_right, sq_bottom_left, sq_bottom_right] = corners(inputs.integral_sq);
     let correlation = &outputs.correlation[..n];
@@ -334,149 +387,4 @@ fn block_corners(table: &[f64], top: usize, bottom: usize, side: usize, n: usize
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use rand::{Rng, SeedableRng, rngs::SmallRng};
-
-    fn template() -> Template {
-        let site = crate::calib::Calibration::nominal().unwrap().site;
-        Template::from_rings(&site.fiducial_rings, 0.005)
-    }
-
-    /// A noisy image with the template pasted at `(col, row)` under gain and offset.
-    fn scene(
-        t: &Template,
-        width: usize,
-        height: usize,
-        at: (usize, usize),
-        gain: f32,
-        offset: f32,
-        seed: u64,
-    ) -> Vec<f32> {
-        let mut rng = SmallRng::seed_from_u64(seed);
-        let mut image: Vec<f32> = (0..width * height)
-            .map(|_| rng.random_range(20.0..120.0))
-            .collect();
-        let side = t.side_px();
-        for r in 0..side {
-            for c in 0..side {
-                image[(at.1 + r) * width + at.0 + c] =
-                    t.values()[r * side + c] * gain + offset + rng.random_range(-2.0..2.0);
-            }
-        }
-        image
-    }
-
-    fn map_of(t: &Template, image: &[f32], width: usize, height: usize) -> ScoreMap {
-        let mut map = ScoreMap::default();
-        score_map(
-            t,
-            image,
-            width,
-            height,
-            &mut ScoreScratch::default(),
-            &mut map,
-        );
-        map
-    }
-
-    #[test]
-    fn fast_form_agrees_with_the_eq7_reference_on_every_block() {
-        let t = template();
-        let (w, h) = (60, 45);
-        let image = scene(&t, w, h, (20, 11), 0.7, 30.0, 1);
-        let map = map_of(&t, &image, w, h);
-        let mut worst: f64 = 0.0;
-        for row in 0..map.height {
-            for col in 0..map.width {
-                let reference = nid_reference(&t, &image, w, col, row).unwrap();
-                let fast = nid_from_zncc(&t, f64::from(map.at(col, row)));
-                worst = worst.max((reference - fast).abs());
-            }
-        }
-        // NID spans 0..4 m n = 900; f32 correlation keeps it within 0.01.
-        assert!(worst < 1e-2, "worst |eps - eps_fast| = {worst}");
-    }
-
-    #[test]
-    fn fast_form_ranks_blocks_like_the_reference() {
-        let t = template();
-        let (w, h) = (50, 40);
-        let image = scene(&t, w, h, (9, 14), 1.3, -10.0, 2);
-        let map = map_of(&t, &image, w, h);
-        let n = map.width * map.height;
-        let reference: Vec<f64> = (0..n)
-            .map(|i| nid_reference(&t, &image, w, i % map.width, i / map.width).unwrap())
-            .collect();
-        let mut by_reference: Vec<usize> = (0..n).collect();
-        by_reference.sort_by(|a, b| reference[*a].total_cmp(&reference[*b]));
-        let mut by_fast: Vec<usize> = (0..n).collect();
-        by_fast.sort_by(|a, b| map.zncc[*b].total_cmp(&map.zncc[*a]));
-        assert_eq!(by_reference[0], 14 * map.width + 9);
-        assert_eq!(by_fast[..10], by_reference[..10]);
-    }
-
-    #[test]
-    fn score_is_invariant_to_gain_and_offset_of_the_block() {
-        let t = template();
-        let (w, h) = (40, 40);
-        let image = scene(&t, w, h, (10, 10), 1.0, 0.0, 3);
-        let scaled: Vec<f32> = image.iter().map(|v| v * 0.25 + 7.0).collect();
-        let (a, b) = (map_of(&t, &image, w, h), map_of(&t, &scaled, w, h));
-        for (x, y) in a.zncc.iter().zip(&b.zncc) {
-            assert!((x - y).abs() < 1e-4);
-        }
-    }
-
-    #[test]
-    fn score_is_invariant_to_the_printed_gray_levels() {
-        let t = template();
-        // The same design printed with black 0.2 and white 0.9 instead of 0 and 0.6.
-        let printed: Vec<f32> = t
-            .values()
-            .iter()
-            .map(|v| 0.2 * 255.0 + v / 153.0 * 0.7 * 255.0)
-            .collect();
-        let side = t.side_px();
-        let map = map_of(&t, &printed, side, side);
-        assert!((map.at(0, 0) - 1.0).abs() < 1e-5);
-        assert!(nid_reference(&t, &printed, side, 0, 0).unwrap() < 1e-6);
-    }
-
-    #[test]
-    fn flat_blocks_never_match_and_give_no_nan() {
-        let t = template();
-        let side = t.side_px();
-        let image = vec![128.0f32; (side + 4) * (side + 4)];
-        let map = map_of(&t, &image, side + 4, side + 4);
-        assert!(map.zncc.iter().all(|z| *z == FLAT_BLOCK_ZNCC));
-        assert_eq!(nid_reference(&t, &image, side + 4, 0, 0), None);
-    }
-
-    #[test]
-    fn subpixel_offset_finds_the_vertex_of_a_parabola() {
-        let mut map = ScoreMap {
-            width: 3,
-            height: 3,
-            zncc: vec![0.0; 9],
-            block_sigma: vec![1.0; 9],
-            block_mean: vec![1.0; 9],
-        };
-        // f(x) = 1 - (x - 0.3)^2 along columns; flat along rows.
-        for c in 0..3 {
-            let x = c as f32 - 1.0;
-            for r in 0..3 {
-                map.zncc[r * 3 + c] = 1.0 - (x - 0.3) * (x - 0.3);
-            }
-        }
-        let [dc, dr] = map.subpixel_offset(1, 1);
-        assert!((dc - 0.3).abs() < 1e-6 && dr == 0.0);
-    }
-
-    #[test]
-    fn image_smaller_than_the_template_gives_an_empty_map() {
-        let t = template();
-        let map = map_of(&t, &[0.0; 16], 4, 4);
-        assert_eq!((map.width, map.height), (0, 0));
-    }
-}
+mod tests;

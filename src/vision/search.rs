@@ -6,7 +6,10 @@
 //! Each peak is then re-matched in a small fine view around it, where the score that is reported
 //! and thresholded is computed, with a quadratic sub-pixel fit.
 
-use super::nid::{MIN_BLOCK_SIGMA_DN, ScoreMap, ScoreScratch, nid_from_zncc, score_map};
+use super::nid::{
+    KnownScores, MIN_BLOCK_SIGMA_DN, ScoreMap, ScoreScratch, nid_from_zncc, score_map,
+    score_map_around,
+};
 use super::partial::CoverBank;
 use super::template::Template;
 use crate::calib::Calibration;
@@ -164,6 +167,12 @@ pub struct SearchScratch {
     bank_map: ScoreMap,
     /// The best defocused template's map so far.
     bank_best: ScoreMap,
+    /// The coarse scan's window and view, and before a window expansion the previous ones with
+    /// their map, whose pixels and scores the grown scan copies.
+    coarse_window: Option<WindowPx>,
+    coarse_view: Vec<f32>,
+    previous_coarse_view: Vec<f32>,
+    previous_coarse_map: ScoreMap,
 }
 
 impl MatchViews {
@@ -253,6 +262,20 @@ impl MatchViews {
         scratch: &mut SearchScratch,
         scan: &mut CoarseScan,
     ) {
+        scratch.coarse_window = None;
+        self.coarse_scan_grown(frame, rect, scratch, scan);
+    }
+
+    /// Scans `rect`, which holds the window `scan` already scanned *in this frame*, computing
+    /// only the blocks that scan did not: a window expansion rescans only its new border.
+    /// The result is [`Self::coarse_scan`]'s (`nid::score_map_around`).
+    pub(crate) fn coarse_scan_grown(
+        &self,
+        frame: &GrayImage,
+        rect: WorldRect,
+        scratch: &mut SearchScratch,
+        scan: &mut CoarseScan,
+    ) {
         let grid = self.coarse.grid();
         let half = self.coarse_template.half_px() as isize;
         let [col_a, row_a] = grid.pixel_of(rect.min_xy_m);
@@ -264,12 +287,30 @@ impl MatchViews {
             width: (col_b.ceil() - col_a.floor()) as usize + 1 + 2 * half as usize,
             height: (row_b.ceil() - row_a.floor()) as usize + 1 + 2 * half as usize,
         };
-        self.coarse.warp_window(frame, window, &mut scratch.view);
-        score_map(
+        let previous = scratch.coarse_window.replace(window);
+        std::mem::swap(&mut scratch.coarse_view, &mut scratch.previous_coarse_view);
+        std::mem::swap(&mut scan.map, &mut scratch.previous_coarse_map);
+        let previous = previous.filter(|inner| window.holds(inner));
+        self.coarse.warp_window_around(
+            frame,
+            window,
+            previous.map(|inner| (inner, &scratch.previous_coarse_view[..])),
+            &mut scratch.coarse_view,
+        );
+        // A block's map position is its view column and row: the known scores sit where the
+        // known view does.
+        let known = previous.map(|inner| KnownScores {
+            known: &scratch.previous_coarse_map,
+            at: [
+                (inner.col0 - window.col0) as usize,
+                (inner.row0 - window.row0) as usize,
+            ],
+        });
+        score_map_around(
             &self.coarse_template,
-            &scratch.view,
-            window.width,
-            window.height,
+            &scratch.coarse_view,
+            (window.width, window.height),
+            known,
             &mut scratch.score,
             &mut scan.map,
         );
@@ -417,18 +458,4 @@ pub fn pixel_footprint(camera: &CameraModel, at_xy_m: [f64; 2], plane_z_m: f64) 
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn views_cover_the_handoff_box_and_the_dock() {
-        let calib = Calibration::nominal().unwrap();
-        let views = MatchViews::new(&calib, ViewConfig::default());
-        let grid = views.fine_grid();
-        let [c, r] = grid.pixel_of([-2.3, -0.5]);
-        assert!(c >= 0.0 && r >= 0.0);
-        let [c, r] = grid.pixel_of([0.1, 0.5]);
-        assert!(c < grid.width_px as f64 && r < grid.height_px as f64);
-        assert_eq!(views.coarse_grid().metres_per_px, 0.005);
-    }
-}
+mod tests;
