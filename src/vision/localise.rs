@@ -5,6 +5,7 @@
 mod config;
 mod marks;
 
+use super::compression::CompressionFloor;
 pub use super::not_found::{Gate, NotFound, Rejected, Strongest};
 use super::search::{
     CoarsePeak, CoarseScan, Competitors, ContrastGate, Match, MatchViews, SearchScratch, WorldRect,
@@ -116,6 +117,7 @@ impl Localiser {
             best: None,
             expansions: 0,
         });
+        let compression = CompressionFloor::new(frame, self.config.min_compression_steps);
         for expansions in 0..=self.config.max_expansions {
             if expansions == 0 {
                 views.coarse_scan(frame, rect, scratch, scan);
@@ -123,7 +125,14 @@ impl Localiser {
                 views.coarse_scan_grown(frame, rect, scratch, scan);
             }
             let candidates = self.candidates(views, frame, scratch, scan);
-            outcome = self.best_pair(views, scan, &candidates, reference, expansions);
+            outcome = self.best_pair(
+                views,
+                scan,
+                &candidates,
+                &compression,
+                reference,
+                expansions,
+            );
             if outcome.is_ok() {
                 break;
             }
@@ -213,13 +222,14 @@ impl Localiser {
         views: &MatchViews,
         scan: &CoarseScan,
         candidates: &[Candidate],
+        compression: &CompressionFloor,
         reference: Pose,
         expansions: usize,
     ) -> Outcome {
         let (mut accepted, mut best_rejected): (Vec<Candidate>, Option<Rejected>) =
             (Vec::new(), None);
         for candidate in candidates {
-            match self.gate(views, scan, candidate) {
+            match self.gate(views, scan, candidate, compression) {
                 Ok(passed) => accepted.push(passed),
                 Err(rejected) => {
                     if best_rejected.is_none_or(|b| rejected.zncc > b.zncc) {
@@ -277,13 +287,14 @@ impl Localiser {
         Ok(self.assemble(views, &a, &b, reference))
     }
 
-    /// The per-candidate tests in order (score, modulation, contrast, margin): the candidate with
-    /// its margin, or what rejected it with the numbers.
+    /// The per-candidate tests in order (score, modulation, contrast, compression, margin): the
+    /// candidate with its margin, or what rejected it with the numbers.
     fn gate(
         &self,
         views: &MatchViews,
         scan: &CoarseScan,
         candidate: &Candidate,
+        compression: &CompressionFloor,
     ) -> Result<Candidate, Rejected> {
         let matched = &candidate.matched;
         let rejected = |gate: Gate, threshold: f64, margin: Option<f64>| Rejected {
@@ -309,6 +320,9 @@ impl Localiser {
                 self.config.min_contrast_ratio,
                 None,
             ));
+        }
+        if let Err(floor_dn) = compression.admits(matched.contrast_dn) {
+            return Err(rejected(Gate::Compression, floor_dn, None));
         }
         // The margin scans a whole subregion of the map: only for what passed the rest.
         // Only what could be a print competes: a defocused lens blurs ground texture into blobs

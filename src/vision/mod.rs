@@ -5,6 +5,7 @@
 //! [`track::Tracker`] runs it over a 15 Hz sequence.
 
 pub mod composite;
+pub mod compression;
 pub mod localise;
 pub mod nid;
 pub mod not_found;

@@ -15,6 +15,8 @@ pub enum Gate {
     Contrast,
     /// Another peak in the candidate's region scored nearly as well (ambiguous).
     Margin,
+    /// The block's contrast was within a few of the frame's JPEG steps: the codec's pattern.
+    Compression,
 }
 
 impl fmt::Display for Gate {
@@ -24,6 +26,7 @@ impl fmt::Display for Gate {
             Self::Modulation => "print-modulation",
             Self::Contrast => "scene-contrast",
             Self::Margin => "margin",
+            Self::Compression => "compression",
         })
     }
 }
@@ -54,6 +57,7 @@ impl Rejected {
             Gate::Modulation => self.modulation,
             Gate::Contrast => self.contrast_ratio,
             Gate::Margin => self.margin.unwrap_or(f64::NAN),
+            Gate::Compression => self.contrast_dn,
         }
     }
 }

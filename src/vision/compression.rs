@@ -1,0 +1,183 @@
+//! How coarsely a frame was JPEG-compressed, read from the frame itself: the gray levels below
+//! which its patterns were drawn by the codec rather than the scene.
+//!
+//! A JPEG (an MJPEG camera, or a still saved as JPEG once) stores each 8 x 8 block's DCT
+//! coefficients as integer multiples of a quantisation step `Q(u, v)`. In a dark frame the
+//! print and the ground differ by a few gray levels, one or two steps of the lowest
+//! coefficients: what is left of a block is then one of the codec's own cosine patterns, and a
+//! few of them side by side look like a ring at the print's scale (10 x 4 camera pixels, about one
+//! block). Measured: through the renderer at 1-20 kLux and JPEG q20-75, 25 of 2,400 stills gave a
+//! wrong pose, 9 of them on an empty site, every one of them from matches whose contrast was at
+//! most 1.8 of [`step_sigma_dn`]'s steps (all but one at most 1.04). With matches of less than
+//! two steps refused (`DetectConfig::min_compression_steps`): none of those 2,400 and none of
+//! 1,200 new stills (1.5-12 kLux, q25-85, linear, sRGB and gamma 0.6, seed 7) is wrong.
+//!
+//! The decoded frame still shows its steps: the lowest AC coefficients `F(0, 1)` and `F(1, 0)`
+//! (JPEG's orthonormal DCT, PAPER_NOTES does not cover it: `F(u, v) = C(u) C(v) / 4 *
+//! sum_x sum_y f(x, y) cos((2x + 1) u pi / 16) cos((2y + 1) v pi / 16)`) of its blocks lie on
+//! the lattice `k Q` to within the decoder's rounding (about 0.3), where a frame that never
+//! went through JPEG has them anywhere. The step is the largest `Q` whose lattice holds nearly
+//! every coefficient that is not zero.
+
+use image::GrayImage;
+use std::cell::OnceCell;
+
+/// The codec's block side, pixels.
+const BLOCK_PX: usize = 8;
+/// The largest step looked for: Annex K's `F(0, 1)` step of 11 at quality 50 is 28 at quality
+/// 20 and 55 at quality 10.
+const MAX_STEP: u32 = 64;
+/// Steps below this are not told from the decoder's rounding: the tolerance about every multiple
+/// of a step of 5 already holds 76 % of coefficients spread evenly (a step of 4 is quality 80
+/// or more, whose patterns are half a gray level).
+const MIN_STEP: u32 = 5;
+/// A coefficient is on the lattice when within `LATTICE_TOLERANCE + LATTICE_TOLERANCE_PER_STEP *
+/// step` of a multiple of the step. The pixels' rounding and the decoder's integer inverse DCT
+/// move a coefficient by up to 1.5 (a q70 frame's step of 7 read as 5.7 to 8.7); clipping at
+/// black pulls one step's coefficient in by up to a tenth of it (30 read as 28.5 in dark
+/// frames). A share alone let a step of 28.5 pass as one of 33.
+const LATTICE_TOLERANCE: f32 = 1.6;
+const LATTICE_TOLERANCE_PER_STEP: f32 = 0.06;
+/// Share of the nonzero coefficients that must be on a step's lattice for the frame to be read
+/// as quantised by it (on rendered stills at q20-75: 0.93-1.0 at the true step; frames never
+/// compressed, or only median or bilateral filtered: no step passes).
+const MIN_ON_LATTICE: f64 = 0.9;
+/// Fewest nonzero coefficients a step is judged on: fewer could sit on a larger lattice by
+/// chance (they then overstate the step, which only makes the floor stricter). A 1 kLux frame
+/// at q35 has 20-70 in its 12,288 blocks.
+const MIN_NONZERO: usize = 20;
+/// Coefficients under this are the decoder's rounding about zero, on any lattice.
+const ROUNDING_ZERO: f32 = 0.5;
+/// Coefficients a step is judged on, at most: a frame has a single quantisation, and a bright
+/// frame's 12,000 nonzero coefficients say no more than 2,000 of them.
+const MAX_JUDGED: usize = 2048;
+/// Standard deviation over a block of the pattern of one step of `F(0, 1)` or `F(1, 0)`: its
+/// amplitude is `Q / (4 sqrt 2)`, over a cosine in one axis (`/ sqrt 2`), so `Q / 8`.
+const STEP_SIGMA_PER_Q: f64 = 0.125;
+
+/// The gray-level standard deviation of one quantisation step of the frame's lowest AC
+/// coefficients, or `None` when the frame shows no JPEG quantisation.
+pub fn step_sigma_dn(frame: &GrayImage) -> Option<f64> {
+    let [vertical, horizontal] = lowest_ac_coefficients(frame).map(evenly_thinned);
+    // The better-sampled coefficient decides: few samples overstate the step.
+    let estimates = [estimated_step(&vertical), estimated_step(&horizontal)];
+    let (step, _) = estimates
+        .into_iter()
+        .flatten()
+        .max_by_key(|&(_, samples)| samples)?;
+    Some(STEP_SIGMA_PER_Q * f64::from(step))
+}
+
+/// The least contrast a match may have in one frame: `steps` of its compression's step. The
+/// frame is read only when a candidate is dim enough for the floor to matter (a 1024 x 768 frame
+/// takes about a millisecond).
+#[derive(Debug)]
+pub(crate) struct CompressionFloor<'a> {
+    frame: &'a GrayImage,
+    steps: f64,
+    floor_dn: OnceCell<f64>,
+}
+
+impl<'a> CompressionFloor<'a> {
+    pub(crate) fn new(frame: &'a GrayImage, steps: f64) -> Self {
+        Self {
+            frame,
+            steps,
+            floor_dn: OnceCell::new(),
+        }
+    }
+
+    /// `Err(floor)` when `contrast_dn` is under the frame's floor.
+    pub(crate) fn admits(&self, contrast_dn: f64) -> Result<(), f64> {
+        if contrast_dn >= self.steps * STEP_SIGMA_PER_Q * f64::from(MAX_STEP) {
+            return Ok(());
+        }
+        let floor_dn = *self
+            .floor_dn
+            .get_or_init(|| step_sigma_dn(self.frame).map_or(0.0, |sigma| self.steps * sigma));
+        if contrast_dn < floor_dn {
+            Err(floor_dn)
+        } else {
+            Ok(())
+        }
+    }
+}
+
+/// `|F(0, 1)|` (a cosine down the block) and `|F(1, 0)|` (across it) of whole 8 x 8 blocks,
+/// those above the rounding about zero.
+fn lowest_ac_coefficients(frame: &GrayImage) -> [Vec<f32>; 2] {
+    let (width, height) = (frame.width() as usize, frame.height() as usize);
+    let pixels = frame.as_raw();
+    let basis = first_cosine();
+    // C(0) C(1) / 4 with C(0) = 1 / sqrt 2: the orthonormal scale of F(0, 1) and F(1, 0).
+    let scale = std::f64::consts::FRAC_1_SQRT_2 / 4.0;
+    let (mut vertical, mut horizontal) = (Vec::new(), Vec::new());
+    for block_row in 0..height / BLOCK_PX {
+        for block_col in 0..width / BLOCK_PX {
+            let mut row_sums = [0u32; BLOCK_PX];
+            let mut col_sums = [0u32; BLOCK_PX];
+            for (y, row_sum) in row_sums.iter_mut().enumerate() {
+                let start = (block_row * BLOCK_PX + y) * width + block_col * BLOCK_PX;
+                for (x, &value) in pixels[start..start + BLOCK_PX].iter().enumerate() {
+                    *row_sum += u32::from(value);
+                    col_sums[x] += u32::from(value);
+                }
+            }
+            let weigh = |sums: &[u32; BLOCK_PX]| {
+                let c = scale
+                    * sums
+                        .iter()
+                        .zip(&basis)
+                        .map(|(&s, c)| f64::from(s) * c)
+                        .sum::<f64>();
+                c.abs() as f32
+            };
+            // Only the coefficients that are not zero say anything about the step.
+            for (coefficient, kept) in [
+                (weigh(&row_sums), &mut vertical),
+                (weigh(&col_sums), &mut horizontal),
+            ] {
+                if coefficient > ROUNDING_ZERO {
+                    kept.push(coefficient);
+                }
+            }
+        }
+    }
+    [vertical, horizontal]
+}
+
+/// At most [`MAX_JUDGED`] of `magnitudes`, taken evenly over the frame.
+fn evenly_thinned(magnitudes: Vec<f32>) -> Vec<f32> {
+    let stride = magnitudes.len().div_ceil(MAX_JUDGED).max(1);
+    magnitudes.into_iter().step_by(stride).collect()
+}
+
+/// `cos((2i + 1) pi / 16)` for i in 0..8.
+fn first_cosine() -> [f64; BLOCK_PX] {
+    std::array::from_fn(|i| ((2 * i + 1) as f64 * std::f64::consts::PI / 16.0).cos())
+}
+
+/// The largest step whose lattice holds nearly all the nonzero coefficients, with how many
+/// coefficients it was judged on.
+fn estimated_step(magnitudes: &[f32]) -> Option<(u32, usize)> {
+    (MIN_STEP..=MAX_STEP).rev().find_map(|step| {
+        let q = step as f32;
+        let per_step = 1.0 / q;
+        let tolerance = LATTICE_TOLERANCE + LATTICE_TOLERANCE_PER_STEP * q;
+        let (mut nonzero, mut on_lattice) = (0usize, 0usize);
+        for &magnitude in magnitudes {
+            // Coefficients under half a step were quantised to zero by this step.
+            if magnitude > 0.5 * q {
+                nonzero += 1;
+                // Positive, so truncating `x + 0.5` rounds it.
+                let multiple = (magnitude * per_step + 0.5) as u32 as f32;
+                on_lattice += usize::from((magnitude - multiple * q).abs() < tolerance);
+            }
+        }
+        (nonzero >= MIN_NONZERO && on_lattice as f64 >= MIN_ON_LATTICE * nonzero as f64)
+            .then_some((step, nonzero))
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,115 @@
+//! A dim frame through JPEG: the codec draws its own cosine patterns over the few gray levels the
+//! print and the ground differ by, and a few of them side by side look like a ring. Frames that
+//! gave wrong poses before the localiser read the frame's compression (`vision::compression`)
+//! are not-found or right now, and without that floor some of them are wrong again.
+// Test code: a broken set-up should panic with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use atrs::geometry::Pose;
+use atrs::sim::render::{ResponseCurve, Scene};
+use atrs::vision::{DetectConfig, SearchPrior, Vision};
+use common::{WRONG_POSE_M, WRONG_POSE_RAD, nominal, pose_error};
+use std::sync::Arc;
+
+/// A still: chair pose (or none), kLux, JPEG quality, vignetting, response, defocus sigma in
+/// pixels, noise seed.
+type Still = (Option<[f64; 3]>, f64, u8, f64, ResponseCurve, f64, u64);
+
+/// Stills that gave a wrong pose before the compression floor (`atrs render` of a sweep over
+/// 1-20 kLux and JPEG q20-75).
+const ONCE_WRONG: [Still; 9] = [
+    (None, 1.0, 50, 0.0, ResponseCurve::Linear, 0.0, 2),
+    (None, 8.0, 50, 0.0, ResponseCurve::Linear, 0.0, 1),
+    (None, 8.0, 50, 0.6, ResponseCurve::Linear, 0.0, 1),
+    (None, 3.0, 75, 0.6, ResponseCurve::Linear, 1.5, 1),
+    (
+        Some([-1.0, 0.1, 0.1]),
+        3.0,
+        60,
+        0.0,
+        ResponseCurve::Linear,
+        0.0,
+        1,
+    ),
+    (
+        Some([-2.2, 0.4, 0.4]),
+        3.0,
+        35,
+        0.0,
+        ResponseCurve::Linear,
+        0.0,
+        1,
+    ),
+    (
+        Some([-1.8, 0.0, 0.0]),
+        1.0,
+        20,
+        0.0,
+        ResponseCurve::Srgb,
+        0.0,
+        2,
+    ),
+    (
+        Some([-2.2, 0.4, 0.4]),
+        5.0,
+        20,
+        0.0,
+        ResponseCurve::Linear,
+        0.0,
+        2,
+    ),
+    (
+        Some([-1.0, 0.1, 0.1]),
+        20.0,
+        20,
+        0.0,
+        ResponseCurve::Linear,
+        0.0,
+        1,
+    ),
+];
+
+/// How many of [`ONCE_WRONG`] `config` localises at a wrong pose.
+fn wrong_poses(config: DetectConfig) -> usize {
+    let (calib, renderer, vision) = nominal();
+    let mut vision = Vision::with_views(Arc::clone(vision.views()), &calib, config);
+    let mut wrong = 0;
+    for (pose, lux, quality, vignetting, response, defocus_sigma_px, seed) in ONCE_WRONG {
+        let chair = pose.map(|[x, y, theta]| Pose::new(x, y, theta));
+        let scene = Scene {
+            chair,
+            jpeg_quality: Some(quality),
+            vignetting,
+            response,
+            defocus_sigma_px,
+            ..Scene::chair_at(Pose::default(), lux, seed)
+        };
+        let outcome = vision
+            .locate(&renderer.render(&scene).unwrap(), SearchPrior::Handoff)
+            .unwrap();
+        let right = match chair {
+            None => outcome.is_err(),
+            Some(truth) => pose_error(&outcome, truth).is_none_or(|(metres, radians)| {
+                metres <= WRONG_POSE_M && radians <= WRONG_POSE_RAD
+            }),
+        };
+        wrong += usize::from(!right);
+    }
+    wrong
+}
+
+#[test]
+fn dim_jpeg_frames_that_once_gave_wrong_poses_are_not_found_or_right() {
+    assert_eq!(wrong_poses(DetectConfig::default()), 0);
+}
+
+#[test]
+fn without_the_compression_floor_those_frames_give_wrong_poses() {
+    let unfloored = DetectConfig {
+        min_compression_steps: 0.0,
+        ..DetectConfig::default()
+    };
+    assert!(wrong_poses(unfloored) >= 5);
+}
