@@ -1,5 +1,5 @@
 //! Criterion benches of the vision hot paths on rendered frames: the virtual-camera warp, NID
-//! over a 144 x 144 window, initial localisation, one tracked frame, and the masked match of a
+//! over a 144 x 144 window, reading a JPEG frame's quantisation step, initial localisation, one tracked frame, and the masked match of a
 //! covered fiducial.
 // Test code: a broken set-up should panic with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -9,6 +9,7 @@ use atrs::camera::{CameraModel, PlaneGrid, WarpLut};
 use atrs::geometry::Pose;
 use atrs::sim::render::{CoverSide, Occluder, Renderer, Scene};
 use atrs::sim::sequences::docking_sequence;
+use atrs::vision::compression;
 use atrs::vision::nid::{ScoreMap, ScoreScratch, score_map};
 use atrs::vision::search::SearchScratch;
 use atrs::vision::template::Template;
@@ -51,6 +52,16 @@ fn vision_benches(c: &mut Criterion) {
                 &mut map,
             )
         })
+    });
+
+    let jpeg = renderer
+        .render(&Scene {
+            jpeg_quality: Some(60),
+            ..Scene::chair_at(Pose::new(-1.75, 0.1, 0.15), 5.0, 1)
+        })
+        .expect("render");
+    c.bench_function("JPEG step of a 1024x768 q60 frame", |b| {
+        b.iter(|| compression::step_sigma_dn(black_box(&jpeg)))
     });
 
     let mut vision = Vision::new(&calib);

@@ -7,8 +7,10 @@
 //! only its own sensor noise, exactly as a full render with that seed would: millions of frames
 //! are then a matter of hours, not days.
 //!
-//! `cargo run --release --example false_accepts -- FRAMES_PER_CONDITION [THREADS] [FIRST_SEED]`
-//! (runs with different `FIRST_SEED`s, e.g. 1, 1001, 2001, draw different noise and add up).
+//! `cargo run --release --example false_accepts -- FRAMES_PER_CONDITION [THREADS] [FIRST_SEED]
+//! [JPEG_QUALITY]` (runs with different `FIRST_SEED`s, e.g. 1, 1001, 2001, draw different noise
+//! and add up). With a JPEG quality every frame is compressed as an MJPEG camera would, and the
+//! scenes are the dim daylight where the codec's patterns rival the print's few gray levels.
 // A measurement tool: it prints its table and stops on a broken set-up.
 #![allow(
     clippy::unwrap_used,
@@ -19,7 +21,7 @@
 
 use atrs::calib::Calibration;
 use atrs::geometry::{Pose, wrap_angle};
-use atrs::sim::render::{Renderer, ResponseCurve, Scene};
+use atrs::sim::render::{Renderer, ResponseCurve, Scene, jpeg_round_trip};
 use atrs::vision::search::{MatchViews, ViewConfig};
 use atrs::vision::{DetectConfig, TrackConfig, Tracker, Vision};
 use rayon::prelude::*;
@@ -52,8 +54,7 @@ fn run(
     chair: Option<Pose>,
     lux: f64,
     response: ResponseCurve,
-    frames: usize,
-    seed: u64,
+    (frames, seed, jpeg_quality): (usize, u64, Option<u8>),
 ) -> Count {
     let vision = Vision::with_views(site.views.clone(), &site.calib, DetectConfig::default());
     let mut tracker = Tracker::new(vision, TrackConfig::default());
@@ -68,7 +69,10 @@ fn run(
         if k % SEQUENCE_FRAMES == 0 {
             tracker.reset();
         }
-        let frame = signal.exposed(seed * 10_000_019 + k as u64, response);
+        let mut frame = signal.exposed(seed * 10_000_019 + k as u64, response);
+        if let Some(quality) = jpeg_quality {
+            frame = jpeg_round_trip(&frame, quality).unwrap();
+        }
         let report = tracker.step(&frame).unwrap();
         count.frames += 1;
         if let Ok(found) = &report.outcome {
@@ -88,6 +92,7 @@ fn main() {
     let frames: usize = std::env::args().nth(1).map_or(1000, |s| s.parse().unwrap());
     let threads: usize = std::env::args().nth(2).map_or(1, |s| s.parse().unwrap());
     let first_seed: u64 = std::env::args().nth(3).map_or(1, |s| s.parse().unwrap());
+    let jpeg_quality: Option<u8> = std::env::args().nth(4).map(|s| s.parse().unwrap());
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build_global()
@@ -99,16 +104,20 @@ fn main() {
         calib,
     };
     let handoff = site.calib.site.handoff_pose;
+    let (empty_klux, chair_klux): (&[f64], &[f64]) = match jpeg_quality {
+        None => (&[0.1, 0.2, 0.5, 1.0, 5.0], &[0.1, 0.2, 0.5]),
+        Some(_) => (&[1.0, 3.0, 5.0, 8.0, 12.0], &[1.0, 2.0, 3.0]),
+    };
     let mut conditions = Vec::new();
     for response in [
         ResponseCurve::Linear,
         ResponseCurve::Gamma(0.4),
         ResponseCurve::Srgb,
     ] {
-        for lux in [0.1, 0.2, 0.5, 1.0, 5.0] {
+        for &lux in empty_klux {
             conditions.push((None, lux, response));
         }
-        for lux in [0.1, 0.2, 0.5] {
+        for &lux in chair_klux {
             conditions.push((Some(handoff), lux, response));
         }
     }
@@ -129,8 +138,7 @@ fn main() {
                 chair,
                 lux,
                 response,
-                chunk,
-                first_seed + *c as u64 * 1_000_000 + j,
+                (chunk, first_seed + *c as u64 * 1_000_000 + j, jpeg_quality),
             );
             // Progress, and what a run cut short has already shown.
             let done = finished.fetch_add(1, Ordering::Relaxed) + 1;

@@ -15,8 +15,8 @@
 //! The decoded frame still shows its steps: the lowest AC coefficients `F(0, 1)` and `F(1, 0)`
 //! (JPEG's orthonormal DCT, PAPER_NOTES does not cover it: `F(u, v) = C(u) C(v) / 4 *
 //! sum_x sum_y f(x, y) cos((2x + 1) u pi / 16) cos((2y + 1) v pi / 16)`) of its blocks lie on
-//! the lattice `k Q` to within the decoder's rounding (about 0.3), where a frame that never
-//! went through JPEG has them anywhere. The step is the largest `Q` whose lattice holds nearly
+//! the lattice `k Q` to within the decoder's rounding and integer inverse DCT (up to 1.5),
+//! where a frame that never went through JPEG has them anywhere. The step is the largest `Q` whose lattice holds nearly
 //! every coefficient that is not zero.
 
 use image::GrayImage;
@@ -48,9 +48,9 @@ const MIN_ON_LATTICE: f64 = 0.9;
 const MIN_NONZERO: usize = 20;
 /// Coefficients under this are the decoder's rounding about zero, on any lattice.
 const ROUNDING_ZERO: f32 = 0.5;
-/// Coefficients a step is judged on, at most: a frame has a single quantisation, and a bright
-/// frame's 12,000 nonzero coefficients say no more than 2,000 of them.
-const MAX_JUDGED: usize = 2048;
+/// Histogram bins per unit of coefficient: the lattice test counts whole bins, so each step's
+/// test costs a few lookups however many blocks the frame has.
+const BINS_PER_UNIT: f32 = 8.0;
 /// Standard deviation over a block of the pattern of one step of `F(0, 1)` or `F(1, 0)`: its
 /// amplitude is `Q / (4 sqrt 2)`, over a cosine in one axis (`/ sqrt 2`), so `Q / 8`.
 const STEP_SIGMA_PER_Q: f64 = 0.125;
@@ -58,7 +58,7 @@ const STEP_SIGMA_PER_Q: f64 = 0.125;
 /// The gray-level standard deviation of one quantisation step of the frame's lowest AC
 /// coefficients, or `None` when the frame shows no JPEG quantisation.
 pub fn step_sigma_dn(frame: &GrayImage) -> Option<f64> {
-    let [vertical, horizontal] = lowest_ac_coefficients(frame).map(evenly_thinned);
+    let [vertical, horizontal] = lowest_ac_coefficients(frame).map(|m| Histogram::of(&m));
     // The better-sampled coefficient decides: few samples overstate the step.
     let estimates = [estimated_step(&vertical), estimated_step(&horizontal)];
     let (step, _) = estimates
@@ -107,35 +107,30 @@ impl<'a> CompressionFloor<'a> {
 /// those above the rounding about zero.
 fn lowest_ac_coefficients(frame: &GrayImage) -> [Vec<f32>; 2] {
     let (width, height) = (frame.width() as usize, frame.height() as usize);
-    let pixels = frame.as_raw();
+    let blocks_across = width / BLOCK_PX;
     let basis = first_cosine();
-    // C(0) C(1) / 4 with C(0) = 1 / sqrt 2: the orthonormal scale of F(0, 1) and F(1, 0).
-    let scale = std::f64::consts::FRAC_1_SQRT_2 / 4.0;
     let (mut vertical, mut horizontal) = (Vec::new(), Vec::new());
-    for block_row in 0..height / BLOCK_PX {
-        for block_col in 0..width / BLOCK_PX {
-            let mut row_sums = [0u32; BLOCK_PX];
-            let mut col_sums = [0u32; BLOCK_PX];
-            for (y, row_sum) in row_sums.iter_mut().enumerate() {
-                let start = (block_row * BLOCK_PX + y) * width + block_col * BLOCK_PX;
-                for (x, &value) in pixels[start..start + BLOCK_PX].iter().enumerate() {
-                    *row_sum += u32::from(value);
-                    col_sums[x] += u32::from(value);
-                }
+    // One strip of blocks at a time: its columns' sums (a whole row added at once) and each
+    // block's row sums (8 pixels each), both at most 8 x 255.
+    let mut column_sums = vec![0u16; blocks_across * BLOCK_PX];
+    let mut row_sums = vec![[0u16; BLOCK_PX]; blocks_across];
+    for strip in 0..height / BLOCK_PX {
+        column_sums.fill(0);
+        for y in 0..BLOCK_PX {
+            let start = (strip * BLOCK_PX + y) * width;
+            let row = &frame.as_raw()[start..start + blocks_across * BLOCK_PX];
+            for (sum, &value) in column_sums.iter_mut().zip(row) {
+                *sum += u16::from(value);
             }
-            let weigh = |sums: &[u32; BLOCK_PX]| {
-                let c = scale
-                    * sums
-                        .iter()
-                        .zip(&basis)
-                        .map(|(&s, c)| f64::from(s) * c)
-                        .sum::<f64>();
-                c.abs() as f32
-            };
+            for (sums, pixels) in row_sums.iter_mut().zip(row.chunks_exact(BLOCK_PX)) {
+                sums[y] = pixels.iter().map(|&value| u16::from(value)).sum();
+            }
+        }
+        for (sums, columns) in row_sums.iter().zip(column_sums.chunks_exact(BLOCK_PX)) {
             // Only the coefficients that are not zero say anything about the step.
             for (coefficient, kept) in [
-                (weigh(&row_sums), &mut vertical),
-                (weigh(&col_sums), &mut horizontal),
+                (first_coefficient(sums, &basis), &mut vertical),
+                (first_coefficient(columns, &basis), &mut horizontal),
             ] {
                 if coefficient > ROUNDING_ZERO {
                     kept.push(coefficient);
@@ -146,34 +141,72 @@ fn lowest_ac_coefficients(frame: &GrayImage) -> [Vec<f32>; 2] {
     [vertical, horizontal]
 }
 
-/// At most [`MAX_JUDGED`] of `magnitudes`, taken evenly over the frame.
-fn evenly_thinned(magnitudes: Vec<f32>) -> Vec<f32> {
-    let stride = magnitudes.len().div_ceil(MAX_JUDGED).max(1);
-    magnitudes.into_iter().step_by(stride).collect()
+/// `|F(0, 1)|` from a block's row sums, or `|F(1, 0)|` from its column sums: `C(0) C(1) / 4`
+/// (the orthonormal scale, `C(0) = 1 / sqrt 2`) times the sums weighted by the first cosine.
+fn first_coefficient(sums: &[u16], basis: &[f32; BLOCK_PX]) -> f32 {
+    let scale = std::f32::consts::FRAC_1_SQRT_2 / 4.0;
+    let weighted: f32 = sums.iter().zip(basis).map(|(&s, c)| f32::from(s) * c).sum();
+    (scale * weighted).abs()
 }
 
 /// `cos((2i + 1) pi / 16)` for i in 0..8.
-fn first_cosine() -> [f64; BLOCK_PX] {
-    std::array::from_fn(|i| ((2 * i + 1) as f64 * std::f64::consts::PI / 16.0).cos())
+fn first_cosine() -> [f32; BLOCK_PX] {
+    std::array::from_fn(|i| ((2 * i + 1) as f32 * std::f32::consts::PI / 16.0).cos())
+}
+
+/// Coefficient magnitudes binned at [`BINS_PER_UNIT`], with running totals.
+#[derive(Debug)]
+struct Histogram {
+    /// `below[i]`: how many magnitudes fall in bins `0..i`.
+    below: Vec<usize>,
+}
+
+impl Histogram {
+    fn of(magnitudes: &[f32]) -> Self {
+        let bin = |m: f32| (m * BINS_PER_UNIT) as usize;
+        let bins = magnitudes.iter().map(|&m| bin(m) + 1).max().unwrap_or(0);
+        let mut counts = vec![0usize; bins];
+        for &m in magnitudes {
+            counts[bin(m)] += 1;
+        }
+        let below = std::iter::once(0)
+            .chain(counts.iter().scan(0, |total, &c| {
+                *total += c;
+                Some(*total)
+            }))
+            .collect();
+        Self { below }
+    }
+
+    /// How many magnitudes have their bin's centre strictly between `low` and `high`.
+    fn between(&self, low: f32, high: f32) -> usize {
+        // Bin i's centre (i + 0.5) / BINS_PER_UNIT is above `low` from the first i past
+        // `low * BINS_PER_UNIT - 0.5`, and below `high` up to the last i before
+        // `high * BINS_PER_UNIT - 0.5`.
+        let first = ((low * BINS_PER_UNIT - 0.5).floor() + 1.0).max(0.0) as usize;
+        let end = ((high * BINS_PER_UNIT - 0.5).ceil().max(0.0) as usize).min(self.below.len() - 1);
+        self.below[end.max(first.min(end))] - self.below[first.min(end)]
+    }
+
+    /// The largest magnitude's bin's upper edge.
+    fn top(&self) -> f32 {
+        (self.below.len() - 1) as f32 / BINS_PER_UNIT
+    }
 }
 
 /// The largest step whose lattice holds nearly all the nonzero coefficients, with how many
 /// coefficients it was judged on.
-fn estimated_step(magnitudes: &[f32]) -> Option<(u32, usize)> {
+fn estimated_step(histogram: &Histogram) -> Option<(u32, usize)> {
     (MIN_STEP..=MAX_STEP).rev().find_map(|step| {
         let q = step as f32;
-        let per_step = 1.0 / q;
         let tolerance = LATTICE_TOLERANCE + LATTICE_TOLERANCE_PER_STEP * q;
-        let (mut nonzero, mut on_lattice) = (0usize, 0usize);
-        for &magnitude in magnitudes {
-            // Coefficients under half a step were quantised to zero by this step.
-            if magnitude > 0.5 * q {
-                nonzero += 1;
-                // Positive, so truncating `x + 0.5` rounds it.
-                let multiple = (magnitude * per_step + 0.5) as u32 as f32;
-                on_lattice += usize::from((magnitude - multiple * q).abs() < tolerance);
-            }
-        }
+        // Coefficients under half a step were quantised to zero by this step.
+        let nonzero = histogram.between(0.5 * q, f32::INFINITY);
+        let multiples = (histogram.top() / q).ceil() as usize + 1;
+        let on_lattice: usize = (1..=multiples)
+            .map(|k| k as f32 * q)
+            .map(|centre| histogram.between(centre - tolerance, centre + tolerance))
+            .sum();
         (nonzero >= MIN_NONZERO && on_lattice as f64 >= MIN_ON_LATTICE * nonzero as f64)
             .then_some((step, nonzero))
     })

@@ -25,7 +25,7 @@ use sampling::SUBSAMPLE_OFFSETS;
 use image::GrayImage;
 use nalgebra::Vector3;
 pub use scene::{CoverSide, GroundRing, Motion, Occluder, Scene, ShadowEdge};
-pub use sensor::ResponseCurve;
+pub use sensor::{ResponseCurve, jpeg_round_trip};
 
 /// Samples per pixel side in the re-rendered regions.
 const SAMPLES_PER_SIDE: usize = 3;

@@ -80,9 +80,12 @@ fn coefficients_on_a_lattice_give_its_step_and_scattered_ones_none() {
         .map(|k| (k % 7) as f32 * 9.0 + 0.2)
         .filter(|&m| m > 1.0)
         .collect();
-    assert_eq!(estimated_step(&on_lattice).map(|(step, _)| step), Some(9));
+    assert_eq!(
+        estimated_step(&Histogram::of(&on_lattice)).map(|(step, _)| step),
+        Some(9)
+    );
     let scattered: Vec<f32> = (1..200).map(|k| 0.37 * k as f32 + 0.6).collect();
-    assert_eq!(estimated_step(&scattered), None);
+    assert_eq!(estimated_step(&Histogram::of(&scattered)), None);
 }
 
 #[test]
@@ -116,5 +119,25 @@ fn the_lowest_coefficients_are_the_dct_of_the_definition() {
         let (down, across) = (definition(block, 0.0, 1.0), definition(block, 1.0, 0.0));
         assert!((vertical[block] - down).abs() < 1e-3, "{vertical:?}");
         assert!((horizontal[block] - across).abs() < 1e-3, "{horizontal:?}");
+    }
+}
+
+#[test]
+fn the_histogram_counts_what_a_direct_count_of_bin_centres_counts() {
+    // Magnitudes at bin centres, spread over 0-80 unevenly.
+    let magnitudes: Vec<f32> = (0..3000u32)
+        .map(|k| ((k * k * 7 + k * 13) % 640) as f32 / BINS_PER_UNIT + 0.5 / BINS_PER_UNIT)
+        .collect();
+    let histogram = Histogram::of(&magnitudes);
+    for (low, high) in [
+        (0.0, 1.0),
+        (2.3, 7.9),
+        (4.5, f32::INFINITY),
+        (30.01, 31.99),
+        (79.0, 200.0),
+        (5.0, 4.0),
+    ] {
+        let direct = magnitudes.iter().filter(|&&m| m > low && m < high).count();
+        assert_eq!(histogram.between(low, high), direct, "({low}, {high})");
     }
 }
