@@ -46,6 +46,13 @@ const MIN_ON_LATTICE: f64 = 0.9;
 /// chance (they then overstate the step, which only makes the floor stricter). A 1 kLux frame
 /// at q35 has 20-70 in its 12,288 blocks.
 const MIN_NONZERO: usize = 20;
+/// Strips of blocks read first: every fourth.
+const SAMPLED_STRIP_STRIDE: usize = 4;
+/// Coefficients a sample of strips must judge on to show that no step refuses a match.
+const MIN_CONCLUSIVE: usize = 150;
+/// No step quantised coefficients of which its lattice holds less than this share (a
+/// compressed frame's true step holds 0.93-1.0).
+const MAX_UNCOMPRESSED_SHARE: f64 = 0.8;
 /// Coefficients under this are the decoder's rounding about zero, on any lattice.
 const ROUNDING_ZERO: f32 = 0.5;
 /// Histogram bins per unit of coefficient: the lattice test counts whole bins, so each step's
@@ -58,7 +65,7 @@ const STEP_SIGMA_PER_Q: f64 = 0.125;
 /// The gray-level standard deviation of one quantisation step of the frame's lowest AC
 /// coefficients, or `None` when the frame shows no JPEG quantisation.
 pub fn step_sigma_dn(frame: &GrayImage) -> Option<f64> {
-    let [vertical, horizontal] = lowest_ac_coefficients(frame).map(|m| Histogram::of(&m));
+    let [vertical, horizontal] = lowest_ac_coefficients(frame, 1).map(|m| Histogram::of(&m));
     // The better-sampled coefficient decides: few samples overstate the step.
     let estimates = [estimated_step(&vertical), estimated_step(&horizontal)];
     let (step, _) = estimates
@@ -69,12 +76,14 @@ pub fn step_sigma_dn(frame: &GrayImage) -> Option<f64> {
 }
 
 /// The least contrast a match may have in one frame: `steps` of its compression's step. The
-/// frame is read only when a candidate is dim enough for the floor to matter (a 1024 x 768 frame
-/// takes about a millisecond).
+/// frame is read only when a candidate is dim enough for the floor to matter, a quarter of it
+/// first (a whole 1024 x 768 frame takes 0.26 ms).
 #[derive(Debug)]
 pub(crate) struct CompressionFloor<'a> {
     frame: &'a GrayImage,
     steps: f64,
+    /// Every [`SAMPLED_STRIP_STRIDE`]-th strip's coefficients, read first.
+    sampled: OnceCell<[Histogram; 2]>,
     floor_dn: OnceCell<f64>,
 }
 
@@ -83,13 +92,30 @@ impl<'a> CompressionFloor<'a> {
         Self {
             frame,
             steps,
+            sampled: OnceCell::new(),
             floor_dn: OnceCell::new(),
         }
     }
 
     /// `Err(floor)` when `contrast_dn` is under the frame's floor.
+    ///
+    /// Only steps from `contrast / (steps * Q-sigma)` up could refuse it. A quarter of the
+    /// frame's strips settles most frames: when none of the lattices of those steps holds its
+    /// coefficients, the frame has none of them (in a compressed frame every coefficient above
+    /// half the smallest such step is a nonzero multiple of the true step, and lies on it),
+    /// and only when it cannot tell is the whole frame read.
     pub(crate) fn admits(&self, contrast_dn: f64) -> Result<(), f64> {
-        if contrast_dn >= self.steps * STEP_SIGMA_PER_Q * f64::from(MAX_STEP) {
+        let smallest_refusing = (contrast_dn / (self.steps * STEP_SIGMA_PER_Q)).floor() as u32 + 1;
+        if smallest_refusing > MAX_STEP {
+            return Ok(());
+        }
+        let sampled = self.sampled.get_or_init(|| {
+            lowest_ac_coefficients(self.frame, SAMPLED_STRIP_STRIDE).map(|m| Histogram::of(&m))
+        });
+        if sampled
+            .iter()
+            .all(|h| has_no_step_from(h, smallest_refusing.max(MIN_STEP)))
+        {
             return Ok(());
         }
         let floor_dn = *self
@@ -103,9 +129,9 @@ impl<'a> CompressionFloor<'a> {
     }
 }
 
-/// `|F(0, 1)|` (a cosine down the block) and `|F(1, 0)|` (across it) of whole 8 x 8 blocks,
-/// those above the rounding about zero.
-fn lowest_ac_coefficients(frame: &GrayImage) -> [Vec<f32>; 2] {
+/// `|F(0, 1)|` (a cosine down the block) and `|F(1, 0)|` (across it) of the whole 8 x 8 blocks
+/// of every `strip_stride`-th strip of blocks, those above the rounding about zero.
+fn lowest_ac_coefficients(frame: &GrayImage, strip_stride: usize) -> [Vec<f32>; 2] {
     let (width, height) = (frame.width() as usize, frame.height() as usize);
     let blocks_across = width / BLOCK_PX;
     let basis = first_cosine();
@@ -114,7 +140,7 @@ fn lowest_ac_coefficients(frame: &GrayImage) -> [Vec<f32>; 2] {
     // block's row sums (8 pixels each), both at most 8 x 255.
     let mut column_sums = vec![0u16; blocks_across * BLOCK_PX];
     let mut row_sums = vec![[0u16; BLOCK_PX]; blocks_across];
-    for strip in 0..height / BLOCK_PX {
+    for strip in (0..height / BLOCK_PX).step_by(strip_stride.max(1)) {
         column_sums.fill(0);
         for y in 0..BLOCK_PX {
             let start = (strip * BLOCK_PX + y) * width;
@@ -198,18 +224,35 @@ impl Histogram {
 /// coefficients it was judged on.
 fn estimated_step(histogram: &Histogram) -> Option<(u32, usize)> {
     (MIN_STEP..=MAX_STEP).rev().find_map(|step| {
-        let q = step as f32;
-        let tolerance = LATTICE_TOLERANCE + LATTICE_TOLERANCE_PER_STEP * q;
-        // Coefficients under half a step were quantised to zero by this step.
-        let nonzero = histogram.between(0.5 * q, f32::INFINITY);
-        let multiples = (histogram.top() / q).ceil() as usize + 1;
-        let on_lattice: usize = (1..=multiples)
-            .map(|k| k as f32 * q)
-            .map(|centre| histogram.between(centre - tolerance, centre + tolerance))
-            .sum();
-        (nonzero >= MIN_NONZERO && on_lattice as f64 >= MIN_ON_LATTICE * nonzero as f64)
-            .then_some((step, nonzero))
+        let (share, nonzero) = lattice_share(histogram, step);
+        (nonzero >= MIN_NONZERO && share >= MIN_ON_LATTICE).then_some((step, nonzero))
     })
+}
+
+/// Whether enough coefficients above half of `smallest` ([`MIN_CONCLUSIVE`]) show that no step
+/// from `smallest` up quantised them: no such step's lattice holds [`MAX_UNCOMPRESSED_SHARE`]
+/// of them.
+fn has_no_step_from(histogram: &Histogram, smallest: u32) -> bool {
+    let judged = histogram.between(0.5 * smallest as f32, f32::INFINITY);
+    judged >= MIN_CONCLUSIVE
+        && (smallest..=MAX_STEP).all(|step| {
+            let (share, nonzero) = lattice_share(histogram, step);
+            nonzero < MIN_NONZERO || share < MAX_UNCOMPRESSED_SHARE
+        })
+}
+
+/// The share of the coefficients not quantised to zero by `step` (those above half of it) that
+/// lie on its lattice, and how many they are.
+fn lattice_share(histogram: &Histogram, step: u32) -> (f64, usize) {
+    let q = step as f32;
+    let tolerance = LATTICE_TOLERANCE + LATTICE_TOLERANCE_PER_STEP * q;
+    let nonzero = histogram.between(0.5 * q, f32::INFINITY);
+    let multiples = (histogram.top() / q).ceil() as usize + 1;
+    let on_lattice: usize = (1..=multiples)
+        .map(|k| k as f32 * q)
+        .map(|centre| histogram.between(centre - tolerance, centre + tolerance))
+        .sum();
+    (on_lattice as f64 / nonzero.max(1) as f64, nonzero)
 }
 
 #[cfg(test)]

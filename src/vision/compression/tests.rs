@@ -113,7 +113,7 @@ fn the_lowest_coefficients_are_the_dct_of_the_definition() {
         }
         (c(u) * c(v) / 4.0 * sum).abs() as f32
     };
-    let [vertical, horizontal] = lowest_ac_coefficients(&image);
+    let [vertical, horizontal] = lowest_ac_coefficients(&image, 1);
     assert_eq!((vertical.len(), horizontal.len()), (2, 2));
     for block in 0..2 {
         let (down, across) = (definition(block, 0.0, 1.0), definition(block, 1.0, 0.0));
@@ -139,5 +139,29 @@ fn the_histogram_counts_what_a_direct_count_of_bin_centres_counts() {
     ] {
         let direct = magnitudes.iter().filter(|&&m| m > low && m < high).count();
         assert_eq!(histogram.between(low, high), direct, "({low}, {high})");
+    }
+}
+
+#[test]
+fn the_quarter_read_first_admits_and_refuses_what_the_whole_frame_does() {
+    let mut frames = vec![frame(20.0, 4, None), frame(3.0, 5, None)];
+    frames.extend([20u8, 50, 60, 75].map(|quality| frame(5.0, 6, Some(quality))));
+    frames.push(frame(2.0, 7, Some(60)));
+    for (index, decoded) in frames.iter().enumerate() {
+        let whole_floor_dn = step_sigma_dn(decoded).map_or(0.0, |sigma| 2.0 * sigma);
+        for tenth in 0..170 {
+            let contrast_dn = f64::from(tenth) / 10.0;
+            let expected = if contrast_dn < whole_floor_dn {
+                Err(whole_floor_dn)
+            } else {
+                Ok(())
+            };
+            let floor = CompressionFloor::new(decoded, 2.0);
+            assert_eq!(
+                floor.admits(contrast_dn),
+                expected,
+                "frame {index}, {contrast_dn} DN"
+            );
+        }
     }
 }
