@@ -105,10 +105,13 @@ impl<'a> CompressionFloor<'a> {
     /// half the smallest such step is a nonzero multiple of the true step, and lies on it),
     /// and only when it cannot tell is the whole frame read.
     pub(crate) fn admits(&self, contrast_dn: f64) -> Result<(), f64> {
-        let smallest_refusing = (contrast_dn / (self.steps * STEP_SIGMA_PER_Q)).floor() as u32 + 1;
-        if smallest_refusing > MAX_STEP {
+        // Steps of at most `contrast / (steps * Q-sigma)` set a floor at or under the contrast.
+        let admitting_steps = contrast_dn / (self.steps * STEP_SIGMA_PER_Q);
+        // NaN (no floor at all and no contrast) admits too.
+        if admitting_steps.is_nan() || admitting_steps >= f64::from(MAX_STEP) {
             return Ok(());
         }
+        let smallest_refusing = admitting_steps.floor() as u32 + 1;
         let sampled = self.sampled.get_or_init(|| {
             lowest_ac_coefficients(self.frame, SAMPLED_STRIP_STRIDE).map(|m| Histogram::of(&m))
         });
