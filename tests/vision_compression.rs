@@ -9,7 +9,7 @@ mod common;
 
 use atrs::geometry::Pose;
 use atrs::sim::render::{ResponseCurve, Scene};
-use atrs::vision::{DetectConfig, SearchPrior, Vision};
+use atrs::vision::{DetectConfig, SearchPrior, TrackConfig, Tracker, Vision};
 use common::{WRONG_POSE_M, WRONG_POSE_RAD, nominal, pose_error};
 use std::sync::Arc;
 
@@ -112,4 +112,54 @@ fn without_the_compression_floor_those_frames_give_wrong_poses() {
         ..DetectConfig::default()
     };
     assert!(wrong_poses(unfloored) >= 5);
+}
+
+/// A chair tracked through a JPEG stream at 20 kLux for 8 frames, then `dim` frames at `lux`:
+/// the chair left where it was, or gone (`vanished`). How many of the dim frames were found,
+/// and how many of those wrong.
+fn tracked_into_the_dusk(chair: Pose, vanished: bool, lux: f64, quality: u8) -> (usize, usize) {
+    const BRIGHT_FRAMES: u64 = 8;
+    const DIM_FRAMES: u64 = 24;
+    let (calib, renderer, vision) = nominal();
+    let vision = Vision::with_views(Arc::clone(vision.views()), &calib, DetectConfig::default());
+    let mut tracker = Tracker::new(vision, TrackConfig::default());
+    let (mut found, mut wrong) = (0, 0);
+    for k in 0..BRIGHT_FRAMES + DIM_FRAMES {
+        let dim = k >= BRIGHT_FRAMES;
+        let scene = Scene {
+            chair: (!(dim && vanished)).then_some(chair),
+            jpeg_quality: Some(if dim { quality } else { 60 }),
+            ..Scene::chair_at(chair, if dim { lux } else { 20.0 }, 2000 + k)
+        };
+        let report = tracker.step(&renderer.render(&scene).unwrap()).unwrap();
+        if dim && report.outcome.is_ok() {
+            found += 1;
+            let right = !vanished
+                && pose_error(&report.outcome, chair)
+                    .is_some_and(|(m, rad)| m <= WRONG_POSE_M && rad <= WRONG_POSE_RAD);
+            wrong += usize::from(!right);
+        }
+    }
+    (found, wrong)
+}
+
+#[test]
+fn a_tracked_chair_that_vanishes_in_dim_jpeg_frames_is_lost_not_tracked_onto_the_codec() {
+    // Before the tracker applied the compression floor, the first of these tracked the
+    // codec's patterns about the predicted places on the first dim frame: a wrong pose, though
+    // not confirmed (it had jumped from the prediction).
+    for (chair, quality) in [
+        (Pose::new(-2.1, -0.3, -0.3), 60),
+        (Pose::new(-2.1, -0.3, -0.3), 50),
+        (Pose::new(-1.8, 0.0, 0.0), 60),
+    ] {
+        let (found, _) = tracked_into_the_dusk(chair, true, 3.0, quality);
+        assert_eq!(found, 0, "{chair:?} at q{quality}");
+    }
+}
+
+#[test]
+fn a_tracked_chair_above_the_compression_floor_stays_tracked() {
+    let (found, wrong) = tracked_into_the_dusk(Pose::new(-1.8, 0.0, 0.0), false, 5.0, 60);
+    assert_eq!((found, wrong), (24, 0));
 }

@@ -267,7 +267,9 @@ fn vision_verdict(outcome: &Outcome, numbers: CandidateNumbers) -> VisionVerdict
     let (fiducials_seen, lost_track) = match outcome {
         Ok(_) => (2, false),
         Err(NotFound::NoValidPair { candidates, .. }) => (*candidates, false),
-        Err(NotFound::NoCandidate { .. }) => (0, false),
+        // Under the compression floor the codec's patterns are not told from print, as with
+        // the localisation's compression gate.
+        Err(NotFound::NoCandidate { .. } | NotFound::TrackCompressed { .. }) => (0, false),
         // One fiducial's score fell: the other still held (covered, or left the view).
         Err(NotFound::TrackScoreLow { .. } | NotFound::TrackWashedOut { .. }) => (1, false),
         Err(NotFound::TrackPairDistance { .. } | NotFound::TrackUnlike { .. }) => (2, true),

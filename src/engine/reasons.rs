@@ -297,6 +297,7 @@ impl Reason for NotFound {
             Self::TrackWashedOut { .. } => "track_washed_out",
             Self::TrackPairDistance { .. } => "track_pair_distance",
             Self::TrackUnlike { .. } => "track_unlike",
+            Self::TrackCompressed { .. } => "track_compressed",
         }
     }
 }

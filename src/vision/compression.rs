@@ -46,9 +46,11 @@ const MIN_ON_LATTICE: f64 = 0.9;
 /// chance (they then overstate the step, which only makes the floor stricter). A 1 kLux frame
 /// at q35 has 20-70 in its 12,288 blocks.
 const MIN_NONZERO: usize = 20;
-/// Strips of blocks read first: every fourth.
-const SAMPLED_STRIP_STRIDE: usize = 4;
-/// Coefficients a sample of strips must judge on to show that no step refuses a match.
+/// Strips of blocks read first: every eighth (12 of a 768-row frame's 96). Every sixteenth was
+/// too few to tell on frames never compressed at 3-5 kLux, which then read the whole frame.
+const SAMPLED_STRIP_STRIDE: usize = 8;
+/// Coefficients off the zero multiple a sample of strips must judge on to show that no step
+/// refuses a match.
 const MIN_CONCLUSIVE: usize = 150;
 /// No step quantised coefficients of which its lattice holds less than this share (a
 /// compressed frame's true step holds 0.93-1.0).
@@ -76,8 +78,9 @@ pub fn step_sigma_dn(frame: &GrayImage) -> Option<f64> {
 }
 
 /// The least contrast a match may have in one frame: `steps` of its compression's step. The
-/// frame is read only when a candidate is dim enough for the floor to matter, a quarter of it
-/// first (a whole 1024 x 768 frame takes 0.26 ms).
+/// frame is read only when a candidate is dim enough for the floor to matter, an eighth of it
+/// first (a whole 1024 x 768 frame takes 0.26-0.5 ms, the more the fewer its blocks quantised
+/// to zero).
 #[derive(Debug)]
 pub(crate) struct CompressionFloor<'a> {
     frame: &'a GrayImage,
@@ -99,11 +102,11 @@ impl<'a> CompressionFloor<'a> {
 
     /// `Err(floor)` when `contrast_dn` is under the frame's floor.
     ///
-    /// Only steps from `contrast / (steps * Q-sigma)` up could refuse it. A quarter of the
-    /// frame's strips settles most frames: when none of the lattices of those steps holds its
-    /// coefficients, the frame has none of them (in a compressed frame every coefficient above
-    /// half the smallest such step is a nonzero multiple of the true step, and lies on it),
-    /// and only when it cannot tell is the whole frame read.
+    /// Only steps from `contrast / (steps * Q-sigma)` up could refuse it. Every eighth strip of
+    /// the frame settles most frames: when none of the lattices of those steps holds its
+    /// coefficients, the frame has none of them (in a compressed frame every coefficient off
+    /// zero is a nonzero multiple of the true step, and lies on it), and only when they cannot
+    /// tell is the whole frame read.
     pub(crate) fn admits(&self, contrast_dn: f64) -> Result<(), f64> {
         // Steps of at most `contrast / (steps * Q-sigma)` set a floor at or under the contrast.
         let admitting_steps = contrast_dn / (self.steps * STEP_SIGMA_PER_Q);
@@ -227,35 +230,47 @@ impl Histogram {
 /// coefficients it was judged on.
 fn estimated_step(histogram: &Histogram) -> Option<(u32, usize)> {
     (MIN_STEP..=MAX_STEP).rev().find_map(|step| {
-        let (share, nonzero) = lattice_share(histogram, step);
+        // Judged on the coefficients not quantised to zero (above half the step).
+        let (share, nonzero) = lattice_share(histogram, step, 0.5 * step as f32);
         (nonzero >= MIN_NONZERO && share >= MIN_ON_LATTICE).then_some((step, nonzero))
     })
 }
 
-/// Whether enough coefficients above half of `smallest` ([`MIN_CONCLUSIVE`]) show that no step
-/// from `smallest` up quantised them: no such step's lattice holds [`MAX_UNCOMPRESSED_SHARE`]
-/// of them.
+/// Whether enough coefficients off the zero multiple of `smallest` ([`MIN_CONCLUSIVE`]) show
+/// that no step from `smallest` up quantised them: no such step's lattice, zero included, holds
+/// [`MAX_UNCOMPRESSED_SHARE`] of them. In a frame quantised by such a step every coefficient
+/// off zero sits on a nonzero multiple of it, so its lattice holds nearly all of them (0.88
+/// and more on the 2,400 dim JPEG stills of the module's summary); a frame never compressed
+/// has the sensor's noise between zero and the first multiple, which a dim frame, with few
+/// coefficients above half a step, shows where the nonzero multiples alone could not tell.
 fn has_no_step_from(histogram: &Histogram, smallest: u32) -> bool {
-    let judged = histogram.between(0.5 * smallest as f32, f32::INFINITY);
+    let judged = histogram.between(lattice_tolerance(smallest), f32::INFINITY);
     judged >= MIN_CONCLUSIVE
         && (smallest..=MAX_STEP).all(|step| {
-            let (share, nonzero) = lattice_share(histogram, step);
+            let off_zero = lattice_tolerance(step);
+            let (share, nonzero) = lattice_share(histogram, step, off_zero);
             nonzero < MIN_NONZERO || share < MAX_UNCOMPRESSED_SHARE
         })
 }
 
-/// The share of the coefficients not quantised to zero by `step` (those above half of it) that
-/// lie on its lattice, and how many they are.
-fn lattice_share(histogram: &Histogram, step: u32) -> (f64, usize) {
+/// How far from a multiple of `step` a coefficient may lie and still be on its lattice.
+fn lattice_tolerance(step: u32) -> f32 {
+    LATTICE_TOLERANCE + LATTICE_TOLERANCE_PER_STEP * step as f32
+}
+
+/// The share of the coefficients above `judged_from` that lie on a nonzero multiple of `step`,
+/// and how many coefficients are not quantised to zero by it (those above half of it).
+fn lattice_share(histogram: &Histogram, step: u32, judged_from: f32) -> (f64, usize) {
     let q = step as f32;
-    let tolerance = LATTICE_TOLERANCE + LATTICE_TOLERANCE_PER_STEP * q;
+    let tolerance = lattice_tolerance(step);
+    let judged = histogram.between(judged_from, f32::INFINITY);
     let nonzero = histogram.between(0.5 * q, f32::INFINITY);
     let multiples = (histogram.top() / q).ceil() as usize + 1;
     let on_lattice: usize = (1..=multiples)
         .map(|k| k as f32 * q)
         .map(|centre| histogram.between(centre - tolerance, centre + tolerance))
         .sum();
-    (on_lattice as f64 / nonzero.max(1) as f64, nonzero)
+    (on_lattice as f64 / judged.max(1) as f64, nonzero)
 }
 
 #[cfg(test)]

@@ -104,6 +104,10 @@ pub enum NotFound {
     TrackPairDistance { distance_m: f64 },
     /// Tracking: the two matches differ too much in modulation to be the same print.
     TrackUnlike { modulation: [f64; 2] },
+    /// Tracking: a fiducial's match has less contrast than the frame's JPEG compression floor
+    /// (`DetectConfig::min_compression_steps` of its quantisation step): the codec's own
+    /// patterns, as the localisation's compression gate refuses them.
+    TrackCompressed { contrast_dn: f64, floor_dn: f64 },
 }
 
 impl fmt::Display for NotFound {
@@ -185,6 +189,13 @@ impl fmt::Display for NotFound {
                 f,
                 "track lost: the two matches differ in modulation ({:.2} and {:.2}), not the same print",
                 modulation[0], modulation[1]
+            ),
+            Self::TrackCompressed {
+                contrast_dn,
+                floor_dn,
+            } => write!(
+                f,
+                "track lost: fiducial contrast {contrast_dn:.1} gray levels under the JPEG compression floor {floor_dn:.1}"
             ),
         }
     }

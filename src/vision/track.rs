@@ -5,6 +5,7 @@
 //! its partner is found whole is tracked on its visible part ([`covered`]), held to the heading
 //! the whole frames lead to expect ([`anchor`]).
 
+use super::compression::CompressionFloor;
 use super::localise::{
     Candidate, Localisation, Localiser, NotFound, Outcome, SearchPrior, distance_m,
     refine_candidate,
@@ -303,6 +304,7 @@ impl Tracker {
             (Err(_), Some(with_covered)) => with_covered,
             (Err(failure), None) => return Err(failure),
         };
+        above_compression_floor(localiser, frame, &pair)?;
         Ok(Localisation {
             pose: pair_pose(localiser, &pair),
             fiducials: pair.map(|c| localiser.observation(views, &c)),
@@ -389,6 +391,27 @@ fn whole_pair(
         });
     }
     Ok([first, second])
+}
+
+/// `Ok` when both matches of `pair` stand above the frame's JPEG compression floor, as the
+/// localisation's gate requires. Without it, a tracked chair gone from a dim JPEG frame (3 kLux,
+/// q60) left the codec's patterns about the predicted places, and the tracker paired them: a
+/// wrong pose (tests/vision_compression.rs).
+fn above_compression_floor(
+    localiser: &Localiser,
+    frame: &GrayImage,
+    pair: &[Candidate; 2],
+) -> Result<(), NotFound> {
+    let floor = CompressionFloor::new(frame, localiser.config().min_compression_steps);
+    pair.iter().try_for_each(|candidate| {
+        let contrast_dn = candidate.matched.contrast_dn;
+        floor
+            .admits(contrast_dn)
+            .map_err(|floor_dn| NotFound::TrackCompressed {
+                contrast_dn,
+                floor_dn,
+            })
+    })
 }
 
 /// The best match in a tracking window, `(predicted centre, half extent, the contrast gate's

@@ -143,7 +143,7 @@ fn the_histogram_counts_what_a_direct_count_of_bin_centres_counts() {
 }
 
 #[test]
-fn the_quarter_read_first_admits_and_refuses_what_the_whole_frame_does() {
+fn the_strips_read_first_admit_and_refuse_what_the_whole_frame_does() {
     let mut frames = vec![frame(20.0, 4, None), frame(3.0, 5, None)];
     frames.extend([20u8, 50, 60, 75].map(|quality| frame(5.0, 6, Some(quality))));
     frames.push(frame(2.0, 7, Some(60)));
@@ -163,5 +163,17 @@ fn the_quarter_read_first_admits_and_refuses_what_the_whole_frame_does() {
                 "frame {index}, {contrast_dn} DN"
             );
         }
+    }
+}
+
+#[test]
+fn a_dim_frame_never_compressed_is_settled_without_reading_the_whole_frame() {
+    // Few of its coefficients reach half a step, but its noise fills the space between zero
+    // and a step's first multiple, where a compressed frame has none.
+    for (lux_klux, seed) in [(3.0, 8), (5.0, 9), (10.0, 10)] {
+        let decoded = frame(lux_klux, seed, None);
+        let floor = CompressionFloor::new(&decoded, 2.0);
+        assert_eq!(floor.admits(4.0), Ok(()), "{lux_klux} kLux");
+        assert!(floor.floor_dn.get().is_none(), "{lux_klux} kLux");
     }
 }
