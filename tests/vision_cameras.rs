@@ -1,7 +1,7 @@
 //! What real cameras do to the fiducials: response curves that lift the dark tones (gamma 0.4 to
-//! 1, sRGB), defocus up to 1.5 px, MJPEG at q60 with vignetting. At 5, 20 and 95 kLux the chair is
-//! found on at least 99 % of the frames and never at a wrong pose; an empty site is never a chair,
-//! and in deep dusk the engine never acts on a wrong pose however many frames it searches.
+//! 1, sRGB), defocus up to 1.5 px, MJPEG at q60 with vignetting, video-range luma (black at 16).
+//! At 5, 20 and 95 kLux the chair is found on at least 99 % of the frames and never at a wrong
+//! pose; an empty site is never a chair, and in deep dusk the engine never acts on a wrong pose however many frames it searches.
 // Test code: a broken set-up should panic with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -15,6 +15,7 @@ use atrs::study::shard::Shard;
 use atrs::study::simulate::{SimulationKit, SimulationStudy, SiteLinks, run_simulation};
 use atrs::vision::{SearchPrior, TrackConfig, Tracker};
 use common::{assert_not_wrong, nominal};
+use image::GrayImage;
 
 const DAYLIGHT_KLUX: [f64; 3] = [5.0, 20.0, 95.0];
 /// Handoff poses per light level and condition.
@@ -23,6 +24,16 @@ const POSES: usize = 12;
 /// Renders `variant` of a plain scene over handoff poses at each daylight level; panics on a
 /// wrong pose and returns the share found.
 fn found_share(name: &str, variant: impl Fn(Scene) -> Scene) -> f64 {
+    found_share_decoded(name, variant, |frame| frame)
+}
+
+/// [`found_share`] of the frames as `decode` hands them over (what a camera's driver does to
+/// the pixels after the sensor).
+fn found_share_decoded(
+    name: &str,
+    variant: impl Fn(Scene) -> Scene,
+    decode: impl Fn(GrayImage) -> GrayImage,
+) -> f64 {
     let (calib, renderer, mut vision) = nominal();
     let mut found = 0;
     let mut total = 0;
@@ -32,7 +43,7 @@ fn found_share(name: &str, variant: impl Fn(Scene) -> Scene) -> f64 {
             .enumerate()
         {
             let scene = variant(Scene::chair_at(pose, lux, 900 + index as u64));
-            let frame = renderer.render(&scene).unwrap();
+            let frame = decode(renderer.render(&scene).unwrap());
             let outcome = vision.locate(&frame, SearchPrior::Handoff).unwrap();
             let what = format!("{name}, {pose:?}, {lux} kLux");
             found += usize::from(assert_not_wrong(&outcome, pose, &what));
@@ -116,6 +127,29 @@ fn the_strongest_curve_with_the_softest_lens_still_localises() {
         defocus_sigma_px: 1.5,
         ..scene
     });
+}
+
+/// Video-range luma (ITU-R BT.601): black at 16 and white at 235, what a UVC camera's stream
+/// looks like when its range is not expanded on decoding.
+fn video_range(frame: GrayImage) -> GrayImage {
+    let mut frame = frame;
+    for pixel in frame.pixels_mut() {
+        pixel.0[0] = (16.0 + f64::from(pixel.0[0]) * 219.0 / 255.0).round() as u8;
+    }
+    frame
+}
+
+#[test]
+fn a_camera_sending_video_range_luma_still_localises() {
+    // The black level at 16 lowers each block's sigma over mean (the print-modulation test)
+    // most in the darkest frames, here 5 kLux through a linear camera: a black level of 30
+    // with white at 234 finds 67 % of these.
+    for response in [ResponseCurve::Linear, ResponseCurve::Srgb] {
+        let name = format!("video range, {response:?}");
+        let variant = |scene| Scene { response, ..scene };
+        let share = found_share_decoded(&name, variant, video_range);
+        assert!(share >= 0.99, "{name}: found on {:.1} %", 100.0 * share);
+    }
 }
 
 #[test]
