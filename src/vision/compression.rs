@@ -55,6 +55,12 @@ const MIN_CONCLUSIVE: usize = 150;
 /// No step quantised coefficients of which its lattice holds less than this share (a
 /// compressed frame's true step holds 0.93-1.0).
 const MAX_UNCOMPRESSED_SHARE: f64 = 0.8;
+/// No step quantised coefficients of which its lattice, zero included, holds less than this
+/// share of those off zero. Measured on 3,335 dim JPEG stills with a step (1-20 kLux, q20-75):
+/// the true step holds 0.88-1.0 in the whole frame, and 0.84-1.0 in every eighth strip where
+/// those hold at least [`MIN_CONCLUSIVE`] coefficients off zero. On 378 stills never compressed
+/// (some blurred, median or bilateral filtered), no step from 9 to 64 holds more than 0.47.
+const MAX_UNCOMPRESSED_SHARE_OFF_ZERO: f64 = 0.65;
 /// Coefficients under this are the decoder's rounding about zero, on any lattice.
 const ROUNDING_ZERO: f32 = 0.5;
 /// Histogram bins per unit of coefficient: the lattice test counts whole bins, so each step's
@@ -237,19 +243,21 @@ fn estimated_step(histogram: &Histogram) -> Option<(u32, usize)> {
 }
 
 /// Whether enough coefficients off the zero multiple of `smallest` ([`MIN_CONCLUSIVE`]) show
-/// that no step from `smallest` up quantised them: no such step's lattice, zero included, holds
-/// [`MAX_UNCOMPRESSED_SHARE`] of them. In a frame quantised by such a step every coefficient
-/// off zero sits on a nonzero multiple of it, so its lattice holds nearly all of them (0.88
-/// and more on the 2,400 dim JPEG stills of the module's summary); a frame never compressed
-/// has the sensor's noise between zero and the first multiple, which a dim frame, with few
-/// coefficients above half a step, shows where the nonzero multiples alone could not tell.
+/// that no step from `smallest` up quantised them. Such a step is refuted when its lattice holds
+/// under [`MAX_UNCOMPRESSED_SHARE`] of the coefficients it did not quantise to zero, or, its
+/// zero included, under [`MAX_UNCOMPRESSED_SHARE_OFF_ZERO`] of all those off zero. In a frame
+/// quantised by it every coefficient off zero sits on a nonzero multiple; a frame never
+/// compressed has the sensor's noise between zero and the first multiple, which a dim frame,
+/// with few coefficients above half a step, shows where the nonzero multiples alone could not.
 fn has_no_step_from(histogram: &Histogram, smallest: u32) -> bool {
     let judged = histogram.between(lattice_tolerance(smallest), f32::INFINITY);
     judged >= MIN_CONCLUSIVE
         && (smallest..=MAX_STEP).all(|step| {
-            let off_zero = lattice_tolerance(step);
-            let (share, nonzero) = lattice_share(histogram, step, off_zero);
-            nonzero < MIN_NONZERO || share < MAX_UNCOMPRESSED_SHARE
+            let (share, nonzero) = lattice_share(histogram, step, 0.5 * step as f32);
+            let (share_off_zero, _) = lattice_share(histogram, step, lattice_tolerance(step));
+            nonzero < MIN_NONZERO
+                || share < MAX_UNCOMPRESSED_SHARE
+                || share_off_zero < MAX_UNCOMPRESSED_SHARE_OFF_ZERO
         })
 }
 
