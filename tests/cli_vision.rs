@@ -5,6 +5,7 @@
 
 mod common;
 
+use atrs::vision::compression;
 use common::cli_kit::{atrs, json_lines, render};
 use std::path::{Path, PathBuf};
 
@@ -189,4 +190,34 @@ fn a_cover_is_rendered_from_the_side_asked_and_a_side_without_a_cover_is_refused
     ]);
     assert!(!output.status.success());
     assert!(String::from_utf8_lossy(&output.stderr).contains("--occlude"));
+}
+
+#[test]
+fn a_jpeg_file_holds_the_frame_as_the_camera_compressed_it_once() {
+    let dir = scratch_dir("jpeg-file");
+    let camera = ["--lux", "5", "--jpeg", "60", "--pose=-1.8,0,0"];
+    let (png, jpeg) = (dir.join("frame.png"), dir.join("frame.jpg"));
+    render(Path::new("calib"), &png, &camera);
+    render(Path::new("calib"), &jpeg, &camera);
+    let read = |path: &Path| image::open(path).unwrap().to_luma8();
+    let (sent, saved) = (read(&png), read(&jpeg));
+    // Saved at any other quality (the image library's own is 75) the frame would be compressed
+    // twice: its lowest coefficients would leave q60's lattice, and the step read from the file
+    // would not be the camera's.
+    let step = compression::step_sigma_dn(&sent);
+    assert!(step.is_some());
+    assert_eq!(compression::step_sigma_dn(&saved), step);
+    let worst_dn = sent
+        .pixels()
+        .zip(saved.pixels())
+        .map(|(a, b)| a.0[0].abs_diff(b.0[0]))
+        .max();
+    assert!(worst_dn <= Some(2), "{worst_dn:?}");
+    let output = atrs(&["render", "--out", dir.join("plain.jpg").to_str().unwrap()]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("plain.jpg") && stderr.contains("--jpeg"),
+        "{stderr}"
+    );
 }

@@ -163,3 +163,59 @@ fn a_tracked_chair_above_the_compression_floor_stays_tracked() {
     let (found, wrong) = tracked_into_the_dusk(Pose::new(-1.8, 0.0, 0.0), false, 5.0, 60);
     assert_eq!((found, wrong), (24, 0));
 }
+
+/// Handoff poses at 5 kLux, q60 and vignetting 0.6, linear (`atrs render --lux 5 --jpeg 60
+/// --vignetting 0.6 --seed S`), where the codec took a print's contrast: before the localiser
+/// allowed for it, five lost their margin to the codec's own patterns, which the compression
+/// floor refuses as candidates but which still competed, and one (the last) paired prints whose
+/// modulations the codec had set 1.8 apart. The mean gray level there is 4 to 5.
+const DIM_Q60_STILLS: [([f64; 3], u64); 6] = [
+    ([-1.5196, 0.1667, 0.4033], 9170),
+    ([-2.2292, -0.4812, -0.3730], 9038),
+    ([-2.2510, 0.4110, 0.0924], 9053),
+    ([-2.1171, -0.1785, -0.4293], 9006),
+    ([-2.2076, 0.4072, -0.2538], 9095),
+    ([-1.8953, 0.4812, 0.3645], 9062),
+];
+
+/// Which of [`DIM_Q60_STILLS`] `config` finds; panics on a wrong pose.
+fn dim_q60_found(config: DetectConfig) -> Vec<bool> {
+    let (calib, renderer, vision) = nominal();
+    let mut vision = Vision::with_views(Arc::clone(vision.views()), &calib, config);
+    DIM_Q60_STILLS
+        .iter()
+        .map(|&([x, y, theta], seed)| {
+            let truth = Pose::new(x, y, theta);
+            let scene = Scene {
+                jpeg_quality: Some(60),
+                vignetting: 0.6,
+                ..Scene::chair_at(truth, 5.0, seed)
+            };
+            let outcome = vision
+                .locate(&renderer.render(&scene).unwrap(), SearchPrior::Handoff)
+                .unwrap();
+            let error = pose_error(&outcome, truth);
+            if let Some((metres, radians)) = error {
+                assert!(
+                    metres <= WRONG_POSE_M && radians <= WRONG_POSE_RAD,
+                    "{truth:?}: wrong pose {outcome:?}"
+                );
+            }
+            error.is_some()
+        })
+        .collect()
+}
+
+#[test]
+fn prints_the_codec_dimmed_are_found_past_its_patterns_and_paired_despite_its_rounding() {
+    assert_eq!(dim_q60_found(DetectConfig::default()), [true; 6]);
+}
+
+#[test]
+fn without_the_codecs_loss_allowed_for_the_dimmed_pair_is_too_unalike() {
+    let strict = DetectConfig {
+        pair_codec_loss_steps: 0.0,
+        ..DetectConfig::default()
+    };
+    assert!(!dim_q60_found(strict)[5]);
+}

@@ -1,4 +1,5 @@
-//! `atrs render`: one frame of the simulated site to a PNG file.
+//! `atrs render`: one frame of the simulated site to a PNG file, or to a JPEG file as an MJPEG
+//! camera sends it.
 
 use super::{CalibArg, bounds};
 use crate::geometry::Pose;
@@ -7,7 +8,9 @@ use crate::sim::render::{
     CoverSide, GroundRing, Motion, Occluder, Renderer, ResponseCurve, Scene, ShadowEdge,
 };
 use anyhow::Context;
-use std::path::PathBuf;
+use image::GrayImage;
+use image::codecs::jpeg::JpegEncoder;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Exposure time assumed for motion blur, seconds.
@@ -26,7 +29,8 @@ pub struct RenderArgs {
     /// Illuminance, kilolux (5-95 daylight, below 2 dusk; 0 to 150).
     #[arg(long, default_value_t = 30.0, value_parser = bounds::lux_klux)]
     lux: f64,
-    /// Output PNG file.
+    /// Output PNG file; or a `.jpg`/`.jpeg` file, which needs `--jpeg` and holds the frame
+    /// encoded once at that quality, as the camera sent it.
     #[arg(long)]
     out: PathBuf,
     /// Sensor-noise seed.
@@ -136,8 +140,36 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
         ..Scene::chair_at(Pose::default(), args.lux, args.seed)
     };
     let frame = renderer.render(&scene)?;
-    frame
-        .save(&args.out)
-        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    save_frame(&frame, &args.out, args.jpeg)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// Writes the frame by `out`'s extension. A JPEG file is encoded at the camera's own quality:
+/// the frame has already been through the codec at it, so encoding it again at that quality
+/// keeps its blocks' coefficients on the same lattice, where any other quality would compress it
+/// twice, and the file would no longer show what the camera sent (the compression floor reads
+/// that lattice, `vision::compression`).
+fn save_frame(frame: &GrayImage, out: &Path, jpeg_quality: Option<u8>) -> anyhow::Result<()> {
+    let is_jpeg = out
+        .extension()
+        .and_then(|extension| extension.to_str())
+        .is_some_and(|extension| {
+            extension.eq_ignore_ascii_case("jpg") || extension.eq_ignore_ascii_case("jpeg")
+        });
+    if !is_jpeg {
+        return frame
+            .save(out)
+            .with_context(|| format!("cannot write {}", out.display()));
+    }
+    let quality = jpeg_quality.with_context(|| {
+        format!(
+            "--out {}: a JPEG file needs --jpeg QUALITY (the camera's), or write a PNG",
+            out.display()
+        )
+    })?;
+    let file =
+        std::fs::File::create(out).with_context(|| format!("cannot write {}", out.display()))?;
+    JpegEncoder::new_with_quality(std::io::BufWriter::new(file), quality)
+        .encode_image(frame)
+        .with_context(|| format!("cannot write {}", out.display()))
 }

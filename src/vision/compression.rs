@@ -93,7 +93,8 @@ pub(crate) struct CompressionFloor<'a> {
     steps: f64,
     /// Every [`SAMPLED_STRIP_STRIDE`]-th strip's coefficients, read first.
     sampled: OnceCell<[Histogram; 2]>,
-    floor_dn: OnceCell<f64>,
+    /// [`step_sigma_dn`] of the whole frame.
+    step_sigma_dn: OnceCell<Option<f64>>,
 }
 
 impl<'a> CompressionFloor<'a> {
@@ -102,7 +103,7 @@ impl<'a> CompressionFloor<'a> {
             frame,
             steps,
             sampled: OnceCell::new(),
-            floor_dn: OnceCell::new(),
+            step_sigma_dn: OnceCell::new(),
         }
     }
 
@@ -130,14 +131,18 @@ impl<'a> CompressionFloor<'a> {
         {
             return Ok(());
         }
-        let floor_dn = *self
-            .floor_dn
-            .get_or_init(|| step_sigma_dn(self.frame).map_or(0.0, |sigma| self.steps * sigma));
+        let floor_dn = self.step_sigma_dn().map_or(0.0, |sigma| self.steps * sigma);
         if contrast_dn < floor_dn {
             Err(floor_dn)
         } else {
             Ok(())
         }
+    }
+
+    /// The gray-level standard deviation of one of the frame's quantisation steps
+    /// ([`step_sigma_dn`]), `None` when it shows none; the whole frame is read, once.
+    pub(crate) fn step_sigma_dn(&self) -> Option<f64> {
+        *self.step_sigma_dn.get_or_init(|| step_sigma_dn(self.frame))
     }
 }
 
@@ -237,7 +242,8 @@ impl Histogram {
 fn estimated_step(histogram: &Histogram) -> Option<(u32, usize)> {
     (MIN_STEP..=MAX_STEP).rev().find_map(|step| {
         // Judged on the coefficients not quantised to zero (above half the step).
-        let (share, nonzero) = lattice_share(histogram, step, 0.5 * step as f32);
+        let nonzero = nonzero_for(histogram, step);
+        let share = share_of(on_lattice(histogram, step), nonzero);
         (nonzero >= MIN_NONZERO && share >= MIN_ON_LATTICE).then_some((step, nonzero))
     })
 }
@@ -253,11 +259,12 @@ fn has_no_step_from(histogram: &Histogram, smallest: u32) -> bool {
     let judged = histogram.between(lattice_tolerance(smallest), f32::INFINITY);
     judged >= MIN_CONCLUSIVE
         && (smallest..=MAX_STEP).all(|step| {
-            let (share, nonzero) = lattice_share(histogram, step, 0.5 * step as f32);
-            let (share_off_zero, _) = lattice_share(histogram, step, lattice_tolerance(step));
+            let on = on_lattice(histogram, step);
+            let nonzero = nonzero_for(histogram, step);
+            let off_zero = histogram.between(lattice_tolerance(step), f32::INFINITY);
             nonzero < MIN_NONZERO
-                || share < MAX_UNCOMPRESSED_SHARE
-                || share_off_zero < MAX_UNCOMPRESSED_SHARE_OFF_ZERO
+                || share_of(on, nonzero) < MAX_UNCOMPRESSED_SHARE
+                || share_of(on, off_zero) < MAX_UNCOMPRESSED_SHARE_OFF_ZERO
         })
 }
 
@@ -266,19 +273,26 @@ fn lattice_tolerance(step: u32) -> f32 {
     LATTICE_TOLERANCE + LATTICE_TOLERANCE_PER_STEP * step as f32
 }
 
-/// The share of the coefficients above `judged_from` that lie on a nonzero multiple of `step`,
-/// and how many coefficients are not quantised to zero by it (those above half of it).
-fn lattice_share(histogram: &Histogram, step: u32, judged_from: f32) -> (f64, usize) {
+/// How many coefficients `step` does not quantise to zero: those above half of it.
+fn nonzero_for(histogram: &Histogram, step: u32) -> usize {
+    histogram.between(0.5 * step as f32, f32::INFINITY)
+}
+
+/// How many coefficients lie on a nonzero multiple of `step` (within [`lattice_tolerance`]; all
+/// of them are above half the step and off zero, so they are a share of either count).
+fn on_lattice(histogram: &Histogram, step: u32) -> usize {
     let q = step as f32;
     let tolerance = lattice_tolerance(step);
-    let judged = histogram.between(judged_from, f32::INFINITY);
-    let nonzero = histogram.between(0.5 * q, f32::INFINITY);
     let multiples = (histogram.top() / q).ceil() as usize + 1;
-    let on_lattice: usize = (1..=multiples)
+    (1..=multiples)
         .map(|k| k as f32 * q)
         .map(|centre| histogram.between(centre - tolerance, centre + tolerance))
-        .sum();
-    (on_lattice as f64 / judged.max(1) as f64, nonzero)
+        .sum()
+}
+
+/// `part` over `whole`, 0 of none.
+fn share_of(part: usize, whole: usize) -> f64 {
+    part as f64 / whole.max(1) as f64
 }
 
 #[cfg(test)]

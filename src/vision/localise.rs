@@ -262,7 +262,7 @@ impl Localiser {
                 if spacing_error_m > self.config.pair_distance_tolerance_m {
                     continue;
                 }
-                if !self.alike(&a.matched, &b.matched) {
+                if !self.alike(&a.matched, &b.matched, compression) {
                     unlike_pairs += 1;
                     continue;
                 }
@@ -330,9 +330,16 @@ impl Localiser {
         // (measured through a 3 px disc: prints' contrast 2.0-7.9x the scene's and modulation
         // 0.37-0.58; the texture that took their margin 0.5-1.7x and 0.03-0.12). Half-covered
         // prints, the margin's first reason, still compete: they are prints.
+        // Nor does what stands under the compression floor: the codec drew it, as the gate
+        // above says of candidates (at 5 kLux and q60 the codec's patterns, 1 gray level of
+        // contrast against the print's 3-5, outscored 5 of 200 prints at the coarse scale).
+        let min_contrast_dn = self.config.min_contrast_ratio * scan.typical_contrast_dn;
         let competitors = Competitors::PrintLike {
             min_modulation,
-            min_contrast_dn: self.config.min_contrast_ratio * scan.typical_contrast_dn,
+            min_contrast_dn: compression
+                .admits(min_contrast_dn)
+                .err()
+                .map_or(min_contrast_dn, |floor_dn| floor_dn.max(min_contrast_dn)),
         };
         let margin = views.margin(scan, &candidate.coarse, self.tile_m, competitors);
         if margin < self.config.min_margin {
@@ -345,14 +352,23 @@ impl Localiser {
     }
 
     /// Whether two matches could be the chair's two fiducials by their look: modulations within
-    /// [`DetectConfig::pair_max_modulation_ratio`] of each other.
-    pub(crate) fn alike(&self, a: &Match, b: &Match) -> bool {
+    /// [`DetectConfig::pair_max_modulation_ratio`] of each other, `m_high <= r m_low`. In a
+    /// compressed frame the weaker is granted back what the codec may have taken from its
+    /// contrast `c_low`, [`DetectConfig::pair_codec_loss_steps`] `k` of the frame's step `s`:
+    /// `m_high <= r m_low (1 + k s / c_low)` (the block's mean, which the codec keeps, is
+    /// `c_low / m_low`). The frame's step is read only for pairs the plain test refuses.
+    pub(crate) fn alike(&self, a: &Match, b: &Match, compression: &CompressionFloor) -> bool {
         let (low, high) = if a.modulation <= b.modulation {
-            (a.modulation, b.modulation)
+            (a, b)
         } else {
-            (b.modulation, a.modulation)
+            (b, a)
         };
-        high <= self.config.pair_max_modulation_ratio * low
+        let ratio = self.config.pair_max_modulation_ratio;
+        high.modulation <= ratio * low.modulation
+            || compression.step_sigma_dn().is_some_and(|step_dn| {
+                let restored = 1.0 + self.config.pair_codec_loss_steps * step_dn / low.contrast_dn;
+                high.modulation <= ratio * low.modulation * restored
+            })
     }
 
     /// Whether a match is modulated like the printed fiducial rather than like texture.

@@ -272,7 +272,8 @@ impl Tracker {
             track_one(views, frame, window, scratch, scan)
         });
         let min_zncc = self.config.min_zncc;
-        let whole = whole_pair(localiser, views, matches, min_zncc);
+        let compression = CompressionFloor::new(frame, localiser.config().min_compression_steps);
+        let whole = whole_pair(localiser, views, matches, min_zncc, &compression);
         let is_whole =
             |c: &Candidate| c.matched.zncc >= min_zncc && localiser.is_printed(views, &c.matched);
         let seen = best_whole(matches.map(|c| c.filter(is_whole)));
@@ -304,7 +305,7 @@ impl Tracker {
             (Err(_), Some(with_covered)) => with_covered,
             (Err(failure), None) => return Err(failure),
         };
-        above_compression_floor(localiser, frame, &pair)?;
+        above_compression_floor(&compression, &pair)?;
         Ok(Localisation {
             pose: pair_pose(localiser, &pair),
             fiducials: pair.map(|c| localiser.observation(views, &c)),
@@ -358,6 +359,7 @@ fn whole_pair(
     views: &MatchViews,
     [first, second]: [Option<Candidate>; 2],
     min_zncc: f64,
+    compression: &CompressionFloor,
 ) -> Result<[Candidate; 2], NotFound> {
     let (Some(first), Some(second)) = (first, second) else {
         return Err(NotFound::TrackScoreLow {
@@ -385,7 +387,7 @@ fn whole_pair(
         first.matched.world_xy_m,
         second.matched.world_xy_m,
     )?;
-    if !localiser.alike(&first.matched, &second.matched) {
+    if !localiser.alike(&first.matched, &second.matched, compression) {
         return Err(NotFound::TrackUnlike {
             modulation: [first.matched.modulation, second.matched.modulation],
         });
@@ -398,11 +400,9 @@ fn whole_pair(
 /// q60) left the codec's patterns about the predicted places, and the tracker paired them: a
 /// wrong pose (tests/vision_compression.rs).
 fn above_compression_floor(
-    localiser: &Localiser,
-    frame: &GrayImage,
+    floor: &CompressionFloor,
     pair: &[Candidate; 2],
 ) -> Result<(), NotFound> {
-    let floor = CompressionFloor::new(frame, localiser.config().min_compression_steps);
     pair.iter().try_for_each(|candidate| {
         let contrast_dn = candidate.matched.contrast_dn;
         floor

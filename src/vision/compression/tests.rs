@@ -174,6 +174,6 @@ fn a_dim_frame_never_compressed_is_settled_without_reading_the_whole_frame() {
         let decoded = frame(lux_klux, seed, None);
         let floor = CompressionFloor::new(&decoded, 2.0);
         assert_eq!(floor.admits(4.0), Ok(()), "{lux_klux} kLux");
-        assert!(floor.floor_dn.get().is_none(), "{lux_klux} kLux");
+        assert!(floor.step_sigma_dn.get().is_none(), "{lux_klux} kLux");
     }
 }

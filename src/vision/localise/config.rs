@@ -36,6 +36,13 @@ pub struct DetectConfig {
     /// curve maps both fiducials' print levels alike (measured: without this test, 2 of 96
     /// half-covered frames paired the visible fiducial with texture).
     pub pair_max_modulation_ratio: f64,
+    /// In a JPEG-compressed frame the codec's rounding takes contrast from a dim print: the
+    /// weaker of a pair may have lost this many of its compression steps
+    /// (`vision::compression`) before the modulations are compared. Measured on 200 handoff
+    /// poses at 5 kLux, q60 and vignetting 0.6, the same scenes with and without JPEG: a print
+    /// lost 0 to 1.8 steps, 99 % of them under 1.6; the ratio of a found pair's modulations
+    /// reached 1.5 where without JPEG it stayed under 1.25.
+    pub pair_codec_loss_steps: f64,
     /// A pair's pose may turn this much past the prior box's heading half-width (the chair is
     /// placed at the handoff facing the van, within its tolerance): two look-alikes at the
     /// spacing but crosswise, such as two marks painted on the ground one behind the other,
@@ -59,6 +66,7 @@ impl Default for DetectConfig {
             min_contrast_ratio: 1.5,
             min_compression_steps: 2.0,
             pair_max_modulation_ratio: 1.6,
+            pair_codec_loss_steps: 1.5,
             prior_heading_slack_rad: 0.35,
             max_expansions: 2,
             window_samples_per_axis: 7,
