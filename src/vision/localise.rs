@@ -102,11 +102,12 @@ impl Localiser {
         }
     }
 
-    /// Searches the frame, expanding the window up to `max_expansions` times.
-    pub fn locate(
+    /// Searches the frame, expanding the window up to `max_expansions` times; `compression` is
+    /// the frame's floor, which a tracker that has just tried the frame has already read.
+    pub(crate) fn locate(
         &self,
         views: &MatchViews,
-        frame: &image::GrayImage,
+        (frame, compression): (&image::GrayImage, &CompressionFloor),
         prior: SearchPrior,
         scratch: &mut SearchScratch,
         scan: &mut CoarseScan,
@@ -117,7 +118,6 @@ impl Localiser {
             best: None,
             expansions: 0,
         });
-        let compression = CompressionFloor::new(frame, self.config.min_compression_steps);
         for expansions in 0..=self.config.max_expansions {
             if expansions == 0 {
                 views.coarse_scan(frame, rect, scratch, scan);
@@ -125,14 +125,7 @@ impl Localiser {
                 views.coarse_scan_grown(frame, rect, scratch, scan);
             }
             let candidates = self.candidates(views, frame, scratch, scan);
-            outcome = self.best_pair(
-                views,
-                scan,
-                &candidates,
-                &compression,
-                reference,
-                expansions,
-            );
+            outcome = self.best_pair(views, scan, &candidates, compression, reference, expansions);
             if outcome.is_ok() {
                 break;
             }

@@ -15,6 +15,7 @@ pub mod template;
 pub mod track;
 
 use crate::calib::Calibration;
+use compression::CompressionFloor;
 use image::GrayImage;
 pub use localise::{
     DetectConfig, FiducialObservation, Localisation, Localiser, NotFound, Outcome, SearchPrior,
@@ -83,12 +84,28 @@ impl Vision {
         prior: SearchPrior,
     ) -> Result<Outcome, VisionError> {
         self.check_frame(frame)?;
-        Ok(self.locate_checked(frame, prior))
+        let compression = self.compression_floor(frame);
+        Ok(self.locate_checked(frame, &compression, prior))
     }
 
-    fn locate_checked(&mut self, frame: &GrayImage, prior: SearchPrior) -> Outcome {
-        self.localiser
-            .locate(&self.views, frame, prior, &mut self.scratch, &mut self.scan)
+    /// The frame's JPEG compression floor at the localiser's steps, read when first asked.
+    fn compression_floor<'a>(&self, frame: &'a GrayImage) -> CompressionFloor<'a> {
+        CompressionFloor::new(frame, self.localiser.config().min_compression_steps)
+    }
+
+    fn locate_checked(
+        &mut self,
+        frame: &GrayImage,
+        compression: &CompressionFloor,
+        prior: SearchPrior,
+    ) -> Outcome {
+        self.localiser.locate(
+            &self.views,
+            (frame, compression),
+            prior,
+            &mut self.scratch,
+            &mut self.scan,
+        )
     }
 
     fn check_frame(&self, frame: &GrayImage) -> Result<(), VisionError> {

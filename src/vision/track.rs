@@ -162,9 +162,11 @@ impl Tracker {
         self.vision.check_frame(frame)?;
         self.frame_number += 1;
         let commanded_turn_rad = self.commanded_turn_rad.take();
+        // One floor for the frame: a relocalisation after a failed track reads no step again.
+        let compression = self.vision.compression_floor(frame);
         let report = match self.prediction() {
             Some(predicted) => {
-                let tracked = self.track(frame, predicted, commanded_turn_rad);
+                let tracked = self.track((frame, &compression), predicted, commanded_turn_rad);
                 match tracked {
                     Ok(found) => FrameReport {
                         mode: Mode::Track,
@@ -172,10 +174,10 @@ impl Tracker {
                         predicted_xy_m: Some(predicted),
                         confirmed: false,
                     },
-                    Err(_) => self.relocalise(frame, Some(predicted)),
+                    Err(_) => self.relocalise((frame, &compression), Some(predicted)),
                 }
             }
-            None => self.relocalise(frame, None),
+            None => self.relocalise((frame, &compression), None),
         };
         if let (Some(predicted), Ok(found)) = (report.predicted_xy_m, &report.outcome)
             && jumped(predicted, found)
@@ -207,13 +209,17 @@ impl Tracker {
         }))
     }
 
-    fn relocalise(&mut self, frame: &GrayImage, predicted: Option<[[f64; 2]; 2]>) -> FrameReport {
+    fn relocalise(
+        &mut self,
+        (frame, compression): (&GrayImage, &CompressionFloor),
+        predicted: Option<[[f64; 2]; 2]>,
+    ) -> FrameReport {
         let prior = self
             .last_found
             .map_or(SearchPrior::Handoff, |found| SearchPrior::Near(found.pose));
         FrameReport {
             mode: Mode::Locate,
-            outcome: self.vision.locate_checked(frame, prior),
+            outcome: self.vision.locate_checked(frame, compression, prior),
             predicted_xy_m: predicted,
             confirmed: false,
         }
@@ -253,7 +259,7 @@ impl Tracker {
     /// A pair with a covered fiducial must keep the heading the whole pairs lead to expect.
     fn track(
         &mut self,
-        frame: &GrayImage,
+        (frame, compression): (&GrayImage, &CompressionFloor),
         predicted: [[f64; 2]; 2],
         commanded_turn_rad: Option<f64>,
     ) -> Outcome {
@@ -272,8 +278,7 @@ impl Tracker {
             track_one(views, frame, window, scratch, scan)
         });
         let min_zncc = self.config.min_zncc;
-        let compression = CompressionFloor::new(frame, localiser.config().min_compression_steps);
-        let whole = whole_pair(localiser, views, matches, min_zncc, &compression);
+        let whole = whole_pair(localiser, views, matches, min_zncc, compression);
         let is_whole =
             |c: &Candidate| c.matched.zncc >= min_zncc && localiser.is_printed(views, &c.matched);
         let seen = best_whole(matches.map(|c| c.filter(is_whole)));
@@ -305,7 +310,7 @@ impl Tracker {
             (Err(_), Some(with_covered)) => with_covered,
             (Err(failure), None) => return Err(failure),
         };
-        above_compression_floor(&compression, &pair)?;
+        above_compression_floor(compression, &pair)?;
         Ok(Localisation {
             pose: pair_pose(localiser, &pair),
             fiducials: pair.map(|c| localiser.observation(views, &c)),
