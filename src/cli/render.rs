@@ -150,13 +150,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
 /// twice, and the file would no longer show what the camera sent (the compression floor reads
 /// that lattice, `vision::compression`).
 fn save_frame(frame: &GrayImage, out: &Path, jpeg_quality: Option<u8>) -> anyhow::Result<()> {
-    let is_jpeg = out
-        .extension()
-        .and_then(|extension| extension.to_str())
-        .is_some_and(|extension| {
-            extension.eq_ignore_ascii_case("jpg") || extension.eq_ignore_ascii_case("jpeg")
-        });
-    if !is_jpeg {
+    if image::ImageFormat::from_path(out).ok() != Some(image::ImageFormat::Jpeg) {
         return frame
             .save(out)
             .with_context(|| format!("cannot write {}", out.display()));

@@ -329,10 +329,11 @@ impl Localiser {
         let min_contrast_dn = self.config.min_contrast_ratio * scan.typical_contrast_dn;
         let competitors = Competitors::PrintLike {
             min_modulation,
+            // `admits` refuses only a contrast under the floor, which is then the larger.
             min_contrast_dn: compression
                 .admits(min_contrast_dn)
                 .err()
-                .map_or(min_contrast_dn, |floor_dn| floor_dn.max(min_contrast_dn)),
+                .unwrap_or(min_contrast_dn),
         };
         let margin = views.margin(scan, &candidate.coarse, self.tile_m, competitors);
         if margin < self.config.min_margin {
