@@ -221,3 +221,31 @@ fn a_jpeg_file_holds_the_frame_as_the_camera_compressed_it_once() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_still_from_a_sensor_with_stuck_pixels_is_rendered_with_them_and_located() {
+    let dir = scratch_dir("stuck");
+    let still = dir.join("stuck.png");
+    render(
+        Path::new("calib"),
+        &still,
+        &[
+            "--lux",
+            "5",
+            "--pose=-1.8,0.1,0.2",
+            "--stuck-pixels",
+            "0.01",
+        ],
+    );
+    let frame = image::open(&still).unwrap().to_luma8();
+    let stuck = frame.pixels().filter(|p| p.0[0] == u8::MAX).count();
+    // 1 % of 1024 x 768 is 7,864; nothing else in a 5 kLux frame is white.
+    assert_eq!(stuck, 7_864);
+    let output = atrs(&["locate", still.to_str().unwrap()]);
+    let found = &json_lines(&output)[0];
+    assert_eq!(found["found"], true, "{found}");
+    assert!((found["pose"]["y_m"].as_f64().unwrap() - 0.1).abs() < 0.01);
+    let refused = atrs(&["render", "--stuck-pixels", "2", "--out", "x.png"]);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--stuck-pixels"));
+}

@@ -1,5 +1,6 @@
 //! What real cameras do to the fiducials: response curves that lift the dark tones (gamma 0.4 to
-//! 1, sRGB), defocus up to 1.5 px, MJPEG at q60 with vignetting, video-range luma (black at 16).
+//! 1, sRGB), defocus up to 1.5 px, MJPEG at q60 with vignetting, video-range luma (black at 16),
+//! pixels stuck white.
 //! At 5, 20 and 95 kLux the chair is found on at least 99 % of the frames and never at a wrong
 //! pose; an empty site is never a chair, and in deep dusk the engine never acts on a wrong pose however many frames it searches.
 // Test code: a broken set-up should panic with its message.
@@ -173,27 +174,58 @@ fn an_srgb_soft_mjpeg_camera_is_never_wrong() {
     });
 }
 
-#[test]
-fn a_soft_gamma_mjpeg_camera_tracks_a_whole_approach_confirmed_from_the_third_frame() {
+/// Tracks a straight approach of `frames` frames at `lux_klux` through the camera `variant`
+/// makes; panics on a wrong pose or a lost frame, and returns whether each was confirmed.
+fn tracked_approach(
+    (frames, lux_klux, seed): (usize, f64, u64),
+    variant: impl Fn(Scene) -> Scene,
+) -> Vec<bool> {
     let (calib, renderer, vision) = nominal();
     let mut tracker = Tracker::new(vision, TrackConfig::default());
-    for (index, scene) in docking_sequence(&calib.site, 60, 20.0, 5)
-        .into_iter()
-        .enumerate()
-    {
+    let sequence = docking_sequence(&calib.site, frames, lux_klux, seed);
+    let mut confirmed = Vec::new();
+    for (index, scene) in sequence.into_iter().enumerate() {
         let truth = scene.chair.unwrap();
-        let scene = Scene {
-            response: ResponseCurve::Gamma(0.5),
-            defocus_sigma_px: 1.2,
-            jpeg_quality: Some(70),
-            vignetting: 0.4,
-            ..scene
-        };
-        let report = tracker.step(&renderer.render(&scene).unwrap()).unwrap();
+        let report = tracker
+            .step(&renderer.render(&variant(scene)).unwrap())
+            .unwrap();
         let found = assert_not_wrong(&report.outcome, truth, &format!("frame {index}"));
         assert!(found, "frame {index} lost: {:?}", report.outcome);
-        assert_eq!(report.confirmed, index >= 2, "frame {index}");
+        confirmed.push(report.confirmed);
     }
+    confirmed
+}
+
+#[test]
+fn a_soft_gamma_mjpeg_camera_tracks_a_whole_approach_confirmed_from_the_third_frame() {
+    let confirmed = tracked_approach((60, 20.0, 5), |scene| Scene {
+        response: ResponseCurve::Gamma(0.5),
+        defocus_sigma_px: 1.2,
+        jpeg_quality: Some(70),
+        vignetting: 0.4,
+        ..scene
+    });
+    for (index, confirmed) in confirmed.into_iter().enumerate() {
+        assert_eq!(confirmed, index >= 2, "frame {index}");
+    }
+}
+
+#[test]
+fn a_sensor_with_one_percent_of_its_pixels_stuck_white_still_localises() {
+    // Without the repair before the warp 41.7 % are found (checked by turning it off).
+    assert_found_everywhere("1 % stuck white", |scene| Scene {
+        stuck_pixels: 0.01,
+        ..scene
+    });
+}
+
+#[test]
+fn a_tracked_approach_at_5_klux_through_stuck_pixels_is_found_on_every_frame() {
+    // Without the repair the first frame is lost.
+    tracked_approach((45, 5.0, 6), |scene| Scene {
+        stuck_pixels: 0.01,
+        ..scene
+    });
 }
 
 #[test]
@@ -205,10 +237,11 @@ fn an_empty_site_through_any_camera_is_never_a_chair() {
         ResponseCurve::Srgb,
     ] {
         for (seed, lux) in [(1, 0.2), (2, 1.0), (3, 5.0), (4, 20.0), (5, 95.0)] {
-            for defocus_sigma_px in [0.0, 1.5] {
+            for (defocus_sigma_px, stuck_pixels) in [(0.0, 0.0), (1.5, 0.0), (0.0, 0.01)] {
                 let scene = Scene {
                     response,
                     defocus_sigma_px,
+                    stuck_pixels,
                     ..Scene::empty(lux, seed)
                 };
                 let outcome = vision
@@ -216,7 +249,7 @@ fn an_empty_site_through_any_camera_is_never_a_chair() {
                     .unwrap();
                 assert!(
                     outcome.is_err(),
-                    "{response:?}, {defocus_sigma_px} px, {lux} kLux: {outcome:?}"
+                    "{response:?}, {defocus_sigma_px} px, {stuck_pixels} stuck, {lux} kLux: {outcome:?}"
                 );
             }
         }

@@ -2,6 +2,7 @@
 //! whose lookup-table warp removes perspective and lens distortion (PAPER_NOTES, "Virtual camera
 //! warp"), and the exposure loop that aims at the fiducials.
 
+pub mod defects;
 pub mod exposure;
 pub mod model;
 mod warp;

@@ -63,6 +63,10 @@ pub struct RenderArgs {
     /// and clips the whites sooner.
     #[arg(long, default_value_t = 1.0, value_parser = bounds::exposure_scale)]
     exposure: f64,
+    /// Share of the sensor's pixels stuck at white, 0-1 (the same ones in every frame, as a
+    /// real sensor's defects).
+    #[arg(long, default_value_t = 0.0, value_parser = bounds::fraction)]
+    stuck_pixels: f64,
     /// Cover this fraction (0-1) of the left fiducial's diameter with a 2 cm strap (or, with
     /// --occlude-flat, a flat cover such as a hand).
     #[arg(long, value_parser = bounds::fraction)]
@@ -116,6 +120,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<ExitCode> {
         vignetting: args.vignetting,
         haze: args.haze,
         exposure_scale: args.exposure,
+        stuck_pixels: args.stuck_pixels,
         occluder: args.occlude.map(|covered_fraction| {
             if args.occlude_flat {
                 Occluder::flat(0, covered_fraction, args.occlude_from)

@@ -119,6 +119,9 @@ impl Localiser {
             expansions: 0,
         });
         for expansions in 0..=self.config.max_expansions {
+            // Each expansion repairs what it reads: a pixel's repair depends on the frame alone,
+            // so the part of the view a grown scan keeps is the same as if read again.
+            let frame = &*views.repaired(frame, &[rect]);
             if expansions == 0 {
                 views.coarse_scan(frame, rect, scratch, scan);
             } else {

@@ -18,6 +18,7 @@ use image::GrayImage;
 
 mod defocus;
 mod margin;
+mod reach;
 
 pub use margin::Competitors;
 

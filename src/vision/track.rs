@@ -263,15 +263,18 @@ impl Tracker {
         predicted: [[f64; 2]; 2],
         commanded_turn_rad: Option<f64>,
     ) -> Outcome {
+        let half_extent_m = (self.config.window_px / 2)
+            .saturating_sub(self.vision.views.fine_template.half_px())
+            as f64
+            * self.vision.views.fine_grid().metres_per_px;
+        let windows = predicted.map(|xy_m| WorldRect::around(xy_m, half_extent_m));
+        let frame = &*self.vision.views.repaired(frame, &windows);
         let Vision {
             views,
             localiser,
             scratch,
             scan,
         } = &mut self.vision;
-        let half_extent_m = (self.config.window_px / 2)
-            .saturating_sub(views.fine_template.half_px()) as f64
-            * views.fine_grid().metres_per_px;
         let min_contrast_ratio = localiser.config().min_contrast_ratio;
         let matches = predicted.map(|xy_m| {
             let window = (xy_m, half_extent_m, min_contrast_ratio);

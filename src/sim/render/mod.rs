@@ -213,6 +213,9 @@ impl Renderer {
             let patch = rect.exposed(signal_dn, seed, scene.response, scene.gain as f32);
             image::imageops::replace(&mut frame, &patch, rect.u0 as i64, rect.v0 as i64);
         }
+        if scene.stuck_pixels > 0.0 {
+            sensor::stick_pixels(&mut frame, scene.stuck_pixels);
+        }
         Ok(match scene.jpeg_quality {
             Some(quality) => sensor::jpeg_round_trip(&frame, quality).map_err(RenderError::Jpeg)?,
             None => frame,

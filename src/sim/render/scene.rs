@@ -112,6 +112,9 @@ pub struct Scene {
     pub exposure_scale: f64,
     /// Analogue gain, times (1: none): it scales the signal and the sensor's noise alike.
     pub gain: f64,
+    /// Share of the sensor's photosites stuck at white, the same ones in every frame
+    /// ([`super::sensor::stick_pixels`]; 0: none).
+    pub stuck_pixels: f64,
     pub occluder: Option<Occluder>,
     pub ground_rings: Vec<GroundRing>,
 }
@@ -133,6 +136,7 @@ impl Scene {
             haze: 0.0,
             exposure_scale: 1.0,
             gain: 1.0,
+            stuck_pixels: 0.0,
             occluder: None,
             ground_rings: Vec::new(),
         }

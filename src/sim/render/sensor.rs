@@ -247,6 +247,22 @@ pub fn quantise_with_noise(
     GrayImage::from_raw(width, height, pixels).unwrap_or_else(|| GrayImage::new(width, height))
 }
 
+/// Seed of the sensor's own defects: the same photosites in every frame, whatever the frame's
+/// noise seed, as a real sensor's are.
+const DEFECT_MAP_SEED: u64 = 0x5EED_DEAD_B1A5;
+
+/// Sets `share` (0-1) of the frame's pixels to full white: photosites stuck at the top (hot,
+/// or defective), the same ones every frame. They come after the noise and the response curve
+/// (a stuck site reads full scale whatever the light) and before any JPEG encoding.
+pub fn stick_pixels(frame: &mut GrayImage, share: f64) {
+    let pixels: &mut [u8] = frame;
+    let count = (share.clamp(0.0, 1.0) * pixels.len() as f64).round() as usize;
+    let mut rng = SmallRng::seed_from_u64(DEFECT_MAP_SEED);
+    for index in rand::seq::index::sample(&mut rng, pixels.len(), count.min(pixels.len())) {
+        pixels[index] = u8::MAX;
+    }
+}
+
 /// Passes a frame through a JPEG encoder and decoder at `quality` (1-100).
 pub fn jpeg_round_trip(frame: &GrayImage, quality: u8) -> Result<GrayImage, image::ImageError> {
     let mut bytes = Vec::new();
@@ -309,6 +325,25 @@ mod tests {
             "glare only sideways"
         );
         assert!(signal[0] == 10.0);
+    }
+
+    #[test]
+    fn stuck_pixels_are_white_and_the_same_ones_in_every_frame() {
+        let mut a = GrayImage::from_pixel(100, 50, image::Luma([7]));
+        let mut b = GrayImage::from_pixel(100, 50, image::Luma([90]));
+        stick_pixels(&mut a, 0.01);
+        stick_pixels(&mut b, 0.01);
+        let stuck = |frame: &GrayImage| -> Vec<usize> {
+            frame
+                .as_raw()
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| **v == 255)
+                .map(|(i, _)| i)
+                .collect()
+        };
+        assert_eq!(stuck(&a).len(), 50);
+        assert_eq!(stuck(&a), stuck(&b));
     }
 
     #[test]
