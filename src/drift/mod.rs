@@ -6,6 +6,9 @@
 //! light's gain and offset where SIFT, which the paper tried, did not; a patch crossed by a
 //! shadow edge or covered by the chair scores low and is dropped; the rest must agree about
 //! one displacement (the median, outliers dropped), and that displacement is `drift_px`.
+//! A sensor's stuck pixels are repaired in both images first (`camera::defects`), and a
+//! reference pixel at full scale is left out of its patch: defects stay where they are on the
+//! sensor while the scene moves, so kept they vouch for no displacement.
 
 mod register;
 mod select;
@@ -13,6 +16,7 @@ mod select;
 pub use select::PartMask;
 
 use crate::calib::{Calibration, DriftReference, timestamp};
+use crate::camera::defects::{self, PixelRect};
 use register::{MaskedPatch, Plane};
 use serde::Serialize;
 use std::fmt;
@@ -23,6 +27,8 @@ use std::time::SystemTime;
 pub const DRIFT_LIMIT_PX: f64 = 2.0;
 /// Half the side of a reference patch, pixels (41 x 41 patches).
 const PATCH_HALF_PX: usize = 20;
+/// Full scale: a reference pixel there is left out of its patch.
+const SATURATED_DN: f32 = 255.0;
 /// Patches a reference keeps at most.
 const MAX_PATCHES: usize = 12;
 /// A reference needs at least this many patches, and a check this many that agree.
@@ -148,7 +154,7 @@ pub fn take_reference(
     now: SystemTime,
 ) -> Result<DriftReference, DriftError> {
     check_size(calib, frame)?;
-    let plane = Plane::of_image(frame);
+    let plane = Plane::of_image(&defects::repaired(frame, whole(frame)));
     let patches =
         select::choose_patches(calib, &plane, PATCH_HALF_PX, COARSE_RADIUS_PX, MAX_PATCHES);
     if patches.len() < MIN_PATCHES {
@@ -163,6 +169,17 @@ pub fn take_reference(
         patches,
         image: Arc::new(frame.clone()),
     })
+}
+
+/// The whole of `frame`, for the defect repair (`camera::defects`): a reference is taken and
+/// prepared once, and its patches are chosen anywhere on the fixed parts.
+fn whole(frame: &image::GrayImage) -> PixelRect {
+    PixelRect {
+        col0: 0,
+        row0: 0,
+        col1: frame.width(),
+        row1: frame.height(),
+    }
 }
 
 fn check_size(calib: &Calibration, frame: &image::GrayImage) -> Result<(), DriftError> {
@@ -190,33 +207,52 @@ pub struct DriftCheck {
     reference_id: u32,
     patches: Vec<PatchPair>,
     patches_total: usize,
+    /// The pixels registering the patches reads (each patch's side and both searches about
+    /// it), where a frame's stuck pixels are repaired first: a pixel stuck white at 5 kLux
+    /// outweighs a patch's texture, and with 1 % of them no patch was seen.
+    pixels_read: Option<PixelRect>,
 }
 
 impl DriftCheck {
     /// Prepares `reference`'s patches, masked to the fixed parts of `calib`.
     pub fn new(calib: &Calibration, reference: &DriftReference) -> Self {
         let mask = PartMask::build(calib);
-        let plane = Plane::of_image(&reference.image);
+        let plane = Plane::of_image(&defects::repaired(
+            &reference.image,
+            whole(&reference.image),
+        ));
         let coarse_plane = plane.halved();
         let half = reference.patch_side_px as usize / 2;
+        // A pixel at full scale tells nothing of the scene's position, and one the repair left
+        // (stuck in a cluster, or on a bright part) is at the same place in every frame: kept,
+        // it pulls the registration to no displacement whatever the camera did. Measured with
+        // 1 % of the pixels stuck white, a camera knocked 1 degree read as steady at 5 kLux.
+        let saturated = |c: usize, r: usize| plane.values[r * plane.width + c] >= SATURATED_DN;
         let patches = reference
             .patches
             .iter()
             .filter_map(|p| {
                 let centre = [p.centre_px[0] as usize, p.centre_px[1] as usize];
-                let fine = MaskedPatch::cut(&plane, centre, half, |c, r| mask.contains(c, r))?;
+                let usable = |c: usize, r: usize| mask.contains(c, r) && !saturated(c, r);
+                let fine = MaskedPatch::cut(&plane, centre, half, usable)?;
                 let coarse_centre = [centre[0] / 2, centre[1] / 2];
                 let coarse = MaskedPatch::cut(&coarse_plane, coarse_centre, half / 2, |c, r| {
-                    mask.contains(2 * c, 2 * r)
+                    [0, 1]
+                        .iter()
+                        .all(|&dr| (0..2).all(|dc| usable(2 * c + dc, 2 * r + dr)))
                 })?;
                 Some(PatchPair { fine, coarse })
             })
             .collect();
+        let size = (calib.camera.image_width, calib.camera.image_height);
+        let reach_px = half + 2 * COARSE_RADIUS_PX + FINE_RADIUS_PX + 1;
+        let centres = reference.patches.iter().map(|p| p.centre_px.map(f64::from));
         Self {
-            calib_width_height: (calib.camera.image_width, calib.camera.image_height),
+            calib_width_height: size,
             reference_id: reference.calibration_id,
             patches,
             patches_total: reference.patches.len(),
+            pixels_read: PixelRect::bounding(centres, reach_px as u32, size),
         }
     }
 
@@ -248,7 +284,10 @@ impl DriftCheck {
         if calibration_id != self.reference_id {
             return Ok(report);
         }
-        let plane = Plane::of_image(frame);
+        let plane = match self.pixels_read {
+            Some(region) => Plane::of_image(&defects::repaired(frame, region)),
+            None => Plane::of_image(frame),
+        };
         let coarse = plane.halved();
         let shifts: Vec<[f64; 2]> = self
             .patches

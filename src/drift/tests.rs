@@ -288,3 +288,48 @@ fn fixed_parts_from_the_site_file_are_checked_and_default_to_the_platform() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_sensor_with_one_percent_of_its_pixels_stuck_white_is_checked_in_any_light() {
+    // Without the repair before registering: at 5 kLux no patch was seen.
+    let calib = Calibration::nominal().unwrap();
+    let stuck = |scene: Scene| Scene {
+        stuck_pixels: 0.01,
+        ..scene
+    };
+    let frame = Renderer::new(&calib)
+        .render(&stuck(Scene::chair_at(calib.site.handoff_pose, 30.0, 1)))
+        .unwrap();
+    let reference = take_reference(&calib, &frame, SystemTime::UNIX_EPOCH).unwrap();
+    let check = DriftCheck::new(&calib, &reference);
+    let moved = bumped(&calib, CameraBump::degrees(1.0, 0.0));
+    for (index, lux_klux) in [5.0, 20.0, 95.0].into_iter().enumerate() {
+        let scene = stuck(Scene::chair_at(
+            Pose::new(-1.6, 0.2, 0.3),
+            lux_klux,
+            7 + index as u64,
+        ));
+        let steady = check
+            .check(
+                &Renderer::new(&calib).render(&scene).unwrap(),
+                calib.camera.id(),
+            )
+            .unwrap();
+        assert_eq!(
+            steady.verdict,
+            DriftVerdict::Steady,
+            "{lux_klux} kLux: {steady:?}"
+        );
+        let bumped = check
+            .check(
+                &Renderer::new(&moved).render(&scene).unwrap(),
+                calib.camera.id(),
+            )
+            .unwrap();
+        assert_eq!(
+            bumped.verdict,
+            DriftVerdict::Drifted,
+            "{lux_klux} kLux: {bumped:?}"
+        );
+    }
+}
