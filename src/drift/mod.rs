@@ -237,9 +237,7 @@ impl DriftCheck {
                 let fine = MaskedPatch::cut(&plane, centre, half, usable)?;
                 let coarse_centre = [centre[0] / 2, centre[1] / 2];
                 let coarse = MaskedPatch::cut(&coarse_plane, coarse_centre, half / 2, |c, r| {
-                    [0, 1]
-                        .iter()
-                        .all(|&dr| (0..2).all(|dc| usable(2 * c + dc, 2 * r + dr)))
+                    (0..2).all(|dr| (0..2).all(|dc| usable(2 * c + dc, 2 * r + dr)))
                 })?;
                 Some(PatchPair { fine, coarse })
             })

@@ -291,7 +291,8 @@ fn fixed_parts_from_the_site_file_are_checked_and_default_to_the_platform() {
 
 #[test]
 fn a_sensor_with_one_percent_of_its_pixels_stuck_white_is_checked_in_any_light() {
-    // Without the repair before registering: at 5 kLux no patch was seen.
+    // Before, the knocked camera read as steady at 5 kLux, all 12 patches agreeing on no
+    // displacement; with the stuck pixels repaired but kept in the reference, 5 of 9 did.
     let calib = Calibration::nominal().unwrap();
     let stuck = |scene: Scene| Scene {
         stuck_pixels: 0.01,
