@@ -6,7 +6,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use serde_json::{Value, json};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -49,25 +49,26 @@ fn refused(args: &[&str], names: &[&str]) {
 }
 
 /// A calibration folder: the nominal files with `edit` applied.
-fn calib_with(name: &str, edit: impl FnOnce(&mut Value, &mut Value)) -> PathBuf {
+fn calib_with(name: &str, edit: impl FnOnce(&mut Value, &mut Value)) -> tempfile::TempDir {
     let nominal = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
     let read = |file: &str| -> Value {
         serde_json::from_str(&std::fs::read_to_string(nominal.join(file)).unwrap()).unwrap()
     };
     let (mut camera, mut site) = (read("camera.json"), read("site.json"));
     edit(&mut camera, &mut site);
-    let dir = std::env::temp_dir().join(format!("atrs-bad-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::Builder::new().prefix(name).tempdir().unwrap();
+    let dir = scratch.path();
     std::fs::write(dir.join("camera.json"), camera.to_string()).unwrap();
     std::fs::write(dir.join("site.json"), site.to_string()).unwrap();
-    dir
+    scratch
 }
 
 /// Fails unless `locate`, `render` and `simulate` all refuse the calibration, naming `field`.
 fn every_command_refuses(dir: &Path, field: &str) {
     let dir = dir.to_str().unwrap();
     let frame = "tests/fixtures/does-not-matter.png";
-    let out = std::env::temp_dir().join("atrs-bad-render.png");
+    let scratch = tempfile::tempdir().unwrap();
+    let out = scratch.path().join("refused.png");
     let out = out.to_str().unwrap();
     refused(&["locate", "--calib", dir, frame], &[field]);
     refused(&["render", "--calib", dir, "--out", out], &[field]);
@@ -80,7 +81,7 @@ fn fiducials_far_apart_are_refused_before_any_table_is_sized() {
         let dir = calib_with(name, |_, site| {
             site["fiducials_chair_m"] = json!([[0.1, half_spacing_m], [0.1, -half_spacing_m]]);
         });
-        every_command_refuses(&dir, "fiducials_chair_m");
+        every_command_refuses(dir.path(), "fiducials_chair_m");
     }
 }
 
@@ -89,7 +90,7 @@ fn a_huge_handoff_box_is_refused() {
     let dir = calib_with("tolerance", |_, site| {
         site["handoff_tolerance"] = json!([1e9, 1e9, 0.52]);
     });
-    every_command_refuses(&dir, "handoff_tolerance");
+    every_command_refuses(dir.path(), "handoff_tolerance");
 }
 
 #[test]
@@ -99,7 +100,7 @@ fn rings_metres_wide_are_refused_not_templated_for_minutes() {
             {"radius_m": 10.0, "gray": 0.0}, {"radius_m": 5.0, "gray": 0.6}
         ]);
     });
-    every_command_refuses(&dir, "fiducial_rings");
+    every_command_refuses(dir.path(), "fiducial_rings");
 }
 
 #[test]
@@ -109,18 +110,18 @@ fn absurd_image_sizes_are_refused() {
             camera["image_width"] = side.into();
             camera["image_height"] = side.into();
         });
-        every_command_refuses(&dir, "image_width");
+        every_command_refuses(dir.path(), "image_width");
     }
 }
 
 #[test]
 fn impossible_calibrations_are_refused_in_the_sites_terms() {
     let dir = calib_with("above", |_, site| site["fiducial_height_m"] = 2.0.into());
-    every_command_refuses(&dir, "not above the fiducials");
+    every_command_refuses(dir.path(), "not above the fiducials");
     let dir = calib_with("fx", |camera, _| camera["fx"] = 1e308.into());
-    every_command_refuses(&dir, "`fx`");
+    every_command_refuses(dir.path(), "`fx`");
     let dir = calib_with("cx", |camera, _| camera["cx"] = 1e9.into());
-    every_command_refuses(&dir, "`cx`");
+    every_command_refuses(dir.path(), "`cx`");
 }
 
 #[test]
@@ -154,7 +155,8 @@ fn simulate_trials_beyond_reason_are_refused() {
 
 #[test]
 fn render_flags_that_are_not_numbers_are_refused() {
-    let out = std::env::temp_dir().join("atrs-bad-nan.png");
+    let scratch = tempfile::tempdir().unwrap();
+    let out = scratch.path().join("nan.png");
     let out = out.to_str().unwrap();
     for flag in [
         "--lux",

@@ -171,8 +171,8 @@ fn the_fig8_errors_are_the_ones_computed_by_hand() {
 
 #[test]
 fn atrs_calibrate_extrinsics_prints_the_contract_json_and_writes_the_pose() {
-    let dir = std::env::temp_dir().join(format!("atrs-extrinsics-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     std::fs::copy(
         concat!(env!("CARGO_MANIFEST_DIR"), "/calib/camera.json"),
         dir.join("camera.json"),
@@ -184,7 +184,7 @@ fn atrs_calibrate_extrinsics_prints_the_contract_json_and_writes_the_pose() {
     std::fs::write(&points_path, file.to_string()).unwrap();
     let output = Command::new(env!("CARGO_BIN_EXE_atrs"))
         .args(["calibrate", "extrinsics", "--json", "--write", "--calib"])
-        .arg(&dir)
+        .arg(dir)
         .arg("--points")
         .arg(&points_path)
         .output()
@@ -215,7 +215,7 @@ fn atrs_calibrate_extrinsics_prints_the_contract_json_and_writes_the_pose() {
     .unwrap();
     let output = Command::new(env!("CARGO_BIN_EXE_atrs"))
         .args(["calibrate", "extrinsics", "--calib"])
-        .arg(&dir)
+        .arg(dir)
         .arg("--points")
         .arg(&points_path)
         .output()
@@ -223,5 +223,4 @@ fn atrs_calibrate_extrinsics_prints_the_contract_json_and_writes_the_pose() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!output.status.success());
     assert!(stderr.contains("points.json"), "{stderr}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -189,8 +189,8 @@ fn a_view_with_wrongly_detected_points_is_left_out_and_named() {
 
 #[test]
 fn atrs_calibrate_intrinsics_prints_the_contract_json_and_writes_camera_json_with_a_backup() {
-    let dir = std::env::temp_dir().join(format!("atrs-calibrate-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let lens = nominal_lens();
     let spec = TargetSpec::parse("acircles:4x11:0.02").unwrap();
     let mut paths = Vec::new();
@@ -268,7 +268,6 @@ fn atrs_calibrate_intrinsics_prints_the_contract_json_and_writes_camera_json_wit
         })
         .count();
     assert_eq!(backups, 1);
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -308,8 +307,8 @@ fn bad_input_to_atrs_calibrate_is_refused_with_the_file_or_flag_named() {
     assert!(!write_without_dir.status.success());
     assert!(String::from_utf8_lossy(&write_without_dir.stderr).contains("--calib"));
     // Photos that never show the board: too few views, said with the count.
-    let dir = std::env::temp_dir().join(format!("atrs-calibrate-blank-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let blank = dir.join("blank.png");
     GrayImage::from_pixel(64, 48, image::Luma([90]))
         .save(&blank)
@@ -330,5 +329,4 @@ fn bad_input_to_atrs_calibrate_is_refused_with_the_file_or_flag_named() {
         stderr.contains("0 of 3 photos show the whole board"),
         "{stderr}"
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 const ATRS: &str = env!("CARGO_BIN_EXE_atrs");
@@ -15,13 +15,6 @@ const CAMPAIGN: &str = r#"{"name": "every-fault", "seed": 2, "trials_per_conditi
 
 fn atrs(args: &[&str]) -> Output {
     Command::new(ATRS).args(args).output().unwrap()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-campaign-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 fn text(path: &Path) -> &str {
@@ -39,7 +32,8 @@ fn run_plan(plan: &str) {
 
 #[test]
 fn a_campaign_of_every_fault_in_two_shards_ends_every_docking_docked_or_stopped_in_time() {
-    let dir = scratch("faults");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let file = dir.join("campaign.json");
     std::fs::write(&file, CAMPAIGN).unwrap();
     let results = dir.join("results");
@@ -84,12 +78,12 @@ fn a_campaign_of_every_fault_in_two_shards_ends_every_docking_docked_or_stopped_
     for figure in ["reliability.png", "outcomes.png", "report.md"] {
         assert!(results.join("report").join(figure).is_file(), "{figure}");
     }
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn a_campaign_report_with_a_shard_missing_names_it_and_a_bad_file_names_the_field() {
-    let dir = scratch("missing");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let file = dir.join("small.json");
     std::fs::write(&file, r#"{"name": "small", "trials_per_condition": 2}"#).unwrap();
     let results = dir.join("results");
@@ -119,7 +113,6 @@ fn a_campaign_report_with_a_shard_missing_names_it_and_a_bad_file_names_the_fiel
         error.contains("small.json") && error.contains("unknown field `trials`"),
         "{error}"
     );
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 /// Runs shard `index`/`count` of `campaign` (named `name`) on the nominal calibration into
@@ -148,9 +141,10 @@ fn run_one_shard(campaign: &Path, name: &str, index: usize, count: usize, dir: &
 /// never touched the stop (so the lock never engaged), and the lock sensor lied in the wait.
 #[test]
 fn a_chair_read_at_the_dock_a_hair_short_of_the_end_stop_still_docks_locked() {
-    let dir = scratch("hair-short");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let campaign = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/campaigns/faults-10k.json");
-    let shard = run_one_shard(&campaign, "faults-10k", 9723, 10_000, &dir);
+    let shard = run_one_shard(&campaign, "faults-10k", 9723, 10_000, dir);
     let record = &shard["records"][0];
     assert_eq!(record["trial"], 9723);
     assert_eq!(record["verdict"], "docked_before_fault", "{record}");
@@ -184,14 +178,15 @@ fn a_chair_that_ramps_to_its_commands_is_docked_through_a_bag_as_a_prompt_one_is
 /// fields of the campaign file); asserts each ended docked or in a safe stop and none moved on
 /// a wrong pose; returns how many docked.
 fn covered_dockings(name: &str, extra: &str) -> usize {
-    let dir = scratch(name);
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let campaign = dir.join("covered.json");
     let file = format!(
         r#"{{"name": "{name}", "seed": 11, "trials_per_condition": 12, "lux_klux": [20],
             "faults": ["covered_fiducial"]{extra}}}"#
     );
     std::fs::write(&campaign, file).unwrap();
-    let shard = run_one_shard(&campaign, name, 0, 1, &dir);
+    let shard = run_one_shard(&campaign, name, 0, 1, dir);
     let records = shard["records"].as_array().unwrap();
     for record in records {
         assert!(
@@ -200,7 +195,6 @@ fn covered_dockings(name: &str, extra: &str) -> usize {
         );
         assert_eq!(record["wrong_pose_moves"], 0, "{record}");
     }
-    std::fs::remove_dir_all(dir).unwrap();
     records.iter().filter(|r| r["verdict"] == "docked").count()
 }
 
@@ -208,14 +202,15 @@ fn covered_dockings(name: &str, extra: &str) -> usize {
 /// docking (`calibration_drift`), and the campaign says so rather than "timeout".
 #[test]
 fn a_docking_refused_for_a_knocked_camera_is_reported_refused_with_its_code() {
-    let dir = scratch("knocked");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let campaign = dir.join("knocked.json");
     std::fs::write(
         &campaign,
         r#"{"name": "knocked", "trials_per_condition": 2, "camera_bumps_deg": [[0.5, 0.5]]}"#,
     )
     .unwrap();
-    let shard = run_one_shard(&campaign, "knocked", 0, 1, &dir);
+    let shard = run_one_shard(&campaign, "knocked", 0, 1, dir);
     for record in shard["records"].as_array().unwrap() {
         assert_eq!(record["verdict"], "refused", "{record}");
         assert_eq!(record["code"], "calibration_drift", "{record}");

@@ -7,13 +7,7 @@ mod common;
 
 use atrs::vision::compression;
 use common::cli_kit::{atrs, json_lines, render};
-use std::path::{Path, PathBuf};
-
-fn scratch_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use std::path::Path;
 
 /// A frame of the nominal site at 40 kLux with the chair at `pose` (X,Y,THETA).
 fn render_at(out: &Path, pose: &str) {
@@ -26,7 +20,8 @@ fn render_at(out: &Path, pose: &str) {
 
 #[test]
 fn locate_prints_the_contract_fields_for_each_image_in_order() {
-    let dir = scratch_dir("locate");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let (chair, empty) = (dir.join("b_chair.png"), dir.join("a_empty.png"));
     render_at(&chair, "-1.7,0.05,0.1");
     assert!(
@@ -67,7 +62,8 @@ fn locate_prints_the_contract_fields_for_each_image_in_order() {
 
 #[test]
 fn locate_near_a_prior_finds_the_docked_chair() {
-    let dir = scratch_dir("near");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let docked = dir.join("docked.png");
     render_at(&docked, "0,0,0");
     let lines = json_lines(&atrs(&[
@@ -87,7 +83,8 @@ fn locate_near_a_prior_finds_the_docked_chair() {
 
 #[test]
 fn track_prints_a_mode_per_frame() {
-    let dir = scratch_dir("track");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     for (index, x) in [-1.8, -1.78, -1.76, -1.74].iter().enumerate() {
         render_at(&dir.join(format!("{index:06}.png")), &format!("{x},0,0"));
     }
@@ -106,7 +103,8 @@ fn track_prints_a_mode_per_frame() {
 
 #[test]
 fn an_unreadable_image_is_named_and_the_others_still_processed() {
-    let dir = scratch_dir("bad");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let (good, bad) = (dir.join("good.png"), dir.join("bad.png"));
     render_at(&good, "-1.8,0,0");
     std::fs::write(&bad, b"not a png").unwrap();
@@ -122,7 +120,8 @@ fn an_unreadable_image_is_named_and_the_others_still_processed() {
 
 #[test]
 fn a_wrong_size_image_and_a_missing_calibration_are_clear_errors() {
-    let dir = scratch_dir("size");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let small = dir.join("small.png");
     image::GrayImage::new(320, 240).save(&small).unwrap();
     let stderr =
@@ -167,7 +166,8 @@ fn help_lists_the_commands() {
 
 #[test]
 fn a_cover_is_rendered_from_the_side_asked_and_a_side_without_a_cover_is_refused() {
-    let dir = scratch_dir("covers");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let frame = |name: &str, extra: &[&str]| {
         let out = dir.join(name);
         render(Path::new("calib"), &out, extra);
@@ -194,7 +194,8 @@ fn a_cover_is_rendered_from_the_side_asked_and_a_side_without_a_cover_is_refused
 
 #[test]
 fn a_jpeg_file_holds_the_frame_as_the_camera_compressed_it_once() {
-    let dir = scratch_dir("jpeg-file");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let camera = ["--lux", "5", "--jpeg", "60", "--pose=-1.8,0,0"];
     let (png, jpeg) = (dir.join("frame.png"), dir.join("frame.jpg"));
     render(Path::new("calib"), &png, &camera);
@@ -224,7 +225,8 @@ fn a_jpeg_file_holds_the_frame_as_the_camera_compressed_it_once() {
 
 #[test]
 fn a_still_from_a_sensor_with_stuck_pixels_is_rendered_with_them_and_located() {
-    let dir = scratch_dir("stuck");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let still = dir.join("stuck.png");
     render(
         Path::new("calib"),

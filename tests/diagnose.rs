@@ -173,8 +173,8 @@ fn a_knocked_camera_is_calibration_drift() {
 
 #[test]
 fn the_command_prints_the_cause_hint_and_metrics_on_each_line_and_plots_the_timeline() {
-    let dir = std::env::temp_dir().join(format!("atrs-diagnose-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let (dark, normal) = (dir.join("dark.png"), dir.join("normal.png"));
     render("calib".as_ref(), &dark, &["--lux", "0.2"]);
     render("calib".as_ref(), &normal, &["--lux", "20"]);
@@ -223,5 +223,4 @@ fn the_command_prints_the_cause_hint_and_metrics_on_each_line_and_plots_the_time
         causes.contains("| ok | 1 | 50.0 % | normal.png |"),
         "{causes}"
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }

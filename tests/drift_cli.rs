@@ -10,16 +10,17 @@ use common::cli_kit::{atrs, calib_copy, json_lines, render, succeeded};
 
 #[test]
 fn a_reference_then_checks_say_ok_for_a_steady_camera_and_not_ok_for_a_bumped_one() {
-    let dir = calib_copy("story");
+    let scratch = calib_copy("story");
+    let dir = scratch.path();
     let (reference, steady, bumped) = (dir.join("ref.png"), dir.join("a.png"), dir.join("b.png"));
-    render(&dir, &reference, &["--lux", "30"]);
+    render(dir, &reference, &["--lux", "30"]);
     render(
-        &dir,
+        dir,
         &steady,
         &["--lux", "8", "--pose=-1.5,0.2,0.3", "--seed", "5"],
     );
     render(
-        &dir,
+        dir,
         &bumped,
         &["--lux", "60", "--bump=0.6,0", "--seed", "6"],
     );
@@ -58,14 +59,14 @@ fn a_reference_then_checks_say_ok_for_a_steady_camera_and_not_ok_for_a_bumped_on
         "{reason}"
     );
     assert!(lines[1]["ms"].as_f64().unwrap() > 0.0);
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn check_without_a_reference_says_how_to_make_one() {
-    let dir = calib_copy("no-reference");
+    let scratch = calib_copy("no-reference");
+    let dir = scratch.path();
     let frame = dir.join("a.png");
-    render(&dir, &frame, &[]);
+    render(dir, &frame, &[]);
     let output = atrs(&[
         "check",
         "--calib",
@@ -76,14 +77,14 @@ fn check_without_a_reference_says_how_to_make_one() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("atrs calibrate reference"), "{stderr}");
     assert!(output.stdout.is_empty());
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn an_unreadable_frame_is_named_and_the_others_are_still_checked() {
-    let dir = calib_copy("unreadable");
+    let scratch = calib_copy("unreadable");
+    let dir = scratch.path();
     let frame = dir.join("a.png");
-    render(&dir, &frame, &[]);
+    render(dir, &frame, &[]);
     succeeded(&atrs(&[
         "calibrate",
         "reference",
@@ -104,14 +105,14 @@ fn an_unreadable_frame_is_named_and_the_others_are_still_checked() {
     let lines = json_lines(&output);
     assert_eq!(lines.len(), 1);
     assert_eq!(lines[0]["ok"], true);
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn a_reference_of_an_empty_view_is_refused_with_what_to_do() {
-    let dir = calib_copy("dark-reference");
+    let scratch = calib_copy("dark-reference");
+    let dir = scratch.path();
     let frame = dir.join("dark.png");
-    render(&dir, &frame, &["--lux", "0"]);
+    render(dir, &frame, &["--lux", "0"]);
     let output = atrs(&[
         "calibrate",
         "reference",
@@ -126,5 +127,4 @@ fn a_reference_of_an_empty_view_is_refused_with_what_to_do() {
         "{stderr}"
     );
     assert!(!dir.join("reference.json").exists());
-    std::fs::remove_dir_all(&dir).unwrap();
 }

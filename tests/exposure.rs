@@ -82,13 +82,12 @@ fn in_glare_the_loop_shortens_the_exposure_and_keeps_gain_at_one() {
 
 #[test]
 fn a_recording_keeps_the_exposure_each_frame_was_taken_with() {
-    let dir = std::env::temp_dir().join(format!("atrs-exposure-rec-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let calib = Calibration::nominal().unwrap();
     let mut kit = SimulationKit::new(&calib);
     kit.recordings = Some(TrialRecordings {
-        dir: dir.clone(),
+        dir: dir.to_path_buf(),
         calib_dir: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("calib"),
         format: FrameFormat::Png,
     });
@@ -119,7 +118,6 @@ fn a_recording_keeps_the_exposure_each_frame_was_taken_with() {
         last.exposure_s.unwrap() > NOMINAL_EXPOSURE_S,
         "5 kLux asks for more light than the nominal exposure gives: {last:?}"
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

@@ -27,13 +27,6 @@ use std::time::{Duration, Instant};
 /// docking (which grows by about 0.3 MB a second).
 const KILL_AFTER_BYTES: u64 = 1_500_000;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-recordings-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 fn calib_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("calib")
 }
@@ -61,8 +54,9 @@ fn record_a_docking(dir: &Path, format: FrameFormat) -> PathBuf {
 #[test]
 fn a_recorded_docking_replays_to_the_same_poses_frame_for_frame() {
     for format in [FrameFormat::Png, FrameFormat::Raw] {
-        let dir = temp_dir(&format!("replay-{format:?}"));
-        let recording = Recording::read(&record_a_docking(&dir, format)).unwrap();
+        let scratch = tempfile::tempdir().unwrap();
+        let dir = scratch.path();
+        let recording = Recording::read(&record_a_docking(dir, format)).unwrap();
         assert!(!recording.truncated);
         assert_eq!(recording.outcome(), Some("docked"));
         assert!(
@@ -79,14 +73,14 @@ fn a_recorded_docking_replays_to_the_same_poses_frame_for_frame() {
             let pose = replayed.outcome.as_ref().ok().map(|found| found.pose);
             assert_eq!(pose, recorded.pose, "frame {index} ({format:?})");
         }
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
 
 #[test]
 fn every_channel_has_a_json_schema_and_every_message_is_json_of_it() {
-    let dir = temp_dir("schemas");
-    let path = record_a_docking(&dir, FrameFormat::Png);
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
+    let path = record_a_docking(dir, FrameFormat::Png);
     let bytes = std::fs::read(&path).unwrap();
     let mut topics = BTreeSet::new();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
@@ -130,13 +124,13 @@ fn every_channel_has_a_json_schema_and_every_message_is_json_of_it() {
     assert_eq!(topics, expected);
     let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
     assert_eq!(summary.channels.len(), expected.len());
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn a_recording_carries_the_calibration_and_its_drift_reference() {
-    let dir = temp_dir("calibration");
-    let recording = Recording::read(&record_a_docking(&dir, FrameFormat::Png)).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
+    let recording = Recording::read(&record_a_docking(dir, FrameFormat::Png)).unwrap();
     let nominal = Calibration::nominal().unwrap();
     let carried = recording.calibration().unwrap();
     assert_eq!(carried.camera.id(), nominal.camera.id());
@@ -147,16 +141,16 @@ fn a_recording_carries_the_calibration_and_its_drift_reference() {
         ids["calibration_id"],
         format!("{:08x}", nominal.camera.id())
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn a_recording_killed_mid_docking_reads_back_to_its_last_complete_step() {
-    let dir = temp_dir("killed");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     // Over the serial links a docking takes its real seven seconds: killed after about one.
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_atrs"))
         .args(["simulate", "--links", "serial", "--trials", "1", "--record"])
-        .arg(&dir)
+        .arg(dir)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
@@ -193,7 +187,6 @@ fn a_recording_killed_mid_docking_reads_back_to_its_last_complete_step() {
         common::cli_kit::json_lines(&tracked).len(),
         recording.frames.len()
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// Steps `rig`'s engine `steps` times, offering each step to `sink`; returns the steps offered
@@ -210,11 +203,12 @@ fn feed(rig: &mut Rig, sink: &dyn StepSink, steps: usize) -> usize {
 
 #[test]
 fn the_recorder_writes_each_attempt_whole_and_keeps_an_idle_ring() {
-    let dir = temp_dir("thread");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let config = RecorderConfig {
         idle_segment_s: 1.0,
         idle_keep_s: 2.0,
-        ..RecorderConfig::new(dir.clone(), calib_dir())
+        ..RecorderConfig::new(dir.to_path_buf(), calib_dir())
     };
     let mut rig = Rig::new(|_| {});
     let recorder = spawn(config, Calibration::nominal().unwrap()).unwrap();
@@ -228,7 +222,7 @@ fn the_recorder_writes_each_attempt_whole_and_keeps_an_idle_ring() {
     }
     feed(&mut rig, &recorder, 20);
     recorder.finish().unwrap();
-    let files: Vec<PathBuf> = recordings_in(&dir).into_iter().map(|(p, _)| p).collect();
+    let files: Vec<PathBuf> = recordings_in(dir).into_iter().map(|(p, _)| p).collect();
     let name = |p: &PathBuf| p.file_name().unwrap().to_string_lossy().into_owned();
     let attempts: Vec<&PathBuf> = files.iter().filter(|p| name(p).contains("-dock")).collect();
     let idle = files.iter().filter(|p| name(p).contains("-idle")).count();
@@ -245,15 +239,15 @@ fn the_recorder_writes_each_attempt_whole_and_keeps_an_idle_ring() {
         "the list reads the outcome from the summary alone"
     );
     assert!(attempt.frames.len() > 30);
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn a_full_queue_drops_and_counts_steps_instead_of_making_the_engine_wait() {
-    let dir = temp_dir("drops");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let config = RecorderConfig {
         idle_segment_s: 1e6,
-        ..RecorderConfig::new(dir.clone(), calib_dir())
+        ..RecorderConfig::new(dir.to_path_buf(), calib_dir())
     };
     let mut rig = Rig::new(|site| site.full_frames = true);
     let output = rig.engine.step();
@@ -265,31 +259,30 @@ fn a_full_queue_drops_and_counts_steps_instead_of_making_the_engine_wait() {
     }
     let dropped = recorder.dropped();
     recorder.finish().unwrap();
-    let files = recordings_in(&dir);
+    let files = recordings_in(dir);
     assert_eq!(files.len(), 1);
     let written = Recording::read(&files[0].0).unwrap().frames.len() as u64;
     assert!(dropped > 0, "nothing dropped");
     assert_eq!(written + dropped, offered, "every step written or counted");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn the_size_cap_removes_the_oldest_recordings_first_and_keeps_the_newest() {
-    let dir = temp_dir("cap");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let config = RecorderConfig {
         idle_segment_s: 0.5,
         idle_keep_s: 100.0,
         max_total_bytes: 1,
-        ..RecorderConfig::new(dir.clone(), calib_dir())
+        ..RecorderConfig::new(dir.to_path_buf(), calib_dir())
     };
     let mut rig = Rig::new(|_| {});
     let recorder = spawn(config, Calibration::nominal().unwrap()).unwrap();
     feed(&mut rig, &recorder, 40);
     recorder.finish().unwrap();
-    let files = recordings_in(&dir);
+    let files = recordings_in(dir);
     assert_eq!(files.len(), 1, "{files:?}");
     assert!(!Recording::read(&files[0].0).unwrap().frames.is_empty());
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -337,8 +330,9 @@ fn the_foxglove_layout_reads_only_topics_and_fields_the_recordings_have() {
 
 #[test]
 fn an_engine_replaying_a_recording_sees_the_recorded_poses_frame_for_frame() {
-    let dir = temp_dir("engine-replay");
-    let recording = Recording::read(&record_a_docking(&dir, FrameFormat::Png)).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
+    let recording = Recording::read(&record_a_docking(dir, FrameFormat::Png)).unwrap();
     let calib = recording.calibration().unwrap();
     // The simulated site keeps the time; its chair stays put, the pictures are the recording's.
     let mut outside = common::engine_kit::site_outside(&calib, |_| {});
@@ -360,12 +354,12 @@ fn an_engine_replaying_a_recording_sees_the_recorded_poses_frame_for_frame() {
     );
     assert!(after.found_pose.is_none());
     assert_eq!(after.command, atrs::control::Command::STOP);
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn a_file_that_is_not_a_recording_is_refused_with_its_name() {
-    let dir = temp_dir("not-mcap");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let path = dir.join("garbage.mcap");
     std::fs::write(&path, b"this is no MCAP file").unwrap();
     for command in ["track", "diagnose"] {
@@ -375,5 +369,4 @@ fn a_file_that_is_not_a_recording_is_refused_with_its_name() {
         assert!(stderr.contains("garbage.mcap"), "{command}: {stderr}");
         assert!(!stderr.contains("panicked"), "{command}: {stderr}");
     }
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -77,21 +77,16 @@ fn seed_decided(mut json: Value) -> Value {
     json
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-shards-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 fn elapsed_s(json: &Value) -> f64 {
     json["elapsed_s"].as_f64().unwrap()
 }
 
 #[test]
 fn three_simulate_shards_merged_in_any_order_give_the_unsharded_document() {
-    let dir = scratch("simulate");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let whole = document(&SIMULATE);
-    let shards = write_shards(&dir, "simulate", &SIMULATE, &[2, 0, 1], 3);
+    let shards = write_shards(dir, "simulate", &SIMULATE, &[2, 0, 1], 3);
     let first: Value = serde_json::from_slice(&std::fs::read(&shards[1]).unwrap()).unwrap();
     assert_eq!(first["shard"], serde_json::json!([0, 3]));
     assert_eq!(first["trials"], 3, "shard 0 of 3 has trials 0, 3 and 6");
@@ -107,14 +102,14 @@ fn three_simulate_shards_merged_in_any_order_give_the_unsharded_document() {
         .map(|path| elapsed_s(&serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()))
         .sum();
     assert!((elapsed_s(&merged) - shard_times).abs() < 1e-9);
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn three_montecarlo_shards_merged_in_any_order_give_the_unsharded_document() {
-    let dir = scratch("montecarlo");
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let whole = document(&MONTECARLO);
-    let shards = write_shards(&dir, "montecarlo", &MONTECARLO, &[1, 2, 0], 3);
+    let shards = write_shards(dir, "montecarlo", &MONTECARLO, &[1, 2, 0], 3);
     let merged = merged(&shards);
     assert_eq!(seed_decided(merged.clone()), seed_decided(whole.clone()));
     // Field for field, the floats too: the same text but for the wall time.
@@ -122,7 +117,6 @@ fn three_montecarlo_shards_merged_in_any_order_give_the_unsharded_document() {
     a["elapsed_s"] = Value::Null;
     b["elapsed_s"] = Value::Null;
     assert_eq!(a.to_string(), b.to_string());
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 fn stderr(output: &Output) -> String {
@@ -131,15 +125,16 @@ fn stderr(output: &Output) -> String {
 
 #[test]
 fn merge_refuses_a_missing_a_repeated_or_a_mismatched_shard_naming_the_file() {
-    let dir = scratch("errors");
-    let shards = write_shards(&dir, "montecarlo", &MONTECARLO, &[0, 1, 2], 3);
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
+    let shards = write_shards(dir, "montecarlo", &MONTECARLO, &[0, 1, 2], 3);
     let other_seed = [&MONTECARLO[..], &["--seed", "9"]].concat();
-    let other_seed = write_shards(&dir, "seed-9", &other_seed, &[2], 3);
+    let other_seed = write_shards(dir, "seed-9", &other_seed, &[2], 3);
     let other_flags = [&MONTECARLO[..], &["--recovery", "spot"]].concat();
-    let other_flags = write_shards(&dir, "spot", &other_flags, &[2], 3);
+    let other_flags = write_shards(dir, "spot", &other_flags, &[2], 3);
     let other_trials = MONTECARLO.map(|arg| if arg == "400" { "401" } else { arg });
-    let other_trials = write_shards(&dir, "401-trials", &other_trials, &[2], 3);
-    let other_count = write_shards(&dir, "4-shards", &MONTECARLO, &[2], 4);
+    let other_trials = write_shards(dir, "401-trials", &other_trials, &[2], 3);
+    let other_count = write_shards(dir, "4-shards", &MONTECARLO, &[2], 4);
     let name = |path: &PathBuf| path.display().to_string();
 
     let missing = merge(&shards[..2]);
@@ -167,13 +162,13 @@ fn merge_refuses_a_missing_a_repeated_or_a_mismatched_shard_naming_the_file() {
         let text = stderr(&output);
         assert!(text.contains(&name(odd)) && text.contains(field), "{text}");
     }
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn merge_names_a_file_that_is_not_a_shard_or_whose_records_were_cut() {
-    let dir = scratch("files");
-    let shards = write_shards(&dir, "simulate", &SIMULATE, &[0, 1], 2);
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
+    let shards = write_shards(dir, "simulate", &SIMULATE, &[0, 1], 2);
     let unsharded = dir.join("unsharded.json");
     std::fs::write(&unsharded, atrs(&MONTECARLO).stdout).unwrap();
     let output = merge(&[shards[0].clone(), unsharded.clone()]);
@@ -202,5 +197,4 @@ fn merge_names_a_file_that_is_not_a_shard_or_whose_records_were_cut() {
     let absent = dir.join("absent.json");
     let output = merge(&[shards[0].clone(), absent]);
     assert!(stderr(&output).contains("cannot read") && stderr(&output).contains("absent.json"));
-    std::fs::remove_dir_all(dir).unwrap();
 }

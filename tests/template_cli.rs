@@ -10,21 +10,18 @@ use common::cli_kit::{atrs, calib_copy, json_lines, render};
 
 #[test]
 fn a_composite_is_built_into_the_calibration_and_evaluated_against_the_design() {
-    let dir = calib_copy("build");
+    let scratch = calib_copy("build");
+    let dir = scratch.path();
     let mut training = Vec::new();
     for (k, lux) in ["8", "30", "90"].iter().enumerate() {
         let path = dir.join(format!("train_{lux}klux.png"));
         let pose = format!("--pose=-1.8,{:.2},0.1", 0.1 * k as f64);
-        render(
-            &dir,
-            &path,
-            &["--lux", lux, &pose, "--seed", &k.to_string()],
-        );
+        render(dir, &path, &["--lux", lux, &pose, "--seed", &k.to_string()]);
         training.push(path);
     }
     let held = dir.join("held_20klux.png");
     render(
-        &dir,
+        dir,
         &held,
         &["--lux", "20", "--pose=-1.6,-0.2,-0.2", "--seed", "77"],
     );
@@ -73,12 +70,12 @@ fn a_composite_is_built_into_the_calibration_and_evaluated_against_the_design() 
     }
     assert!(line["template_id"].as_str().is_some_and(|id| id.len() == 8));
     assert!(plots.join("template_margin.png").exists());
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn a_template_needs_frames_with_a_chair() {
-    let dir = calib_copy("empty");
+    let scratch = calib_copy("empty");
+    let dir = scratch.path();
     let empty = dir.join("empty.png");
     let output = atrs(&[
         "render",
@@ -103,5 +100,4 @@ fn a_template_needs_frames_with_a_chair() {
         "{stderr}"
     );
     assert!(!dir.join("template.json").exists());
-    std::fs::remove_dir_all(&dir).unwrap();
 }

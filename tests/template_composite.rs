@@ -145,8 +145,8 @@ fn the_vision_matches_the_composite_when_the_calibration_has_one() {
 fn a_saved_composite_loads_back_with_its_calibration_and_a_bad_one_is_named() {
     let nominal = Calibration::nominal().unwrap();
     let composite = composite(&nominal, &Renderer::new(&nominal));
-    let dir = std::env::temp_dir().join(format!("atrs-template-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     for file in ["camera.json", "site.json"] {
         std::fs::copy(
             std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -156,16 +156,15 @@ fn a_saved_composite_loads_back_with_its_calibration_and_a_bad_one_is_named() {
         )
         .unwrap();
     }
-    composite.save(&dir, SystemTime::UNIX_EPOCH).unwrap();
-    let loaded = Calibration::load(&dir).unwrap();
+    composite.save(dir, SystemTime::UNIX_EPOCH).unwrap();
+    let loaded = Calibration::load(dir).unwrap();
     assert_eq!(loaded.template.as_deref(), Some(&composite));
     let mut bad = composite.clone();
     bad.fine.values.pop();
-    bad.save(&dir, SystemTime::UNIX_EPOCH).unwrap();
-    let message = Calibration::load(&dir).unwrap_err().to_string();
+    bad.save(dir, SystemTime::UNIX_EPOCH).unwrap();
+    let message = Calibration::load(dir).unwrap_err().to_string();
     assert!(
         message.contains("template.json") && message.contains("`fine`"),
         "{message}"
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -111,8 +111,8 @@ fn a_watchdog_stop_is_told_in_words_on_the_status_line_and_in_the_recent_events(
 
 #[test]
 fn the_technician_calibrates_the_simulated_camera_saves_and_the_engine_uses_it() {
-    let dir = std::env::temp_dir().join(format!("atrs-ui-calibration-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     for file in ["camera.json", "site.json"] {
         std::fs::copy(
             format!("{}/calib/{file}", env!("CARGO_MANIFEST_DIR")),
@@ -120,7 +120,7 @@ fn the_technician_calibrates_the_simulated_camera_saves_and_the_engine_uses_it()
         )
         .unwrap();
     }
-    let mut harness = harness_saving_into([1280.0, 800.0], Some(dir.clone()));
+    let mut harness = harness_saving_into([1280.0, 800.0], Some(dir.to_path_buf()));
     harness.get_by_label("Calibration").click();
     harness.step();
     assert_eq!(harness.state().screen(), Screen::Calibration);
@@ -215,8 +215,7 @@ fn the_technician_calibrates_the_simulated_camera_saves_and_the_engine_uses_it()
     assert!(harness.query_by_label_contains("fx = ").is_none());
     // STOP stays on every screen.
     assert!(harness.query_by_label("STOP").is_some());
-    mark_landmarks_solve_and_save(&mut harness, &dir, &Calibration::nominal().unwrap().camera);
-    std::fs::remove_dir_all(&dir).unwrap();
+    mark_landmarks_solve_and_save(&mut harness, dir, &Calibration::nominal().unwrap().camera);
 }
 
 #[test]
@@ -280,9 +279,10 @@ fn the_dashboard_says_in_words_whether_it_records_and_what_it_dropped() {
     let mut harness = harness();
     harness.step();
     assert!(harness.query_by_label("Not recording").is_some());
-    let dir = std::env::temp_dir().join(format!("atrs-ui-recording-{}", std::process::id()));
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let recorder = atrs::record::thread::spawn(
-        atrs::record::thread::RecorderConfig::new(dir.clone(), "calib".into()),
+        atrs::record::thread::RecorderConfig::new(dir.to_path_buf(), "calib".into()),
         Calibration::nominal().unwrap(),
     )
     .unwrap();
@@ -291,5 +291,4 @@ fn the_dashboard_says_in_words_whether_it_records_and_what_it_dropped() {
     let line = format!("Recording into {} (0 steps dropped)", dir.display());
     assert!(harness.query_by_label(&line).is_some(), "{line}");
     recorder.finish().unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -21,13 +21,6 @@ const STEPS_EACH: usize = 8;
 const DUSK_KLUX: f64 = 0.1;
 const RECORDING_STEM: &str = "2026-12-15-120000-dock";
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-ui-diagnosis-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 /// Records the engine on the simulated site: daylight steps, then dusk ones.
 fn record_daylight_then_dusk(dir: &Path) -> PathBuf {
     let calib = Calibration::nominal().unwrap();
@@ -67,9 +60,10 @@ fn wait_for_label(harness: &mut egui_kittest::Harness<'static, atrs::ui::DockApp
 
 #[test]
 fn the_engineer_opens_a_recording_scrubs_to_its_first_failure_and_reads_the_cause() {
-    let dir = temp_dir("scrub");
-    let recording = record_daylight_then_dusk(&dir);
-    let mut harness = ui_kit::harness_with_app(|app| app.with_recordings_dir(dir.clone()));
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
+    let recording = record_daylight_then_dusk(dir);
+    let mut harness = ui_kit::harness_with_app(|app| app.with_recordings_dir(dir.to_path_buf()));
     harness.get_by_label("Diagnosis").click();
     harness.run_steps(2);
     // The list names each recording with how its attempt ended.
@@ -120,7 +114,6 @@ fn the_engineer_opens_a_recording_scrubs_to_its_first_failure_and_reads_the_caus
     );
     assert!(harness.query_by_label_contains("Found (ok)").is_some());
     export_and_compare_with_the_cli(&mut harness, &recording, frames);
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// Exports the report and checks it against `atrs diagnose` on the same recording (all but
@@ -179,8 +172,9 @@ fn export_and_compare_with_the_cli(
 
 #[test]
 fn an_empty_recordings_folder_says_so() {
-    let dir = temp_dir("empty");
-    let mut harness = ui_kit::harness_with_app(|app| app.with_recordings_dir(dir.clone()));
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
+    let mut harness = ui_kit::harness_with_app(|app| app.with_recordings_dir(dir.to_path_buf()));
     harness.get_by_label("Diagnosis").click();
     harness.run_steps(2);
     assert!(
@@ -191,5 +185,4 @@ fn an_empty_recordings_folder_says_so() {
     harness.get_by_label("Watch live").click();
     harness.run_steps(3);
     assert!(harness.query_by_label("Live camera").is_some());
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -15,7 +15,8 @@ use ui_kit::{calib_copy, harness_saving_into, mark_landmarks_solve_and_save, wai
 
 #[test]
 fn a_bumped_camera_refuses_dock_until_the_technician_recalibrates_and_takes_a_new_reference() {
-    let dir = calib_copy("drift-story");
+    let scratch = calib_copy("drift-story");
+    let dir = scratch.path();
     // The camera's fixed exposure: with the exposure loop, the reference can be taken at one
     // exposure and the check made at another 2.5 times longer, where the site's white marks
     // clip and the check cannot tell (see the session note; `atrs check` at --exposure 4:
@@ -25,7 +26,7 @@ fn a_bumped_camera_refuses_dock_until_the_technician_recalibrates_and_takes_a_ne
         |engine| engine.exposure = None,
         |app, calib| {
             app.with_board_camera(atrs::sites::simulated_board_camera(calib))
-                .with_calibration_dir(dir.clone())
+                .with_calibration_dir(dir.to_path_buf())
         },
     );
     assert!(
@@ -68,7 +69,7 @@ fn a_bumped_camera_refuses_dock_until_the_technician_recalibrates_and_takes_a_ne
     harness.get_by_label("Calibration").click();
     harness.run_steps(3);
     let bumped = CameraBump::degrees(1.0, 0.0).applied_to(&Calibration::nominal().unwrap().camera);
-    mark_landmarks_solve_and_save(&mut harness, &dir, &bumped);
+    mark_landmarks_solve_and_save(&mut harness, dir, &bumped);
     assert!(
         harness
             .query_by_label_contains("Reference view: none for this calibration")
@@ -84,7 +85,7 @@ fn a_bumped_camera_refuses_dock_until_the_technician_recalibrates_and_takes_a_ne
             .query_by_label_contains("Kept a reference view")
             .is_some()
     );
-    let saved = Calibration::load(&dir).unwrap();
+    let saved = Calibration::load(dir).unwrap();
     let reference = saved.drift_reference.unwrap();
     assert_eq!(
         reference.calibration_id,
@@ -106,13 +107,13 @@ fn a_bumped_camera_refuses_dock_until_the_technician_recalibrates_and_takes_a_ne
             .query_by_label_contains("Camera check: in place")
             .is_some()
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn the_technician_collects_crops_builds_the_composite_and_the_engine_matches_it() {
-    let dir = calib_copy("template");
-    let mut harness = harness_saving_into([1280.0, 1800.0], Some(dir.clone()));
+    let scratch = calib_copy("template");
+    let dir = scratch.path();
+    let mut harness = harness_saving_into([1280.0, 1800.0], Some(dir.to_path_buf()));
     harness.get_by_label("Calibration").click();
     harness.run_steps(3);
     harness.get_by_label("Camera pose").click();
@@ -150,7 +151,7 @@ fn the_technician_collects_crops_builds_the_composite_and_the_engine_matches_it(
     harness.get_by_label("Build template").click();
     harness.run_steps(2);
     assert!(harness.query_by_label_contains("Built template").is_some());
-    let template = Calibration::load(&dir)
+    let template = Calibration::load(dir)
         .unwrap()
         .template
         .expect("template.json written");
@@ -164,5 +165,4 @@ fn the_technician_collects_crops_builds_the_composite_and_the_engine_matches_it(
             .query_by_label(&format!("Template {:08x} (composite)", template.id()))
             .is_some()
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -366,9 +366,8 @@ fn a_cover_sliding_over_a_tracked_fiducial_ends_in_not_found_never_a_wrong_pose(
 #[test]
 fn atrs_track_follows_a_chair_through_a_half_cover_and_reports_the_visible_share() {
     use common::cli_kit::{atrs, calib_copy, json_lines, render, succeeded};
-    let calib = calib_copy("covered-track");
-    let frames = std::env::temp_dir().join(format!("atrs-covered-{}", std::process::id()));
-    std::fs::create_dir_all(&frames).unwrap();
+    let (calib_dir, frames_dir) = (calib_copy("covered-track"), tempfile::tempdir().unwrap());
+    let (calib, frames) = (calib_dir.path(), frames_dir.path());
     for k in 0..5 {
         let pose = format!("{:.3},0.05,0.1", -1.8 + STEP_M * k as f64);
         let out = frames.join(format!("{k:03}.png"));
@@ -382,7 +381,7 @@ fn atrs_track_follows_a_chair_through_a_half_cover_and_reports_the_visible_share
                 "right",
             ]);
         }
-        render(&calib, &out, &flags);
+        render(calib, &out, &flags);
     }
     let output = atrs(&[
         "track",
@@ -407,5 +406,4 @@ fn atrs_track_follows_a_chair_through_a_half_cover_and_reports_the_visible_share
             assert_eq!(left, 1.0, "frame {k}: {line}");
         }
     }
-    std::fs::remove_dir_all(&frames).ok();
 }

@@ -25,8 +25,8 @@ const OTHER_SITE: &str = r#"{
 
 #[test]
 fn another_ring_design_and_spacing_are_localised_from_site_json_alone() {
-    let dir = std::env::temp_dir().join(format!("atrs-other-site-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     std::fs::write(dir.join("site.json"), OTHER_SITE).unwrap();
     let calib = Calibration {
         camera: CameraCalib::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/camera.json"))

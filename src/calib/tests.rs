@@ -1,12 +1,11 @@
 //! Tests of calibration loading: every field checked, every error naming the file and field.
 use super::*;
 
-fn write_temp(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-calib-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(name);
-    std::fs::write(&path, text).unwrap();
-    path
+/// `text` in a file whose name ends in `name`, removed when the returned path is dropped.
+fn write_temp(name: &str, text: &str) -> tempfile::TempPath {
+    let file = tempfile::Builder::new().suffix(name).tempfile().unwrap();
+    std::fs::write(file.path(), text).unwrap();
+    file.into_temp_path()
 }
 
 fn nominal_camera_text() -> String {
@@ -89,18 +88,18 @@ fn a_missing_file_is_a_read_error_naming_it() {
 fn calib_dir_with(
     name: &str,
     edit: impl FnOnce(&mut serde_json::Value, &mut serde_json::Value),
-) -> PathBuf {
+) -> tempfile::TempDir {
     let nominal = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
     let read = |file: &str| -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(nominal.join(file)).unwrap()).unwrap()
     };
     let (mut camera, mut site) = (read("camera.json"), read("site.json"));
     edit(&mut camera, &mut site);
-    let dir = std::env::temp_dir().join(format!("atrs-calib-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::Builder::new().prefix(name).tempdir().unwrap();
+    let dir = scratch.path();
     std::fs::write(dir.join("camera.json"), camera.to_string()).unwrap();
     std::fs::write(dir.join("site.json"), site.to_string()).unwrap();
-    dir
+    scratch
 }
 
 /// Loads the edited calibration and returns its error's text.
@@ -108,7 +107,7 @@ fn refusal(
     name: &str,
     edit: impl FnOnce(&mut serde_json::Value, &mut serde_json::Value),
 ) -> String {
-    match Calibration::load(&calib_dir_with(name, edit)) {
+    match Calibration::load(calib_dir_with(name, edit).path()) {
         Ok(_) => panic!("{name}: the calibration loaded"),
         Err(error) => error.to_string(),
     }
@@ -131,7 +130,7 @@ const NOMINAL_CENTRE: [f64; 3] = [0.6, 0.0, 1.83];
 
 #[test]
 fn the_nominal_calibration_passes_the_geometric_checks() {
-    assert!(Calibration::load(&calib_dir_with("nominal", |_, _| {})).is_ok());
+    assert!(Calibration::load(calib_dir_with("nominal", |_, _| {}).path()).is_ok());
 }
 
 #[test]
@@ -231,13 +230,9 @@ fn a_file_that_never_ends_is_not_read_on() {
     assert!(error.to_string().contains("larger than"), "{error}");
 }
 
-/// `site.json` in a folder of its own for `test` (tests run in parallel).
-fn write_site(test: &str, site: &serde_json::Value) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-calib-{}-{test}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("site.json");
-    std::fs::write(&path, site.to_string()).unwrap();
-    path
+/// `site` in a `site.json` of its own, removed when the returned path is dropped.
+fn write_site(site: &serde_json::Value) -> tempfile::TempPath {
+    write_temp("site.json", &site.to_string())
 }
 
 fn nominal_site() -> serde_json::Value {
@@ -249,7 +244,7 @@ fn nominal_site() -> serde_json::Value {
 fn a_site_file_without_landmarks_stays_valid() {
     let mut site = nominal_site();
     site.as_object_mut().unwrap().remove("landmarks");
-    let parsed = SiteCalib::load(&write_site("no-landmarks", &site)).unwrap();
+    let parsed = SiteCalib::load(&write_site(&site)).unwrap();
     assert!(parsed.landmarks.is_empty());
     assert_eq!(
         SiteCalib::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("calib/site.json"))
@@ -282,9 +277,7 @@ fn bad_landmarks_are_refused_naming_the_field() {
     ] {
         let mut site = nominal_site();
         site["landmarks"] = serde_json::json!([change]);
-        let message = SiteCalib::load(&write_site("bad-landmark", &site))
-            .unwrap_err()
-            .to_string();
+        let message = SiteCalib::load(&write_site(&site)).unwrap_err().to_string();
         assert!(
             message.contains("site.json") && message.contains(expected),
             "{message}"
@@ -292,8 +285,6 @@ fn bad_landmarks_are_refused_naming_the_field() {
     }
     let mut site = nominal_site();
     site["landmarks"] = serde_json::json!([{"name": "a", "world_m": [0, 0, 0]}, {"name": "a", "world_m": [1, 0, 0]}]);
-    let message = SiteCalib::load(&write_site("twice", &site))
-        .unwrap_err()
-        .to_string();
+    let message = SiteCalib::load(&write_site(&site)).unwrap_err().to_string();
     assert!(message.contains("twice"), "{message}");
 }

@@ -130,8 +130,8 @@ mod tests {
 
     #[test]
     fn a_written_camera_file_reads_back_equal_and_the_old_one_is_kept() {
-        let dir = std::env::temp_dir().join(format!("atrs-write-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let scratch = tempfile::tempdir().unwrap();
+        let dir = scratch.path();
         let nominal = crate::calib::Calibration::nominal().unwrap().camera;
         let path = dir.join("camera.json");
         std::fs::write(&path, "old").unwrap();
@@ -141,6 +141,5 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&backup).unwrap(), "old");
         assert!(backup.ends_with("camera.json.19700101-000000.bak"));
         assert_eq!(CameraCalib::load(&path).unwrap(), nominal);
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

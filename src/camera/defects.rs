@@ -45,6 +45,16 @@ pub struct PixelRect {
 }
 
 impl PixelRect {
+    /// The whole of `frame`.
+    pub fn whole(frame: &GrayImage) -> Self {
+        Self {
+            col0: 0,
+            row0: 0,
+            col1: frame.width(),
+            row1: frame.height(),
+        }
+    }
+
     /// The smallest rectangle holding every point, grown by `margin_px` and cut to a
     /// `width` x `height` frame; `None` without points.
     pub fn bounding(

@@ -9,21 +9,12 @@ fn flat(width: u32, height: u32, gray: u8) -> GrayImage {
     GrayImage::from_pixel(width, height, image::Luma([gray]))
 }
 
-fn whole(frame: &GrayImage) -> PixelRect {
-    PixelRect {
-        col0: 0,
-        row0: 0,
-        col1: frame.width(),
-        row1: frame.height(),
-    }
-}
-
 #[test]
 fn a_stuck_white_pixel_on_a_dim_frame_is_replaced_by_its_neighbours_median() {
     let mut frame = flat(9, 7, 5);
     frame.put_pixel(3, 2, image::Luma([60]));
     frame.put_pixel(4, 3, image::Luma([255]));
-    let repaired = repaired(&frame, whole(&frame));
+    let repaired = repaired(&frame, PixelRect::whole(&frame));
     assert_eq!(repaired.get_pixel(4, 3).0, [5]);
     assert_eq!(
         repaired.get_pixel(3, 2).0,
@@ -37,7 +28,7 @@ fn two_stuck_pixels_side_by_side_are_both_replaced() {
     let mut frame = flat(9, 7, 120);
     frame.put_pixel(4, 3, image::Luma([255]));
     frame.put_pixel(5, 3, image::Luma([250]));
-    let defects = isolated_defects(&frame, whole(&frame));
+    let defects = isolated_defects(&frame, PixelRect::whole(&frame));
     assert_eq!(defects, vec![([4, 3], 120), ([5, 3], 120)]);
 }
 
@@ -47,13 +38,16 @@ fn a_dark_point_is_left_as_the_prints_centre_dot_is_one() {
     frame.put_pixel(4, 3, image::Luma([0]));
     frame.put_pixel(2, 5, image::Luma([10]));
     frame.put_pixel(3, 5, image::Luma([10]));
-    assert!(isolated_defects(&frame, whole(&frame)).is_empty());
+    assert!(isolated_defects(&frame, PixelRect::whole(&frame)).is_empty());
 }
 
 #[test]
 fn a_frame_without_defects_is_lent_not_copied() {
     let frame = flat(16, 8, 90);
-    assert!(matches!(repaired(&frame, whole(&frame)), Cow::Borrowed(_)));
+    assert!(matches!(
+        repaired(&frame, PixelRect::whole(&frame)),
+        Cow::Borrowed(_)
+    ));
 }
 
 #[test]
@@ -70,7 +64,7 @@ fn lines_edges_and_a_dot_of_three_pixels_are_scene_not_defects() {
     frame.put_pixel(3, 8, image::Luma([230]));
     frame.put_pixel(4, 8, image::Luma([230])); // a dot of three pixels
     frame.put_pixel(3, 9, image::Luma([230]));
-    assert!(isolated_defects(&frame, whole(&frame)).is_empty());
+    assert!(isolated_defects(&frame, PixelRect::whole(&frame)).is_empty());
 }
 
 #[test]
@@ -134,7 +128,7 @@ fn the_renderers_frames_have_no_defect_to_repair() {
                     ..Scene::chair_at(pose, lux, 40 + index as u64)
                 };
                 let frame = renderer.render(&scene).unwrap();
-                let defects = isolated_defects(&frame, whole(&frame));
+                let defects = isolated_defects(&frame, PixelRect::whole(&frame));
                 assert!(
                     defects.is_empty(),
                     "{lux} kLux, {curve:?}, {jpeg:?}, {defocus_sigma_px} px: {} pixels taken for defects, e.g. {:?}",
@@ -154,7 +148,7 @@ proptest! {
         pixels in proptest::collection::vec(any::<u8>(), 8 * 6),
     ) {
         let frame = GrayImage::from_raw(8, 6, pixels).unwrap();
-        let repaired = repaired(&frame, whole(&frame));
+        let repaired = repaired(&frame, PixelRect::whole(&frame));
         for (col, row, before) in frame.enumerate_pixels() {
             let after = repaired.get_pixel(col, row);
             if after == before {

@@ -154,7 +154,9 @@ pub fn take_reference(
     now: SystemTime,
 ) -> Result<DriftReference, DriftError> {
     check_size(calib, frame)?;
-    let plane = Plane::of_image(&defects::repaired(frame, whole(frame)));
+    // Repaired whole: a reference is taken once, and its patches may lie anywhere on the
+    // fixed parts.
+    let plane = Plane::of_image(&defects::repaired(frame, PixelRect::whole(frame)));
     let patches =
         select::choose_patches(calib, &plane, PATCH_HALF_PX, COARSE_RADIUS_PX, MAX_PATCHES);
     if patches.len() < MIN_PATCHES {
@@ -169,17 +171,6 @@ pub fn take_reference(
         patches,
         image: Arc::new(frame.clone()),
     })
-}
-
-/// The whole of `frame`, for the defect repair (`camera::defects`): a reference is taken and
-/// prepared once, and its patches are chosen anywhere on the fixed parts.
-fn whole(frame: &image::GrayImage) -> PixelRect {
-    PixelRect {
-        col0: 0,
-        row0: 0,
-        col1: frame.width(),
-        row1: frame.height(),
-    }
 }
 
 fn check_size(calib: &Calibration, frame: &image::GrayImage) -> Result<(), DriftError> {
@@ -219,7 +210,7 @@ impl DriftCheck {
         let mask = PartMask::build(calib);
         let plane = Plane::of_image(&defects::repaired(
             &reference.image,
-            whole(&reference.image),
+            PixelRect::whole(&reference.image),
         ));
         let coarse_plane = plane.halved();
         let half = reference.patch_side_px as usize / 2;

@@ -196,28 +196,28 @@ fn a_reference_needs_the_platform_in_view() {
 }
 
 /// A calibration folder of its own holding the nominal files (tests run in parallel).
-fn scratch_calib_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-drift-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+fn scratch_calib_dir(name: &str) -> tempfile::TempDir {
+    let scratch = tempfile::Builder::new().prefix(name).tempdir().unwrap();
+    let dir = scratch.path();
     let nominal = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
     for file in ["camera.json", "site.json"] {
         std::fs::copy(nominal.join(file), dir.join(file)).unwrap();
     }
-    dir
+    scratch
 }
 
 #[test]
 fn a_saved_reference_loads_back_with_its_calibration() {
     let (_, reference) = nominal_reference();
-    let dir = scratch_calib_dir("roundtrip");
-    reference.save(&dir, SystemTime::UNIX_EPOCH).unwrap();
-    let loaded = Calibration::load(&dir).unwrap();
+    let scratch = scratch_calib_dir("roundtrip");
+    let dir = scratch.path();
+    reference.save(dir, SystemTime::UNIX_EPOCH).unwrap();
+    let loaded = Calibration::load(dir).unwrap();
     assert_eq!(loaded.drift_reference.as_deref(), Some(&reference));
     // Saving again keeps the first pair as backups.
-    reference.save(&dir, SystemTime::UNIX_EPOCH).unwrap();
+    reference.save(dir, SystemTime::UNIX_EPOCH).unwrap();
     assert!(dir.join("reference.json.19700101-000000.bak").exists());
     assert!(dir.join("reference.png.19700101-000000.bak").exists());
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// A change to a reference file's JSON.
@@ -226,8 +226,9 @@ type Edit = fn(&mut serde_json::Value);
 #[test]
 fn a_reference_file_with_a_bad_field_is_refused_naming_the_file_and_field() {
     let (_, reference) = nominal_reference();
-    let dir = scratch_calib_dir("bad-fields");
-    reference.save(&dir, SystemTime::UNIX_EPOCH).unwrap();
+    let scratch = scratch_calib_dir("bad-fields");
+    let dir = scratch.path();
+    reference.save(dir, SystemTime::UNIX_EPOCH).unwrap();
     let path = dir.join(crate::calib::REFERENCE_JSON);
     let good: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
@@ -249,7 +250,7 @@ fn a_reference_file_with_a_bad_field_is_refused_naming_the_file_and_field() {
         let mut bad = good.clone();
         edit(&mut bad);
         std::fs::write(&path, bad.to_string()).unwrap();
-        let message = Calibration::load(&dir).unwrap_err().to_string();
+        let message = Calibration::load(dir).unwrap_err().to_string();
         assert!(
             message.contains("reference.json") && message.contains(&format!("`{field}`")),
             "{field}: {message}"
@@ -257,23 +258,23 @@ fn a_reference_file_with_a_bad_field_is_refused_naming_the_file_and_field() {
     }
     std::fs::write(&path, good.to_string()).unwrap();
     std::fs::write(dir.join(crate::calib::REFERENCE_PNG), "not a png").unwrap();
-    let message = Calibration::load(&dir).unwrap_err().to_string();
+    let message = Calibration::load(dir).unwrap_err().to_string();
     assert!(
         message.contains("`image`") && message.contains("reference.png"),
         "{message}"
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn fixed_parts_from_the_site_file_are_checked_and_default_to_the_platform() {
-    let dir = scratch_calib_dir("fixed-parts");
+    let scratch = scratch_calib_dir("fixed-parts");
+    let dir = scratch.path();
     let site_path = dir.join("site.json");
     let mut site: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&site_path).unwrap()).unwrap();
     site.as_object_mut().unwrap().remove("fixed_parts");
     std::fs::write(&site_path, site.to_string()).unwrap();
-    let loaded = Calibration::load(&dir).unwrap();
+    let loaded = Calibration::load(dir).unwrap();
     assert_eq!(
         loaded.site.fixed_parts,
         vec![crate::calib::FixedPart::nominal_platform()]
@@ -281,12 +282,11 @@ fn fixed_parts_from_the_site_file_are_checked_and_default_to_the_platform() {
     site["fixed_parts"] =
         serde_json::json!([{"name": "step", "z_m": 0.2, "corners_m": [[0, 0], [1, 0]]}]);
     std::fs::write(&site_path, site.to_string()).unwrap();
-    let message = Calibration::load(&dir).unwrap_err().to_string();
+    let message = Calibration::load(dir).unwrap_err().to_string();
     assert!(
         message.contains("`fixed_parts`") && message.contains("corners"),
         "{message}"
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -310,27 +310,13 @@ fn a_sensor_with_one_percent_of_its_pixels_stuck_white_is_checked_in_any_light()
             lux_klux,
             7 + index as u64,
         ));
-        let steady = check
-            .check(
-                &Renderer::new(&calib).render(&scene).unwrap(),
-                calib.camera.id(),
-            )
-            .unwrap();
-        assert_eq!(
-            steady.verdict,
-            DriftVerdict::Steady,
-            "{lux_klux} kLux: {steady:?}"
-        );
-        let bumped = check
-            .check(
-                &Renderer::new(&moved).render(&scene).unwrap(),
-                calib.camera.id(),
-            )
-            .unwrap();
-        assert_eq!(
-            bumped.verdict,
-            DriftVerdict::Drifted,
-            "{lux_klux} kLux: {bumped:?}"
-        );
+        for (camera, expected) in [
+            (&calib, DriftVerdict::Steady),
+            (&moved, DriftVerdict::Drifted),
+        ] {
+            let frame = Renderer::new(camera).render(&scene).unwrap();
+            let report = check.check(&frame, calib.camera.id()).unwrap();
+            assert_eq!(report.verdict, expected, "{lux_klux} kLux: {report:?}");
+        }
     }
 }

@@ -126,8 +126,8 @@ mod tests {
     use super::*;
 
     fn load_text(name: &str, text: &str) -> Result<HardwareConfig, CalibError> {
-        let dir = std::env::temp_dir().join(format!("atrs-hardware-{}-{name}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let scratch = tempfile::Builder::new().prefix(name).tempdir().unwrap();
+        let dir = scratch.path();
         let path = dir.join("hardware.json");
         std::fs::write(&path, text).unwrap();
         HardwareConfig::load(&path)

@@ -192,22 +192,16 @@ pub(super) fn calibration_from(
             return Err(no_calibration(format!("{needed} missing")));
         }
     }
-    let dir = std::env::temp_dir().join(format!(
-        "atrs-recording-calib-{}-{}",
-        std::process::id(),
-        unique_suffix()
-    ));
-    let unpacked = std::fs::create_dir_all(&dir).and_then(|()| {
-        attachments
-            .iter()
-            .try_for_each(|(name, data)| std::fs::write(dir.join(file_name_only(name)), data))
-    });
-    let loaded = unpacked
-        .map_err(|e| no_calibration(e.to_string()))
-        .and_then(|()| Calibration::load(&dir).map_err(|e| no_calibration(e.to_string())));
-    // The folder was only a way into the loader's checks.
-    let _ = std::fs::remove_dir_all(&dir);
-    loaded
+    // The folder is only a way into the loader's checks; it is removed when dropped.
+    let dir = tempfile::Builder::new()
+        .prefix("atrs-recording-calib-")
+        .tempdir()
+        .map_err(|e| no_calibration(e.to_string()))?;
+    attachments
+        .iter()
+        .try_for_each(|(name, data)| std::fs::write(dir.path().join(file_name_only(name)), data))
+        .map_err(|e| no_calibration(e.to_string()))?;
+    Calibration::load(dir.path()).map_err(|e| no_calibration(e.to_string()))
 }
 
 /// A `/camera/image` message's frame: PNG (or JPEG), or raw mono8.
@@ -347,10 +341,4 @@ fn file_name_only(name: &str) -> String {
         || "unnamed".to_owned(),
         |n| n.to_string_lossy().into_owned(),
     )
-}
-
-fn unique_suffix() -> u64 {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static NEXT: AtomicU64 = AtomicU64::new(0);
-    NEXT.fetch_add(1, Ordering::Relaxed)
 }

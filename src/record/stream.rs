@@ -152,8 +152,8 @@ mod tests {
     #[test]
     fn a_streamed_recording_gives_every_frame_with_its_settings_as_read_whole() {
         let calib = Calibration::nominal().unwrap();
-        let dir = std::env::temp_dir().join(format!("atrs-stream-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let scratch = tempfile::tempdir().unwrap();
+        let dir = scratch.path();
         let path = dir.join("stream.mcap");
         let calib_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
         let mut recorder = Recorder::create(&path, &calib, &calib_dir, FrameFormat::Raw).unwrap();
@@ -188,6 +188,5 @@ mod tests {
             );
             assert!(s.settings.is_some_and(|c| c.exposure_s.is_some()));
         }
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -343,9 +343,8 @@ mod tests {
 
     #[test]
     fn over_the_cap_idle_segments_go_before_any_attempt_and_the_newest_file_stays() {
-        let dir = std::env::temp_dir().join(format!("atrs-prune-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let scratch = tempfile::tempdir().unwrap();
+        let dir = scratch.path();
         let names = [
             "20261215-100000-idle.mcap",
             "20261215-100100-dock.mcap",
@@ -355,15 +354,14 @@ mod tests {
         for name in names {
             std::fs::write(dir.join(name), [0u8; 100]).unwrap();
         }
-        prune_to_cap(&dir, 250);
-        let left: Vec<String> = recordings_in(&dir)
+        prune_to_cap(dir, 250);
+        let left: Vec<String> = recordings_in(dir)
             .iter()
             .map(|(p, _)| p.file_name().unwrap().to_string_lossy().into_owned())
             .collect();
         assert_eq!(left, [names[1], names[3]]);
-        prune_to_cap(&dir, 0);
-        let left = recordings_in(&dir);
+        prune_to_cap(dir, 0);
+        let left = recordings_in(dir);
         assert_eq!(left.len(), 1, "the newest stays: {left:?}");
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -1,6 +1,6 @@
 //! Running the `atrs` binary as a script does, and reading its JSON lines.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 /// Runs `atrs` with `args` from the repository's root.
@@ -32,14 +32,14 @@ pub fn succeeded(output: &Output) -> &Output {
 
 /// A calibration folder of its own (`name` keeps parallel tests apart): the nominal camera and
 /// site, no reference view and no template.
-pub fn calib_copy(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-cli-calib-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+pub fn calib_copy(name: &str) -> tempfile::TempDir {
+    let scratch = tempfile::Builder::new().prefix(name).tempdir().unwrap();
+    let dir = scratch.path();
     let nominal = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
     for file in ["camera.json", "site.json"] {
         std::fs::copy(nominal.join(file), dir.join(file)).unwrap();
     }
-    dir
+    scratch
 }
 
 /// `atrs render --calib CALIB --out OUT` with `extra` flags, which must succeed.

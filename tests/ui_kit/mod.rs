@@ -16,9 +16,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// A scratch calibration folder holding copies of the nominal files (each test its own).
-pub fn calib_copy(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("atrs-ui-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+pub fn calib_copy(name: &str) -> tempfile::TempDir {
+    let scratch = tempfile::Builder::new().prefix(name).tempdir().unwrap();
+    let dir = scratch.path();
     let nominal = Path::new(env!("CARGO_MANIFEST_DIR")).join("calib");
     for file in [
         "camera.json",
@@ -28,7 +28,7 @@ pub fn calib_copy(name: &str) -> PathBuf {
     ] {
         std::fs::copy(nominal.join(file), dir.join(file)).unwrap();
     }
-    dir
+    scratch
 }
 
 pub fn harness() -> Harness<'static, DockApp> {

@@ -310,11 +310,13 @@ mod tests {
     use super::*;
 
     fn parse(text: &str) -> Result<CampaignFile, CampaignError> {
-        let path = std::env::temp_dir().join(format!("atrs-campaign-{}.json", text.len()));
-        std::fs::write(&path, text).unwrap();
-        let file = CampaignFile::load(&path);
-        std::fs::remove_file(&path).unwrap();
-        file
+        let file = tempfile::Builder::new()
+            .prefix("atrs-campaign-")
+            .suffix(".json")
+            .tempfile()
+            .unwrap();
+        std::fs::write(file.path(), text).unwrap();
+        CampaignFile::load(file.path())
     }
 
     #[test]

@@ -234,8 +234,9 @@ mod tests {
         config.controller = ControllerKind::Hybrid;
         config.gains = vec![Gains { kp: 0.5, kd: 1.41 }, Gains { kp: 1.0, kd: 2.0 }];
         let rows = run_study(&config, &|_| {});
-        let dir = std::env::temp_dir().join(format!("atrs-plots-{}", std::process::id()));
-        write_plots(&config, &rows, &dir).unwrap();
+        let scratch = tempfile::tempdir().unwrap();
+        let dir = scratch.path();
+        write_plots(&config, &rows, dir).unwrap();
         for name in [
             "reliability_vs_kp.png",
             "start_poses.png",
