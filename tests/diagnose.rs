@@ -224,3 +224,38 @@ fn the_command_prints_the_cause_hint_and_metrics_on_each_line_and_plots_the_time
         "{causes}"
     );
 }
+
+/// The diagnosis of one still of the chair at `pose` through JPEG at `quality`, vignetting 0.6.
+fn diagnosed_jpeg_still(pose: Pose, lux_klux: f64, quality: u8, seed: u64) -> (Cause, String) {
+    let (calib, renderer, _) = common::nominal();
+    let tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
+    let mut diagnoser = Diagnoser::new(tracker, &calib);
+    let scene = Scene {
+        jpeg_quality: Some(quality),
+        vignetting: 0.6,
+        ..Scene::chair_at(pose, lux_klux, seed)
+    };
+    let (_, diagnosis) = diagnoser.step(&renderer.render(&scene).unwrap()).unwrap();
+    (diagnosis.cause, diagnosis.hint)
+}
+
+#[test]
+fn a_print_the_codec_left_under_its_floor_is_too_dark_with_a_hint_to_raise_the_jpeg_quality() {
+    // 5 kLux, q60, a far handoff pose: the codec left the far print just under the floor
+    // (tests/vision_compression.rs).
+    let (cause, hint) = diagnosed_jpeg_still(Pose::new(-2.2674, -0.0815, 0.1094), 5.0, 60, 30007);
+    assert_eq!(cause, Cause::TooDark);
+    assert!(hint.contains("raise the camera's JPEG quality"), "{hint}");
+}
+
+#[test]
+fn a_partner_the_codec_took_in_daylight_is_low_contrast_not_a_cover() {
+    // 25 kLux through q10: one print found, its partner seen at the spacing under the floor.
+    // Before, this read `occluded` and told the driver to uncover the armrests.
+    let (cause, hint) = diagnosed_jpeg_still(Pose::new(-2.25, -0.4, -0.4), 25.0, 10, 23);
+    assert_eq!(cause, Cause::LowContrast, "{hint}");
+    assert!(
+        hint.contains("JPEG compression took its partner's contrast"),
+        "{hint}"
+    );
+}

@@ -219,3 +219,23 @@ fn without_the_codecs_loss_allowed_for_the_dimmed_pair_is_too_unalike() {
     };
     assert!(!dim_q60_found(strict)[5]);
 }
+
+/// A dim q60 still (5 kLux, vignetting 0.6; a random handoff pose) where the codec left the far
+/// print just under the floor: the reason says that the partner was seen, and what refused it.
+#[test]
+fn a_partner_under_the_compression_floor_is_named_in_the_reason_with_its_numbers() {
+    let (_, renderer, mut vision) = nominal();
+    let scene = Scene {
+        jpeg_quality: Some(60),
+        vignetting: 0.6,
+        ..Scene::chair_at(Pose::new(-2.2674, -0.0815, 0.1094), 5.0, 30007)
+    };
+    let outcome = vision
+        .locate(&renderer.render(&scene).unwrap(), SearchPrior::Handoff)
+        .unwrap();
+    let reason = outcome.unwrap_err().to_string();
+    assert!(
+        reason.contains("at the site spacing from it, the best match failed the compression test"),
+        "{reason}"
+    );
+}

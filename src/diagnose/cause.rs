@@ -40,6 +40,8 @@ pub enum Cause {
     Ok,
     TooDark,
     Saturated,
+    /// The picture is veiled; or one fiducial is seen and the codec took its partner's
+    /// contrast (under the JPEG compression floor).
     LowContrast,
     Blurred,
     /// One fiducial was seen and its partner not: covered (a strap, a bag, a hand).
@@ -68,6 +70,17 @@ pub struct VisionVerdict {
     /// spacing or look changed).
     pub lost_track: bool,
     pub margin: Option<f64>,
+    /// The match that decided the failure (the best one refused, or the one fiducial's
+    /// partner) fell under the frame's JPEG compression floor (`vision::compression`): the
+    /// codec took its contrast. With a fiducial seen, its partner is then in view, not covered.
+    pub compressed: Option<UnderFloor>,
+}
+
+/// A match's contrast and the compression floor that refused it, gray levels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UnderFloor {
+    pub contrast_dn: f64,
+    pub floor_dn: f64,
 }
 
 /// The drift check's say, when the calibration has a reference.
@@ -116,6 +129,8 @@ pub fn decide(picture: &PictureMetrics, vision: &VisionVerdict, drift: DriftSay)
     match vision.fiducials_seen {
         0 => Cause::OutOfView,
         _ if vision.lost_track => Cause::Unknown,
+        // The partner is in view: its print lacks contrast for the codec, it is not covered.
+        _ if vision.compressed.is_some() => Cause::LowContrast,
         _ => Cause::Occluded,
     }
 }
@@ -135,7 +150,37 @@ fn is_veiled(picture: &PictureMetrics) -> bool {
 
 /// The plain-language hint for the field engineer and the driver: what was measured and what
 /// to do.
-pub fn hint(cause: Cause, picture: &PictureMetrics, drift: DriftSay) -> String {
+pub fn hint(
+    cause: Cause,
+    picture: &PictureMetrics,
+    vision: &VisionVerdict,
+    drift: DriftSay,
+) -> String {
+    match (cause, vision.compressed) {
+        (Cause::TooDark, Some(under)) => format!(
+            "The scene is too dark for the fiducials (mean {:.0} of 255), and the camera's JPEG compression took what contrast was left (the best match: {}): switch on the liftgate light, raise the camera's JPEG quality, or dock in Manual.",
+            picture.mean_dn,
+            under.said()
+        ),
+        (Cause::LowContrast, Some(under)) => format!(
+            "One fiducial is seen, and the camera's JPEG compression took its partner's contrast ({}): raise the camera's JPEG quality or the light, or dock in Manual.",
+            under.said()
+        ),
+        _ => plain_hint(cause, picture, drift),
+    }
+}
+
+impl UnderFloor {
+    fn said(self) -> String {
+        format!(
+            "{:.1} gray levels of contrast, under its floor of {:.1}",
+            self.contrast_dn, self.floor_dn
+        )
+    }
+}
+
+/// The hint from the picture and the drift check alone.
+fn plain_hint(cause: Cause, picture: &PictureMetrics, drift: DriftSay) -> String {
     match cause {
         Cause::Ok => "The fiducials were found: nothing to do.".to_owned(),
         Cause::TooDark => format!(
@@ -202,8 +247,8 @@ mod tests {
         let found = VisionVerdict {
             found: true,
             fiducials_seen: 2,
-            lost_track: false,
             margin: Some(0.05),
+            ..lost()
         };
         let glare = PictureMetrics {
             saturated_fraction: 0.2,
@@ -230,7 +275,15 @@ mod tests {
             decide(&picture(120.0, 140.0), &lost(), moved),
             Cause::CalibrationDrift
         );
-        assert!(hint(Cause::CalibrationDrift, &picture(120.0, 140.0), moved).contains("6.0 px"));
+        assert!(
+            hint(
+                Cause::CalibrationDrift,
+                &picture(120.0, 140.0),
+                &lost(),
+                moved
+            )
+            .contains("6.0 px")
+        );
     }
 
     #[test]
@@ -251,6 +304,34 @@ mod tests {
     }
 
     #[test]
+    fn a_partner_under_the_compression_floor_is_low_contrast_and_the_hint_names_the_codec() {
+        let one = VisionVerdict {
+            fiducials_seen: 1,
+            ..lost()
+        };
+        let compressed = VisionVerdict {
+            compressed: Some(UnderFloor {
+                contrast_dn: 2.3,
+                floor_dn: 2.5,
+            }),
+            ..one
+        };
+        let (fine, steady) = (picture(120.0, 140.0), DriftSay::InPlace { drift_px: None });
+        assert_eq!(decide(&fine, &one, steady), Cause::Occluded);
+        assert_eq!(decide(&fine, &compressed, steady), Cause::LowContrast);
+        let said = hint(Cause::LowContrast, &fine, &compressed, steady);
+        assert!(said.contains("JPEG quality"), "{said}");
+        assert!(
+            said.contains("2.3 gray levels of contrast, under its floor of 2.5"),
+            "{said}"
+        );
+        let dark = picture(5.0, 4.0);
+        assert_eq!(decide(&dark, &compressed, steady), Cause::TooDark);
+        assert!(hint(Cause::TooDark, &dark, &compressed, steady).contains("JPEG quality"));
+        assert!(!hint(Cause::TooDark, &dark, &one, steady).contains("JPEG"));
+    }
+
+    #[test]
     fn every_cause_has_a_snake_case_code_and_a_hint() {
         use strum::IntoEnumIterator;
         for cause in Cause::iter() {
@@ -259,7 +340,7 @@ mod tests {
                 code.chars().all(|c| c.is_ascii_lowercase() || c == '_'),
                 "{code}"
             );
-            assert!(!hint(cause, &picture(50.0, 50.0), DriftSay::CannotTell).is_empty());
+            assert!(!hint(cause, &picture(50.0, 50.0), &lost(), DriftSay::CannotTell).is_empty());
         }
         assert_eq!(Cause::TooDark.code(), "too_dark");
         assert_eq!(Cause::OutOfView.code(), "out_of_view");

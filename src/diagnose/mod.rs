@@ -14,8 +14,10 @@ pub mod review;
 use crate::calib::Calibration;
 use crate::camera::CameraModel;
 use crate::drift::DriftCheck;
+use crate::vision::not_found::{Gate, Rejected};
 use crate::vision::search::WorldRect;
 use crate::vision::{FrameReport, NotFound, Outcome, SearchPrior, Tracker, VisionError};
+use cause::UnderFloor;
 pub use cause::{Cause, DriftSay, VisionVerdict};
 use image::GrayImage;
 pub use metrics::{PictureMetrics, Region};
@@ -188,7 +190,7 @@ pub fn diagnose_frame(
     let cause = cause::decide(&picture, &verdict, drift);
     Diagnosis {
         cause,
-        hint: cause::hint(cause, &picture, drift),
+        hint: cause::hint(cause, &picture, &verdict, drift),
         metrics: DiagnosisMetrics {
             mean_dn: picture.mean_dn,
             saturated_fraction: picture.saturated_fraction,
@@ -274,10 +276,34 @@ fn vision_verdict(outcome: &Outcome, numbers: CandidateNumbers) -> VisionVerdict
         Err(NotFound::TrackScoreLow { .. } | NotFound::TrackWashedOut { .. }) => (1, false),
         Err(NotFound::TrackPairDistance { .. } | NotFound::TrackUnlike { .. }) => (2, true),
     };
+    let under_floor = |refused: &Rejected| {
+        (refused.gate == Gate::Compression).then_some(UnderFloor {
+            contrast_dn: refused.contrast_dn,
+            floor_dn: refused.threshold,
+        })
+    };
+    let compressed = match outcome {
+        Err(NotFound::NoCandidate {
+            best: Some(best), ..
+        }) => under_floor(best),
+        Err(NotFound::NoValidPair {
+            partner_refused: Some(partner),
+            ..
+        }) => under_floor(partner),
+        Err(NotFound::TrackCompressed {
+            contrast_dn,
+            floor_dn,
+        }) => Some(UnderFloor {
+            contrast_dn: *contrast_dn,
+            floor_dn: *floor_dn,
+        }),
+        _ => None,
+    };
     VisionVerdict {
         found: outcome.is_ok(),
         fiducials_seen,
         lost_track,
         margin: numbers.margin,
+        compressed,
     }
 }

@@ -222,21 +222,18 @@ impl Localiser {
         reference: Pose,
         expansions: usize,
     ) -> Outcome {
-        let (mut accepted, mut best_rejected): (Vec<Candidate>, Option<Rejected>) =
-            (Vec::new(), None);
+        let (mut accepted, mut refused): (Vec<Candidate>, Vec<Rejected>) = (Vec::new(), Vec::new());
         for candidate in candidates {
             match self.gate(views, scan, candidate, compression) {
                 Ok(passed) => accepted.push(passed),
-                Err(rejected) => {
-                    if best_rejected.is_none_or(|b| rejected.zncc > b.zncc) {
-                        best_rejected = Some(rejected);
-                    }
-                }
+                Err(rejected) => refused.push(rejected),
             }
         }
         if accepted.is_empty() {
             return Err(NotFound::NoCandidate {
-                best: best_rejected,
+                best: refused
+                    .into_iter()
+                    .reduce(|best, r| if r.zncc > best.zncc { r } else { best }),
                 expansions,
             });
         }
@@ -272,13 +269,23 @@ impl Localiser {
                 }
             }
         }
-        let (_, a, b) = best.ok_or_else(|| NotFound::NoValidPair {
-            candidates: accepted.len(),
-            strongest: strongest(&accepted),
-            closest_spacing_error_m,
-            unlike_pairs,
-            turned_pairs,
-            expansions,
+        let (_, a, b) = best.ok_or_else(|| {
+            let found_xy_m: Vec<[f64; 2]> = accepted.iter().map(|c| c.matched.world_xy_m).collect();
+            NotFound::NoValidPair {
+                candidates: accepted.len(),
+                strongest: strongest(&accepted),
+                closest_spacing_error_m,
+                unlike_pairs,
+                turned_pairs,
+                partner_refused: Rejected::best_at_spacing(
+                    &refused,
+                    &found_xy_m,
+                    spacing,
+                    self.config.pair_distance_tolerance_m,
+                )
+                .map(Box::new),
+                expansions,
+            }
         })?;
         Ok(self.assemble(views, &a, &b, reference))
     }

@@ -50,6 +50,28 @@ pub struct Rejected {
 }
 
 impl Rejected {
+    /// The highest-scoring of `refused` lying `spacing_m` (within `tolerance_m`) from any of
+    /// `found_xy_m`: where a found fiducial's partner would be, so most often the partner
+    /// itself, and what refused it.
+    pub fn best_at_spacing(
+        refused: &[Self],
+        found_xy_m: &[[f64; 2]],
+        spacing_m: f64,
+        tolerance_m: f64,
+    ) -> Option<Self> {
+        let at_spacing = |r: &&Self| {
+            found_xy_m.iter().any(|xy| {
+                let distance_m = (xy[0] - r.world_xy_m[0]).hypot(xy[1] - r.world_xy_m[1]);
+                (distance_m - spacing_m).abs() <= tolerance_m
+            })
+        };
+        refused
+            .iter()
+            .filter(at_spacing)
+            .max_by(|a, b| a.zncc.total_cmp(&b.zncc))
+            .copied()
+    }
+
     /// The measured value the gate compared with its threshold.
     pub fn measured(&self) -> f64 {
         match self.gate {
@@ -93,6 +115,10 @@ pub enum NotFound {
         closest_spacing_error_m: Option<f64>,
         unlike_pairs: usize,
         turned_pairs: usize,
+        /// The best match a gate refused at the site's spacing from a candidate
+        /// ([`Rejected::best_at_spacing`]): why the partner was not taken, when it was seen
+        /// (boxed: an outcome is passed by value on every frame).
+        partner_refused: Option<Box<Rejected>>,
         expansions: usize,
     },
     /// Tracking: a fiducial's score fell below the threshold (`zncc` is `None` when the window
@@ -110,6 +136,26 @@ pub enum NotFound {
     TrackCompressed { contrast_dn: f64, floor_dn: f64 },
 }
 
+impl fmt::Display for Rejected {
+    /// "failed the G test (measured < threshold; ZNCC, modulation, contrast[, margin])".
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "failed the {} test ({:.2} < {:.2}; ZNCC {:.2}, modulation {:.2}, contrast {:.1}x the scene's",
+            self.gate,
+            self.measured(),
+            self.threshold,
+            self.zncc,
+            self.modulation,
+            self.contrast_ratio,
+        )?;
+        if let Some(margin) = self.margin {
+            write!(f, ", margin {margin:.2}")?;
+        }
+        write!(f, ")")
+    }
+}
+
 impl fmt::Display for NotFound {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -117,20 +163,8 @@ impl fmt::Display for NotFound {
                 best: Some(best),
                 expansions,
             } => {
-                write!(
-                    f,
-                    "no fiducial candidate: the best match failed the {} test ({:.2} < {:.2}; ZNCC {:.2}, modulation {:.2}, contrast {:.1}x the scene's",
-                    best.gate,
-                    best.measured(),
-                    best.threshold,
-                    best.zncc,
-                    best.modulation,
-                    best.contrast_ratio,
-                )?;
-                if let Some(margin) = best.margin {
-                    write!(f, ", margin {margin:.2}")?;
-                }
-                write!(f, ") after {expansions} window expansions")
+                write!(f, "no fiducial candidate: the best match {best}")?;
+                write!(f, " after {expansions} window expansions")
             }
             Self::NoCandidate {
                 best: None,
@@ -144,10 +178,15 @@ impl fmt::Display for NotFound {
                 closest_spacing_error_m,
                 unlike_pairs,
                 turned_pairs,
+                partner_refused,
                 expansions,
                 ..
             } => {
-                write!(f, "{candidates} fiducial candidates but no valid pair")?;
+                let plural = if *candidates == 1 { "" } else { "s" };
+                write!(
+                    f,
+                    "{candidates} fiducial candidate{plural} but no valid pair"
+                )?;
                 if let Some(error_m) = closest_spacing_error_m {
                     write!(f, " (closest spacing {:.0} mm off", 1000.0 * error_m)?;
                     if *unlike_pairs > 0 {
@@ -163,6 +202,17 @@ impl fmt::Display for NotFound {
                         )?;
                     }
                     write!(f, ")")?;
+                }
+                if let Some(partner) = partner_refused {
+                    let which = if *candidates == 1 {
+                        "it"
+                    } else {
+                        "one of them"
+                    };
+                    write!(
+                        f,
+                        "; at the site spacing from {which}, the best match {partner}"
+                    )?;
                 }
                 write!(f, " after {expansions} window expansions")
             }
@@ -247,6 +297,7 @@ mod tests {
             closest_spacing_error_m: Some(0.052),
             unlike_pairs: 1,
             turned_pairs: 2,
+            partner_refused: None,
             expansions: 0,
         }
         .to_string();
@@ -254,6 +305,56 @@ mod tests {
         assert!(reason.contains("1 at the spacing too unalike"), "{reason}");
         assert!(
             reason.contains("2 at the spacing facing too far from the expected heading"),
+            "{reason}"
+        );
+    }
+
+    fn refused_at(world_xy_m: [f64; 2], zncc: f64) -> Rejected {
+        Rejected {
+            world_xy_m,
+            zncc,
+            contrast_dn: 2.4,
+            gate: Gate::Compression,
+            threshold: 2.5,
+            ..Rejected::default()
+        }
+    }
+
+    #[test]
+    fn the_partner_refused_is_the_best_refusal_at_the_spacing_not_the_best_anywhere() {
+        let refused = [
+            refused_at([0.0, 0.3], 0.95),
+            refused_at([0.6, 0.02], 0.82),
+            refused_at([0.0, -0.6], 0.88),
+            refused_at([0.45, 0.0], 0.99),
+        ];
+        let partner = Rejected::best_at_spacing(&refused, &[[0.0, 0.0]], 0.6, 0.03);
+        assert_eq!(partner, Some(refused[2]));
+        assert_eq!(
+            Rejected::best_at_spacing(&refused[..1], &[[0.0, 0.0]], 0.6, 0.03),
+            None
+        );
+    }
+
+    #[test]
+    fn a_lone_candidate_says_which_test_refused_its_partner_and_by_how_much() {
+        let reason = NotFound::NoValidPair {
+            candidates: 1,
+            strongest: Strongest::default(),
+            closest_spacing_error_m: None,
+            unlike_pairs: 0,
+            turned_pairs: 0,
+            partner_refused: Some(Box::new(refused_at([0.6, 0.0], 0.91))),
+            expansions: 2,
+        }
+        .to_string();
+        assert!(
+            reason
+                .starts_with("1 fiducial candidate but no valid pair; at the site spacing from it"),
+            "{reason}"
+        );
+        assert!(
+            reason.contains("compression test (2.40 < 2.50; ZNCC 0.91"),
             "{reason}"
         );
     }
