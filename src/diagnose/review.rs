@@ -9,7 +9,7 @@ use crate::camera::CameraModel;
 use crate::diagnose::metrics::SATURATED_DN;
 use crate::engine::Waker;
 use crate::record::{Finished, RecordError, RecordingStream, finished_summary};
-use crate::vision::not_found::Gate;
+use crate::vision::not_found::{Gate, Rejected};
 use crate::vision::search::WorldRect;
 use crate::vision::{
     FiducialObservation, Mode, NotFound, Outcome, SearchPrior, TrackConfig, Tracker, Vision,
@@ -267,25 +267,30 @@ pub fn outline_px(camera: &CameraModel, window: &WorldRect, plane_z_m: f64) -> V
     )
 }
 
-/// The candidates behind an outcome: the found pair, or the best candidate the search saw.
+/// The candidates behind an outcome: the found pair; or the best candidate the search saw,
+/// with the match refused where its partner would be.
 pub fn candidate_marks(
     outcome: &Outcome,
     camera: &CameraModel,
     plane_z_m: f64,
 ) -> Vec<CandidateMark> {
     let at = |xy: [f64; 2]| camera.project(Vector3::new(xy[0], xy[1], plane_z_m));
+    let refused = |r: &Rejected| {
+        at(r.world_xy_m).map(|pixel| CandidateMark {
+            pixel,
+            zncc: r.zncc,
+            second_zncc: r.margin.map(|m| r.zncc - m),
+            verdict: MarkVerdict::Rejected(r.gate),
+        })
+    };
     match outcome {
         Ok(found) => found.fiducials.iter().map(CandidateMark::found).collect(),
-        Err(NotFound::NoCandidate { best: Some(r), .. }) => at(r.world_xy_m)
-            .map(|pixel| CandidateMark {
-                pixel,
-                zncc: r.zncc,
-                second_zncc: r.margin.map(|m| r.zncc - m),
-                verdict: MarkVerdict::Rejected(r.gate),
-            })
-            .into_iter()
-            .collect(),
-        Err(NotFound::NoValidPair { strongest: s, .. }) => at(s.world_xy_m)
+        Err(NotFound::NoCandidate { best: Some(r), .. }) => refused(r).into_iter().collect(),
+        Err(NotFound::NoValidPair {
+            strongest: s,
+            partner_refused,
+            ..
+        }) => at(s.world_xy_m)
             .map(|pixel| CandidateMark {
                 pixel,
                 zncc: s.zncc,
@@ -293,6 +298,7 @@ pub fn candidate_marks(
                 verdict: MarkVerdict::Unpaired,
             })
             .into_iter()
+            .chain(partner_refused.as_deref().and_then(refused))
             .collect(),
         Err(_) => Vec::new(),
     }
@@ -390,72 +396,4 @@ fn review_thread(path: &Path, sender: &Sender<ReviewEvent>, stop: &AtomicBool, w
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::calib::Calibration;
-    use crate::vision::not_found::Rejected;
-
-    fn nominal() -> (Calibration, CameraModel) {
-        let calib = Calibration::nominal().unwrap();
-        let camera = CameraModel::new(&calib.camera);
-        (calib, camera)
-    }
-
-    #[test]
-    fn a_rejected_candidate_is_marked_where_it_matched_with_its_gate() {
-        let (calib, camera) = nominal();
-        let plane_z_m = calib.site.fiducial_height_m;
-        let handoff = calib.site.handoff_pose;
-        let at_m = [handoff.x_m, handoff.y_m + 0.1];
-        let best = Rejected {
-            world_xy_m: at_m,
-            zncc: 0.66,
-            gate: Gate::Score,
-            threshold: 0.7,
-            ..Rejected::default()
-        };
-        let outcome: Outcome = Err(NotFound::NoCandidate {
-            best: Some(best),
-            expansions: 0,
-        });
-        let marks = candidate_marks(&outcome, &camera, plane_z_m);
-        let expected = camera
-            .project(Vector3::new(at_m[0], at_m[1], plane_z_m))
-            .unwrap();
-        assert_eq!(marks.len(), 1);
-        assert_eq!(marks[0].pixel, expected);
-        assert_eq!(marks[0].verdict, MarkVerdict::Rejected(Gate::Score));
-        assert_eq!(marks[0].second_zncc, None, "no margin was computed for it");
-        let nothing: Outcome = Err(NotFound::NoCandidate {
-            best: None,
-            expansions: 2,
-        });
-        assert!(candidate_marks(&nothing, &camera, plane_z_m).is_empty());
-    }
-
-    #[test]
-    fn a_preview_halves_the_frame_keeps_its_clipped_blocks_and_counts_every_pixel() {
-        let mut frame = GrayImage::from_fn(64, 32, |u, _| image::Luma([(u * 2) as u8]));
-        frame.put_pixel(63, 31, image::Luma([255]));
-        let preview = FramePreview::of(&frame);
-        assert_eq!(preview.image.dimensions(), (32, 16));
-        // The block of columns 2 and 3 holds 4 and 6: its mean is 5.
-        assert_eq!(preview.image.get_pixel(1, 0)[0], 5);
-        let clipped: Vec<usize> = (0..32 * 16).filter(|i| preview.clipped(*i)).collect();
-        assert_eq!(clipped, vec![32 * 16 - 1]);
-        assert_eq!(preview.histogram.iter().sum::<u64>(), 64 * 32);
-        assert_eq!(preview.histogram[HISTOGRAM_BINS - 1], 1);
-    }
-
-    #[test]
-    fn the_handoff_window_outline_is_closed_and_in_the_image() {
-        let (calib, camera) = nominal();
-        let tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
-        let windows = windows_searched(&tracker);
-        assert_eq!(windows.len(), 1, "localising searches the handoff window");
-        let outline = outline_px(&camera, &windows[0], calib.site.fiducial_height_m);
-        assert_eq!(outline.len(), 4 * OUTLINE_SAMPLES + 1);
-        assert_eq!(outline.first(), outline.last());
-        assert!(outline.iter().all(|p| camera.contains(*p)), "{outline:?}");
-    }
-}
+mod tests;
