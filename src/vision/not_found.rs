@@ -139,15 +139,17 @@ pub enum NotFound {
 impl fmt::Display for Rejected {
     /// "failed the G test (measured < threshold; ZNCC, modulation, contrast[, margin])".
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (measured, threshold) = (self.measured(), self.threshold);
+        // Two decimals, or three where two would print a refusal as "2.50 < 2.50".
+        let decimals = if format!("{measured:.2}") == format!("{threshold:.2}") {
+            3
+        } else {
+            2
+        };
         write!(
             f,
-            "failed the {} test ({:.2} < {:.2}; ZNCC {:.2}, modulation {:.2}, contrast {:.1}x the scene's",
-            self.gate,
-            self.measured(),
-            self.threshold,
-            self.zncc,
-            self.modulation,
-            self.contrast_ratio,
+            "failed the {} test ({measured:.decimals$} < {threshold:.decimals$}; ZNCC {:.2}, modulation {:.2}, contrast {:.1}x the scene's",
+            self.gate, self.zncc, self.modulation, self.contrast_ratio,
         )?;
         if let Some(margin) = self.margin {
             write!(f, ", margin {margin:.2}")?;
@@ -277,6 +279,20 @@ mod tests {
         );
         assert!(reason.contains("ZNCC 0.81"), "{reason}");
         assert!(!reason.contains("-1.00"), "no sentinel scores: {reason}");
+    }
+
+    #[test]
+    fn a_refusal_just_under_its_threshold_is_not_printed_as_equal_to_it() {
+        let said = refused_at([0.0, 0.0], 0.9);
+        let just_under = Rejected {
+            contrast_dn: 2.497,
+            ..said
+        };
+        assert!(
+            just_under.to_string().contains("(2.497 < 2.500;"),
+            "{just_under}"
+        );
+        assert!(said.to_string().contains("(2.40 < 2.50;"), "{said}");
     }
 
     #[test]
