@@ -8,7 +8,7 @@
 mod common;
 
 use atrs::geometry::Pose;
-use atrs::sim::render::{ResponseCurve, Scene};
+use atrs::sim::render::{CoverSide, Occluder, ResponseCurve, Scene};
 use atrs::vision::{DetectConfig, SearchPrior, TrackConfig, Tracker, Vision};
 use common::{WRONG_POSE_M, WRONG_POSE_RAD, nominal, pose_error};
 use std::sync::Arc;
@@ -238,4 +238,53 @@ fn a_partner_under_the_compression_floor_is_named_in_the_reason_with_its_numbers
         reason.contains("at the site spacing from it, the best match failed the compression test"),
         "{reason}"
     );
+}
+
+/// Stills at 12 kLux through q75 with vignetting 0.6 and one print covered (random handoff
+/// poses; a flat cover over all of it, a strap over all of it, a flat cover over 80 %) that gave
+/// wrong poses 0.5-0.66 m off: two weak matches among the chair's own shapes paired while the
+/// visible print, far more print-like, stayed unpaired.
+fn covered_once_wrong() -> [([f64; 3], Occluder, u64); 4] {
+    [
+        (
+            [-1.7674, -0.3520, 0.4561],
+            Occluder::flat(0, 1.0, CoverSide::Front),
+            50044,
+        ),
+        (
+            [-1.7733, -0.2252, 0.2289],
+            Occluder::flat(0, 1.0, CoverSide::Left),
+            80101,
+        ),
+        (
+            [-1.8046, -0.4067, -0.3634],
+            Occluder {
+                from: CoverSide::Right,
+                ..Occluder::strap(0, 1.0)
+            },
+            81007,
+        ),
+        (
+            [-1.8540, 0.2685, 0.3205],
+            Occluder::flat(0, 0.8, CoverSide::Left),
+            81257,
+        ),
+    ]
+}
+
+#[test]
+fn a_covered_print_in_dim_jpeg_leaves_the_chair_not_found_not_paired_with_its_own_shapes() {
+    let (_, renderer, mut vision) = nominal();
+    for (pose, occluder, seed) in covered_once_wrong() {
+        let scene = Scene {
+            jpeg_quality: Some(75),
+            vignetting: 0.6,
+            occluder: Some(occluder),
+            ..Scene::chair_at(Pose::new(pose[0], pose[1], pose[2]), 12.0, seed)
+        };
+        let outcome = vision
+            .locate(&renderer.render(&scene).unwrap(), SearchPrior::Handoff)
+            .unwrap();
+        assert!(outcome.is_err(), "seed {seed}: {outcome:?}");
+    }
 }

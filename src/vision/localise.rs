@@ -4,6 +4,8 @@
 
 mod config;
 mod marks;
+mod outshone;
+use outshone::outshone;
 
 use super::compression::CompressionFloor;
 pub use super::not_found::{Gate, NotFound, Rejected, Strongest};
@@ -241,7 +243,8 @@ impl Localiser {
         let min_separation_m =
             views.fine_template_side_px() as f64 * views.fine_grid().metres_per_px;
         let mut best: Option<(f64, Candidate, Candidate)> = None;
-        let (mut closest_spacing_error_m, mut unlike_pairs, mut turned_pairs) = (None::<f64>, 0, 0);
+        let (mut closest_spacing_error_m, mut unlike_pairs, mut turned_pairs, mut outshone_pairs) =
+            (None::<f64>, 0, 0, 0);
         for (i, a) in accepted.iter().enumerate() {
             for b in &accepted[i + 1..] {
                 let distance = distance_m(a.matched.world_xy_m, b.matched.world_xy_m);
@@ -263,6 +266,12 @@ impl Localiser {
                     turned_pairs += 1;
                     continue;
                 }
+                if outshone(&accepted, [a, b], min_separation_m, |c, d| {
+                    self.alike(c, d, compression)
+                }) {
+                    outshone_pairs += 1;
+                    continue;
+                }
                 let summed_nid = a.matched.nid + b.matched.nid;
                 if best.as_ref().is_none_or(|(s, _, _)| summed_nid < *s) {
                     best = Some((summed_nid, *a, *b));
@@ -277,6 +286,7 @@ impl Localiser {
                 closest_spacing_error_m,
                 unlike_pairs,
                 turned_pairs,
+                outshone_pairs,
                 partner_refused: Rejected::best_at_spacing(
                     &refused,
                     &found_xy_m,

@@ -115,6 +115,9 @@ pub enum NotFound {
         closest_spacing_error_m: Option<f64>,
         unlike_pairs: usize,
         turned_pairs: usize,
+        /// Pairs at the spacing that another candidate outshone: more modulated than either
+        /// match, too much so to be the same print.
+        outshone_pairs: usize,
         /// The best match a gate refused at the site's spacing from a candidate
         /// ([`Rejected::best_at_spacing`]): why the partner was not taken, when it was seen
         /// (boxed: an outcome is passed by value on every frame).
@@ -180,6 +183,7 @@ impl fmt::Display for NotFound {
                 closest_spacing_error_m,
                 unlike_pairs,
                 turned_pairs,
+                outshone_pairs,
                 partner_refused,
                 expansions,
                 ..
@@ -195,6 +199,12 @@ impl fmt::Display for NotFound {
                         write!(
                             f,
                             "; {unlike_pairs} at the spacing too unalike in modulation"
+                        )?;
+                    }
+                    if *outshone_pairs > 0 {
+                        write!(
+                            f,
+                            "; {outshone_pairs} at the spacing outshone by a more print-like match elsewhere"
                         )?;
                     }
                     if *turned_pairs > 0 {
@@ -313,6 +323,7 @@ mod tests {
             closest_spacing_error_m: Some(0.052),
             unlike_pairs: 1,
             turned_pairs: 2,
+            outshone_pairs: 3,
             partner_refused: None,
             expansions: 0,
         }
@@ -323,6 +334,7 @@ mod tests {
             reason.contains("2 at the spacing facing too far from the expected heading"),
             "{reason}"
         );
+        assert!(reason.contains("3 at the spacing outshone"), "{reason}");
     }
 
     fn refused_at(world_xy_m: [f64; 2], zncc: f64) -> Rejected {
@@ -360,6 +372,7 @@ mod tests {
             closest_spacing_error_m: None,
             unlike_pairs: 0,
             turned_pairs: 0,
+            outshone_pairs: 0,
             partner_refused: Some(Box::new(refused_at([0.6, 0.0], 0.91))),
             expansions: 2,
         }

@@ -64,6 +64,7 @@ fn an_unpaired_candidate_is_marked_with_the_partner_a_test_refused() {
         closest_spacing_error_m: None,
         unlike_pairs: 0,
         turned_pairs: 0,
+        outshone_pairs: 0,
         partner_refused: Some(Box::new(partner)),
         expansions: 2,
     });
