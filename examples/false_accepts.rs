@@ -8,9 +8,12 @@
 //! are then a matter of hours, not days.
 //!
 //! `cargo run --release --example false_accepts -- FRAMES_PER_CONDITION [THREADS] [FIRST_SEED]
-//! [JPEG_QUALITY]` (runs with different `FIRST_SEED`s, e.g. 1, 1001, 2001, draw different noise
-//! and add up). With a JPEG quality every frame is compressed as an MJPEG camera would, and the
-//! scenes are the dim daylight where the codec's patterns rival the print's few gray levels.
+//! [JPEG_QUALITY] [covered]` (runs with different `FIRST_SEED`s, e.g. 1, 1001, 2001, draw
+//! different noise and add up). With a JPEG quality every frame is compressed as an MJPEG camera
+//! would, and the scenes are the dim daylight where the codec's patterns rival the print's few
+//! gray levels. With `covered` as well, the scenes are instead a chair whose left print is
+//! wholly under a flat cover, at poses across the handoff box: its visible print must never
+//! pair with a cover's corner or the chair's own shapes.
 // A measurement tool: it prints its table and stops on a broken set-up.
 #![allow(
     clippy::unwrap_used,
@@ -21,7 +24,7 @@
 
 use atrs::calib::Calibration;
 use atrs::geometry::{Pose, wrap_angle};
-use atrs::sim::render::{Renderer, ResponseCurve, Scene, jpeg_round_trip};
+use atrs::sim::render::{CoverSide, Occluder, Renderer, ResponseCurve, Scene, jpeg_round_trip};
 use atrs::vision::search::{MatchViews, ViewConfig};
 use atrs::vision::{DetectConfig, TrackConfig, Tracker, Vision};
 use rayon::prelude::*;
@@ -51,20 +54,14 @@ struct Site {
 
 fn run(
     site: &Site,
-    chair: Option<Pose>,
-    lux: f64,
-    response: ResponseCurve,
+    scene: &Scene,
     (frames, seed, jpeg_quality): (usize, u64, Option<u8>),
 ) -> Count {
     let vision = Vision::with_views(site.views.clone(), &site.calib, DetectConfig::default());
     let mut tracker = Tracker::new(vision, TrackConfig::default());
     let mut count = Count::default();
-    let scene = Scene {
-        chair,
-        response,
-        ..Scene::chair_at(Pose::default(), lux, 0)
-    };
-    let signal = site.renderer.signal(&scene);
+    let (chair, response) = (scene.chair, scene.response);
+    let signal = site.renderer.signal(scene);
     for k in 0..frames {
         if k % SEQUENCE_FRAMES == 0 {
             tracker.reset();
@@ -81,6 +78,10 @@ fn run(
                 found.pose.distance_m(&truth) > WRONG_POSE_M
                     || wrap_angle(found.pose.theta_rad - truth.theta_rad).abs() > WRONG_POSE_RAD
             });
+            if wrong {
+                // What a wrong pose paired, to reproduce and study it.
+                eprintln!("wrong at frame {k} of seed {seed}: {found:?}");
+            }
             count.wrong += usize::from(wrong);
             count.wrong_confirmed += usize::from(wrong && report.confirmed);
         }
@@ -103,24 +104,12 @@ fn main() {
         views: Arc::new(MatchViews::new(&calib, ViewConfig::default())),
         calib,
     };
-    let handoff = site.calib.site.handoff_pose;
-    let (empty_klux, chair_klux): (&[f64], &[f64]) = match jpeg_quality {
-        None => (&[0.1, 0.2, 0.5, 1.0, 5.0], &[0.1, 0.2, 0.5]),
-        Some(_) => (&[1.0, 3.0, 5.0, 8.0, 12.0], &[1.0, 2.0, 3.0]),
+    let covered = std::env::args().nth(5).is_some_and(|s| s == "covered");
+    let conditions = if covered {
+        covered_conditions(site.calib.site.handoff_pose)
+    } else {
+        plain_conditions(site.calib.site.handoff_pose, jpeg_quality.is_some())
     };
-    let mut conditions = Vec::new();
-    for response in [
-        ResponseCurve::Linear,
-        ResponseCurve::Gamma(0.4),
-        ResponseCurve::Srgb,
-    ] {
-        for &lux in empty_klux {
-            conditions.push((None, lux, response));
-        }
-        for &lux in chair_klux {
-            conditions.push((Some(handoff), lux, response));
-        }
-    }
     // Chunks of a condition run in parallel, each with its own seed.
     let chunk = frames.div_ceil(threads.max(1) * 4).max(1);
     let jobs: Vec<(usize, u64)> = conditions
@@ -132,12 +121,9 @@ fn main() {
     let results: Vec<(usize, Count)> = jobs
         .par_iter()
         .map(|(c, j)| {
-            let (chair, lux, response) = conditions[*c];
             let count = run(
                 &site,
-                chair,
-                lux,
-                response,
+                &conditions[*c],
                 (chunk, first_seed + *c as u64 * 1_000_000 + j, jpeg_quality),
             );
             // Progress, and what a run cut short has already shown.
@@ -151,10 +137,12 @@ fn main() {
             (*c, count)
         })
         .collect();
-    println!("| scene | lux (kLux) | response | frames | accepted | wrong | wrong and confirmed |");
-    println!("|---|---|---|---|---|---|---|");
+    println!(
+        "| scene | lux (kLux) | response | vignetting | frames | accepted | wrong | wrong and confirmed |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
     let mut total = Count::default();
-    for (c, (chair, lux, response)) in conditions.iter().enumerate() {
+    for (c, scene) in conditions.iter().enumerate() {
         let mut sum = Count::default();
         for (_, count) in results.iter().filter(|(i, _)| *i == c) {
             sum.frames += count.frames;
@@ -165,14 +153,26 @@ fn main() {
         total.frames += sum.frames;
         total.wrong += sum.wrong;
         total.wrong_confirmed += sum.wrong_confirmed;
-        let scene = if chair.is_some() {
-            "chair at handoff"
-        } else {
-            "empty site"
+        let what = match (scene.chair, scene.occluder) {
+            (None, _) => "empty site".to_string(),
+            (Some(pose), None) => format!(
+                "chair at {:.2}, {:.2}, {:.2}",
+                pose.x_m, pose.y_m, pose.theta_rad
+            ),
+            (Some(pose), Some(cover)) => format!(
+                "chair at {:.2}, {:.2}, {:.2}, left print covered from the {:?}",
+                pose.x_m, pose.y_m, pose.theta_rad, cover.from
+            ),
         };
         println!(
-            "| {scene} | {lux} | {response:?} | {} | {} | {} | {} |",
-            sum.frames, sum.accepted, sum.wrong, sum.wrong_confirmed
+            "| {what} | {} | {:?} | {} | {} | {} | {} | {} |",
+            scene.lux_klux,
+            scene.response,
+            scene.vignetting,
+            sum.frames,
+            sum.accepted,
+            sum.wrong,
+            sum.wrong_confirmed
         );
     }
     println!(
@@ -186,4 +186,53 @@ fn main() {
             3.0 / total.frames as f64
         );
     }
+}
+
+/// An empty site and a chair at the handoff in dusk (or, through the codec, dim daylight),
+/// through three response curves.
+fn plain_conditions(handoff: Pose, compressed: bool) -> Vec<Scene> {
+    let (empty_klux, chair_klux): (&[f64], &[f64]) = if compressed {
+        (&[1.0, 3.0, 5.0, 8.0, 12.0], &[1.0, 2.0, 3.0])
+    } else {
+        (&[0.1, 0.2, 0.5, 1.0, 5.0], &[0.1, 0.2, 0.5])
+    };
+    let mut conditions = Vec::new();
+    for response in [
+        ResponseCurve::Linear,
+        ResponseCurve::Gamma(0.4),
+        ResponseCurve::Srgb,
+    ] {
+        let scene = |chair: Option<Pose>, lux: f64| Scene {
+            chair,
+            response,
+            ..Scene::chair_at(Pose::default(), lux, 0)
+        };
+        conditions.extend(empty_klux.iter().map(|&lux| scene(None, lux)));
+        conditions.extend(chair_klux.iter().map(|&lux| scene(Some(handoff), lux)));
+    }
+    conditions
+}
+
+/// A chair with its left print wholly under a flat cover, in dim daylight with and without
+/// vignetting: at the handoff, and at the poses of the box where such covers once paired
+/// wrongly in single stills (README, "Known wrong poses").
+fn covered_conditions(handoff: Pose) -> Vec<Scene> {
+    let poses = [
+        handoff,
+        Pose::new(-2.2842, 0.3215, -0.1387),
+        Pose::new(-1.7674, -0.3520, 0.4561),
+    ];
+    let mut conditions = Vec::new();
+    for pose in poses {
+        for from in [CoverSide::Back, CoverSide::Front] {
+            for (lux, vignetting) in [(5.0, 0.0), (8.0, 0.0), (12.0, 0.6)] {
+                conditions.push(Scene {
+                    occluder: Some(Occluder::flat(0, 1.0, from)),
+                    vignetting,
+                    ..Scene::chair_at(pose, lux, 0)
+                });
+            }
+        }
+    }
+    conditions
 }

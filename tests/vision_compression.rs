@@ -166,58 +166,106 @@ fn a_tracked_chair_above_the_compression_floor_stays_tracked() {
 
 /// Handoff poses at 5 kLux, q60 and vignetting 0.6, linear (`atrs render --lux 5 --jpeg 60
 /// --vignetting 0.6 --seed S`), where the codec took a print's contrast: before the localiser
-/// allowed for it, five lost their margin to the codec's own patterns, which the compression
-/// floor refuses as candidates but which still competed, and one (the last) paired prints whose
-/// modulations the codec had set 1.8 apart. The mean gray level there is 4 to 5.
-const DIM_Q60_STILLS: [([f64; 3], u64); 6] = [
+/// allowed for it, these lost their margin to the codec's own patterns, which the compression
+/// floor refuses as candidates but which still competed. The mean gray level there is 4 to 5.
+const DIM_Q60_STILLS: [([f64; 3], u64); 5] = [
     ([-1.5196, 0.1667, 0.4033], 9170),
     ([-2.2292, -0.4812, -0.3730], 9038),
     ([-2.2510, 0.4110, 0.0924], 9053),
     ([-2.1171, -0.1785, -0.4293], 9006),
     ([-2.2076, 0.4072, -0.2538], 9095),
-    ([-1.8953, 0.4812, 0.3645], 9062),
 ];
 
-/// Which of [`DIM_Q60_STILLS`] `config` finds; panics on a wrong pose.
-fn dim_q60_found(config: DetectConfig) -> Vec<bool> {
+/// How many of `stills` (chair pose, noise seed; 5 kLux, q60, vignetting 0.6) `config` finds;
+/// panics on a wrong pose.
+fn dim_q60_found(stills: &[([f64; 3], u64)], config: DetectConfig) -> usize {
     let (calib, renderer, vision) = nominal();
     let mut vision = Vision::with_views(Arc::clone(vision.views()), &calib, config);
-    DIM_Q60_STILLS
-        .iter()
-        .map(|&([x, y, theta], seed)| {
-            let truth = Pose::new(x, y, theta);
-            let scene = Scene {
-                jpeg_quality: Some(60),
-                vignetting: 0.6,
-                ..Scene::chair_at(truth, 5.0, seed)
-            };
-            let outcome = vision
-                .locate(&renderer.render(&scene).unwrap(), SearchPrior::Handoff)
-                .unwrap();
-            let error = pose_error(&outcome, truth);
-            if let Some((metres, radians)) = error {
-                assert!(
-                    metres <= WRONG_POSE_M && radians <= WRONG_POSE_RAD,
-                    "{truth:?}: wrong pose {outcome:?}"
-                );
-            }
-            error.is_some()
-        })
-        .collect()
+    let mut found = 0;
+    for &([x, y, theta], seed) in stills {
+        let truth = Pose::new(x, y, theta);
+        let scene = Scene {
+            jpeg_quality: Some(60),
+            vignetting: 0.6,
+            ..Scene::chair_at(truth, 5.0, seed)
+        };
+        let outcome = vision
+            .locate(&renderer.render(&scene).unwrap(), SearchPrior::Handoff)
+            .unwrap();
+        if let Some((metres, radians)) = pose_error(&outcome, truth) {
+            assert!(
+                metres <= WRONG_POSE_M && radians <= WRONG_POSE_RAD,
+                "seed {seed}: wrong pose {outcome:?}"
+            );
+            found += 1;
+        }
+    }
+    found
 }
 
 #[test]
-fn prints_the_codec_dimmed_are_found_past_its_patterns_and_paired_despite_its_rounding() {
-    assert_eq!(dim_q60_found(DetectConfig::default()), [true; 6]);
+fn prints_the_codec_dimmed_are_found_past_its_patterns() {
+    assert_eq!(
+        dim_q60_found(&DIM_Q60_STILLS, DetectConfig::default()),
+        DIM_Q60_STILLS.len()
+    );
+}
+
+/// Far handoff poses at 5 kLux, q60 and vignetting 0.6 (`atrs render --lux 5 --jpeg 60
+/// --vignetting 0.6 --seed S`) where the codec left the far print at 1.70-1.93 of its steps,
+/// under the floor of two, with ZNCC 0.89-0.95: the chair was not found.
+const PARTNER_UNDER_THE_FLOOR: [([f64; 3], u64); 4] = [
+    ([-2.1478, -0.2693, 0.2517], 30330),
+    ([-2.1896, 0.1732, -0.2146], 30422),
+    ([-2.2314, -0.1341, -0.0317], 30793),
+    ([-2.2857, 0.4974, -0.3287], 30682),
+];
+
+#[test]
+fn a_partner_the_codec_left_just_under_its_floor_pairs_with_the_print_found_above_it() {
+    assert_eq!(
+        dim_q60_found(&PARTNER_UNDER_THE_FLOOR, DetectConfig::default()),
+        4
+    );
 }
 
 #[test]
-fn without_the_codecs_loss_allowed_for_the_dimmed_pair_is_too_unalike() {
-    let strict = DetectConfig {
-        pair_codec_loss_steps: 0.0,
+fn without_the_partners_lower_floor_those_chairs_are_not_found() {
+    let floor_for_all = DetectConfig {
+        partner_min_compression_steps: DetectConfig::default().min_compression_steps,
         ..DetectConfig::default()
     };
-    assert!(!dim_q60_found(strict)[5]);
+    assert_eq!(dim_q60_found(&PARTNER_UNDER_THE_FLOOR, floor_for_all), 0);
+}
+
+/// Stills with the left print wholly under a flat cover, at a far pose of the handoff box
+/// (`atrs render --pose=-2.2842,0.3215,-0.1387 --occlude 1 --occlude-flat --occlude-from SIDE
+/// --jpeg 60`): kLux, vignetting, the side the cover comes from, seed. The localiser paired the
+/// visible print with the end of the armrest's pad beside the cover, 120 mm and 22 degrees off,
+/// while it granted a dim match the contrast the codec may have taken: modulations 1.70 (the
+/// second), 1.77, 1.79 and 2.02 apart, where the plain test allows 1.6.
+const COVER_CORNER_STILLS: [(f64, f64, CoverSide, u64); 4] = [
+    (8.0, 0.0, CoverSide::Back, 50218),
+    (8.0, 0.0, CoverSide::Back, 371),
+    (8.0, 0.0, CoverSide::Front, 195),
+    (12.0, 0.6, CoverSide::Back, 42),
+];
+
+#[test]
+fn a_visible_print_does_not_pair_with_the_pad_beside_the_cover_over_its_partner() {
+    let (_, renderer, mut vision) = nominal();
+    for (lux, vignetting, from, seed) in COVER_CORNER_STILLS {
+        let scene = Scene {
+            jpeg_quality: Some(60),
+            vignetting,
+            occluder: Some(Occluder::flat(0, 1.0, from)),
+            ..Scene::chair_at(Pose::new(-2.2842, 0.3215, -0.1387), lux, seed)
+        };
+        let outcome = vision
+            .locate(&renderer.render(&scene).unwrap(), SearchPrior::Handoff)
+            .unwrap();
+        assert!(outcome.is_err(), "seed {seed}: {outcome:?}");
+    }
 }
 
 /// A dim q60 still (5 kLux, vignetting 0.6; a random handoff pose) where the codec left the far

@@ -5,7 +5,9 @@
 mod config;
 mod marks;
 mod outshone;
+mod pairs;
 use outshone::outshone;
+use pairs::PairTally;
 
 use super::compression::CompressionFloor;
 pub use super::not_found::{Gate, NotFound, Rejected, Strongest};
@@ -224,11 +226,17 @@ impl Localiser {
         reference: Pose,
         expansions: usize,
     ) -> Outcome {
-        let (mut accepted, mut refused): (Vec<Candidate>, Vec<Rejected>) = (Vec::new(), Vec::new());
+        let (mut accepted, mut refused) = (Vec::new(), Vec::<Rejected>::new());
+        let mut floored = Vec::new();
         for candidate in candidates {
-            match self.gate(views, scan, candidate, compression) {
+            match self.gate(views, scan, candidate, compression, 1.0) {
                 Ok(passed) => accepted.push(passed),
-                Err(rejected) => refused.push(rejected),
+                Err(rejected) => {
+                    if rejected.gate == Gate::Compression {
+                        floored.push(*candidate);
+                    }
+                    refused.push(rejected);
+                }
             }
         }
         if accepted.is_empty() {
@@ -239,58 +247,31 @@ impl Localiser {
                 expansions,
             });
         }
-        let spacing = self.site.fiducial_spacing_m();
         let min_separation_m =
             views.fine_template_side_px() as f64 * views.fine_grid().metres_per_px;
-        let mut best: Option<(f64, Candidate, Candidate)> = None;
-        let (mut closest_spacing_error_m, mut unlike_pairs, mut turned_pairs, mut outshone_pairs) =
-            (None::<f64>, 0, 0, 0);
-        for (i, a) in accepted.iter().enumerate() {
-            for b in &accepted[i + 1..] {
-                let distance = distance_m(a.matched.world_xy_m, b.matched.world_xy_m);
-                if distance <= min_separation_m {
-                    continue;
-                }
-                let spacing_error_m = (distance - spacing).abs();
-                if closest_spacing_error_m.is_none_or(|e| spacing_error_m < e) {
-                    closest_spacing_error_m = Some(spacing_error_m);
-                }
-                if spacing_error_m > self.config.pair_distance_tolerance_m {
-                    continue;
-                }
-                if !self.alike(&a.matched, &b.matched, compression) {
-                    unlike_pairs += 1;
-                    continue;
-                }
-                if !self.faces_as_expected(&self.pair_pose(a, b, reference).0, reference) {
-                    turned_pairs += 1;
-                    continue;
-                }
-                if outshone(&accepted, [a, b], min_separation_m, |c, d| {
-                    self.alike(c, d, compression)
-                }) {
-                    outshone_pairs += 1;
-                    continue;
-                }
-                let summed_nid = a.matched.nid + b.matched.nid;
-                if best.as_ref().is_none_or(|(s, _, _)| summed_nid < *s) {
-                    best = Some((summed_nid, *a, *b));
-                }
-            }
-        }
-        let (_, a, b) = best.ok_or_else(|| {
+        let partners = self.dim_partners(views, scan, (&floored, &accepted), compression);
+        // Every pair of found prints, and every found print with every dim partner.
+        let pairs = accepted.iter().enumerate().flat_map(|(i, a)| {
+            accepted[i + 1..]
+                .iter()
+                .chain(&partners)
+                .map(move |b| (a, b))
+        });
+        let mut tally = PairTally::default();
+        let best = self.best_valid_pair(pairs, &accepted, min_separation_m, reference, &mut tally);
+        let (a, b) = best.ok_or_else(|| {
             let found_xy_m: Vec<[f64; 2]> = accepted.iter().map(|c| c.matched.world_xy_m).collect();
             NotFound::NoValidPair {
                 candidates: accepted.len(),
                 strongest: strongest(&accepted),
-                closest_spacing_error_m,
-                unlike_pairs,
-                turned_pairs,
-                outshone_pairs,
+                closest_spacing_error_m: tally.closest_spacing_error_m,
+                unlike_pairs: tally.unlike,
+                turned_pairs: tally.turned,
+                outshone_pairs: tally.outshone,
                 partner_refused: Rejected::best_at_spacing(
                     &refused,
                     &found_xy_m,
-                    spacing,
+                    self.site.fiducial_spacing_m(),
                     self.config.pair_distance_tolerance_m,
                 )
                 .map(Box::new),
@@ -301,13 +282,15 @@ impl Localiser {
     }
 
     /// The per-candidate tests in order (score, modulation, contrast, compression, margin): the
-    /// candidate with its margin, or what rejected it with the numbers.
+    /// candidate with its margin, or what rejected it with the numbers. `floor_share` scales
+    /// the compression floor (1 for a candidate, less for a dim partner).
     fn gate(
         &self,
         views: &MatchViews,
         scan: &CoarseScan,
         candidate: &Candidate,
         compression: &CompressionFloor,
+        floor_share: f64,
     ) -> Result<Candidate, Rejected> {
         let matched = &candidate.matched;
         let rejected = |gate: Gate, threshold: f64, margin: Option<f64>| Rejected {
@@ -334,8 +317,8 @@ impl Localiser {
                 None,
             ));
         }
-        if let Err(floor_dn) = compression.admits(matched.contrast_dn) {
-            return Err(rejected(Gate::Compression, floor_dn, None));
+        if let Err(floor_dn) = compression.admits(matched.contrast_dn / floor_share) {
+            return Err(rejected(Gate::Compression, floor_dn * floor_share, None));
         }
         // The margin scans a whole subregion of the map: only for what passed the rest.
         // Only what could be a print competes: a defocused lens blurs ground texture into blobs
@@ -366,23 +349,22 @@ impl Localiser {
     }
 
     /// Whether two matches could be the chair's two fiducials by their look: modulations within
-    /// [`DetectConfig::pair_max_modulation_ratio`] of each other, `m_high <= r m_low`. In a
-    /// compressed frame the weaker is granted back what the codec may have taken from its
-    /// contrast `c_low`, [`DetectConfig::pair_codec_loss_steps`] `k` of the frame's step `s`:
-    /// `m_high <= r m_low (1 + k s / c_low)` (the block's mean, which the codec keeps, is
-    /// `c_low / m_low`). The frame's step is read only for pairs the plain test refuses.
-    pub(crate) fn alike(&self, a: &Match, b: &Match, compression: &CompressionFloor) -> bool {
+    /// [`DetectConfig::pair_max_modulation_ratio`] of each other, `m_high <= r m_low`.
+    ///
+    /// A compressed frame gets no allowance beyond `r`. The codec takes contrast from a dim
+    /// print, and the weaker of a pair was once granted back up to 1.5 of the frame's steps
+    /// before the ratio was taken. Measured (2026-12-24), that rescued 2 of 600 correct pairs at
+    /// 5 kLux, q60 and vignetting 0.6 (ratios 1.64-1.71), but let a cover's corner pair with the
+    /// visible print at ratios from 1.70 (one print wholly covered at 8-12 kLux through q60: up
+    /// to 18 of 152 frames wrong, one of them confirmed). The two overlap; the plain ratio keeps
+    /// them apart.
+    pub(crate) fn alike(&self, a: &Match, b: &Match) -> bool {
         let (low, high) = if a.modulation <= b.modulation {
             (a, b)
         } else {
             (b, a)
         };
-        let ratio = self.config.pair_max_modulation_ratio;
-        high.modulation <= ratio * low.modulation
-            || compression.step_sigma_dn().is_some_and(|step_dn| {
-                let restored = 1.0 + self.config.pair_codec_loss_steps * step_dn / low.contrast_dn;
-                high.modulation <= ratio * low.modulation * restored
-            })
+        high.modulation <= self.config.pair_max_modulation_ratio * low.modulation
     }
 
     /// Whether a match is modulated like the printed fiducial rather than like texture.

@@ -281,7 +281,7 @@ impl Tracker {
             track_one(views, frame, window, scratch, scan)
         });
         let min_zncc = self.config.min_zncc;
-        let whole = whole_pair(localiser, views, matches, min_zncc, compression);
+        let whole = whole_pair(localiser, views, matches, min_zncc);
         let is_whole =
             |c: &Candidate| c.matched.zncc >= min_zncc && localiser.is_printed(views, &c.matched);
         let seen = best_whole(matches.map(|c| c.filter(is_whole)));
@@ -367,7 +367,6 @@ fn whole_pair(
     views: &MatchViews,
     [first, second]: [Option<Candidate>; 2],
     min_zncc: f64,
-    compression: &CompressionFloor,
 ) -> Result<[Candidate; 2], NotFound> {
     let (Some(first), Some(second)) = (first, second) else {
         return Err(NotFound::TrackScoreLow {
@@ -395,7 +394,7 @@ fn whole_pair(
         first.matched.world_xy_m,
         second.matched.world_xy_m,
     )?;
-    if !localiser.alike(&first.matched, &second.matched, compression) {
+    if !localiser.alike(&first.matched, &second.matched) {
         return Err(NotFound::TrackUnlike {
             modulation: [first.matched.modulation, second.matched.modulation],
         });

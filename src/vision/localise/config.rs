@@ -28,6 +28,12 @@ pub struct DetectConfig {
     /// steps (`vision::compression`): below it the codec, not the scene, drew the pattern
     /// (measured: every wrong pose on 2,400 JPEG stills came from matches of at most 1.8 steps).
     pub min_compression_steps: f64,
+    /// The partner of a print found above the JPEG floor may stand this many steps above it
+    /// instead of [`Self::min_compression_steps`] (`localise::pairs::dim_partners`): the codec
+    /// left 11 of 14 missed partners at 1.68-1.98 steps (5 kLux, q60, vignetting 0.6).
+    pub partner_min_compression_steps: f64,
+    /// ... and must score at least this ZNCC (the missed partners: 0.79-0.95).
+    pub partner_min_zncc: f64,
     /// |measured spacing - site spacing| allowed for a valid pair, metres.
     pub pair_distance_tolerance_m: f64,
     /// The two fiducials are the same print seen through the same camera: the larger modulation
@@ -36,13 +42,6 @@ pub struct DetectConfig {
     /// curve maps both fiducials' print levels alike (measured: without this test, 2 of 96
     /// half-covered frames paired the visible fiducial with texture).
     pub pair_max_modulation_ratio: f64,
-    /// In a JPEG-compressed frame the codec's rounding takes contrast from a dim print: the
-    /// weaker of a pair may have lost this many of its compression steps
-    /// (`vision::compression`) before the modulations are compared. Measured on 200 handoff
-    /// poses at 5 kLux, q60 and vignetting 0.6, the same scenes with and without JPEG: a print
-    /// lost 0 to 1.8 steps, 99 % of them under 1.6; the ratio of a found pair's modulations
-    /// reached 1.5 where without JPEG it stayed under 1.25.
-    pub pair_codec_loss_steps: f64,
     /// A pair's pose may turn this much past the prior box's heading half-width (the chair is
     /// placed at the handoff facing the van, within its tolerance): two look-alikes at the
     /// spacing but crosswise, such as two marks painted on the ground one behind the other,
@@ -61,12 +60,13 @@ impl Default for DetectConfig {
             coarse_candidate_min_zncc: 0.45,
             accept_min_zncc: 0.70,
             min_modulation_fraction: 0.08,
+            partner_min_compression_steps: 1.6,
+            partner_min_zncc: 0.8,
             pair_distance_tolerance_m: 0.03,
             min_margin: 0.03,
             min_contrast_ratio: 1.5,
             min_compression_steps: 2.0,
             pair_max_modulation_ratio: 1.6,
-            pair_codec_loss_steps: 1.5,
             prior_heading_slack_rad: 0.35,
             max_expansions: 2,
             window_samples_per_axis: 7,

@@ -1,0 +1,103 @@
+//! Pair validation (PAPER_NOTES, "Initial localisation"): of the candidate pairs, the one of
+//! lowest summed NID that is at the site's spacing, alike, facing the van and not outshone;
+//! and the dim partners a found print may pair with under the frame's JPEG floor.
+
+use super::{Candidate, Localiser, distance_m, outshone};
+use crate::geometry::Pose;
+use crate::vision::compression::CompressionFloor;
+use crate::vision::search::{CoarseScan, MatchViews};
+
+/// What the pair tests refused, for the not-found reason.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct PairTally {
+    /// The smallest |distance - spacing| of any pair apart enough to be two prints, metres.
+    pub closest_spacing_error_m: Option<f64>,
+    pub unlike: usize,
+    pub turned: usize,
+    pub outshone: usize,
+}
+
+impl Localiser {
+    /// The valid pair of least summed NID among `pairs`; `accepted` are the candidates that
+    /// passed every gate (the outshone test's rivals), `min_separation_m` the distance two
+    /// prints are at least apart (the template's side).
+    pub(super) fn best_valid_pair<'a>(
+        &self,
+        pairs: impl Iterator<Item = (&'a Candidate, &'a Candidate)>,
+        accepted: &[Candidate],
+        min_separation_m: f64,
+        reference: Pose,
+        tally: &mut PairTally,
+    ) -> Option<(Candidate, Candidate)> {
+        let spacing_m = self.site.fiducial_spacing_m();
+        let mut best: Option<(f64, Candidate, Candidate)> = None;
+        for (a, b) in pairs {
+            let distance = distance_m(a.matched.world_xy_m, b.matched.world_xy_m);
+            if distance <= min_separation_m {
+                continue;
+            }
+            let spacing_error_m = (distance - spacing_m).abs();
+            if tally
+                .closest_spacing_error_m
+                .is_none_or(|e| spacing_error_m < e)
+            {
+                tally.closest_spacing_error_m = Some(spacing_error_m);
+            }
+            if spacing_error_m > self.config.pair_distance_tolerance_m {
+                continue;
+            }
+            if !self.alike(&a.matched, &b.matched) {
+                tally.unlike += 1;
+                continue;
+            }
+            if !self.faces_as_expected(&self.pair_pose(a, b, reference).0, reference) {
+                tally.turned += 1;
+                continue;
+            }
+            if outshone(accepted, [a, b], min_separation_m, |c, d| self.alike(c, d)) {
+                tally.outshone += 1;
+                continue;
+            }
+            let summed_nid = a.matched.nid + b.matched.nid;
+            if best.as_ref().is_none_or(|(s, _, _)| summed_nid < *s) {
+                best = Some((summed_nid, *a, *b));
+            }
+        }
+        best.map(|(_, a, b)| (a, b))
+    }
+
+    /// The candidates that the JPEG floor alone refused but that may still be the partner of a
+    /// print found above it: at the site's spacing from one, scoring at least
+    /// [`DetectConfig::partner_min_zncc`](super::DetectConfig::partner_min_zncc), and passing
+    /// every gate with the floor lowered to
+    /// [`DetectConfig::partner_min_compression_steps`](super::DetectConfig::partner_min_compression_steps).
+    ///
+    /// The floor keeps the codec's own patterns from being candidates, and two of them from
+    /// being a pair; the partner of a print already found is another matter. Measured
+    /// (2026-12-24, 5 kLux, q60, vignetting 0.6): 11 of the 14 chairs missed in 600 stills had
+    /// the partner at the spacing under the floor, at 1.68-1.98 steps with ZNCC 0.79-0.95 and
+    /// 4.2-5.0x the scene's contrast.
+    pub(super) fn dim_partners(
+        &self,
+        views: &MatchViews,
+        scan: &CoarseScan,
+        (floored, accepted): (&[Candidate], &[Candidate]),
+        compression: &CompressionFloor,
+    ) -> Vec<Candidate> {
+        let spacing_m = self.site.fiducial_spacing_m();
+        let at_spacing = |candidate: &&Candidate| {
+            accepted.iter().any(|found| {
+                let distance = distance_m(found.matched.world_xy_m, candidate.matched.world_xy_m);
+                (distance - spacing_m).abs() <= self.config.pair_distance_tolerance_m
+            })
+        };
+        let floor_share =
+            self.config.partner_min_compression_steps / self.config.min_compression_steps;
+        floored
+            .iter()
+            .filter(|c| c.matched.zncc >= self.config.partner_min_zncc)
+            .filter(at_spacing)
+            .filter_map(|c| self.gate(views, scan, c, compression, floor_share).ok())
+            .collect()
+    }
+}
