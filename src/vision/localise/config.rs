@@ -30,7 +30,8 @@ pub struct DetectConfig {
     pub min_compression_steps: f64,
     /// The partner of a print found above the JPEG floor may stand this many steps above it
     /// instead of [`Self::min_compression_steps`] (`localise::pairs::dim_partners`): the codec
-    /// left 11 of 14 missed partners at 1.68-1.98 steps (5 kLux, q60, vignetting 0.6).
+    /// left 9 of 14 missed partners at 1.57-1.98 steps (5 kLux, q60, vignetting 0.6); with
+    /// 1.6, 7 of them are found.
     pub partner_min_compression_steps: f64,
     /// ... and must score at least this ZNCC (the missed partners: 0.79-0.95).
     pub partner_min_zncc: f64,

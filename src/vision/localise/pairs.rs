@@ -74,9 +74,11 @@ impl Localiser {
     ///
     /// The floor keeps the codec's own patterns from being candidates, and two of them from
     /// being a pair; the partner of a print already found is another matter. Measured
-    /// (2026-12-24, 5 kLux, q60, vignetting 0.6): 11 of the 14 chairs missed in 600 stills had
-    /// the partner at the spacing under the floor, at 1.68-1.98 steps with ZNCC 0.79-0.95 and
-    /// 4.2-5.0x the scene's contrast.
+    /// (2026-12-24, 5 kLux, q60, vignetting 0.6): 9 of the 14 chairs missed in 600 stills had
+    /// the partner at the spacing under the floor, at 1.57-1.98 steps with ZNCC 0.79-0.95 and
+    /// 3.9-5.0x the scene's contrast. The codec's wrong matches on the floor's 2,400 stills
+    /// reached 1.8 steps, yet with this lower floor for partners none of those stills gave a
+    /// wrong pose.
     pub(super) fn dim_partners(
         &self,
         views: &MatchViews,
