@@ -211,33 +211,6 @@ fn prints_the_codec_dimmed_are_found_past_its_patterns() {
     );
 }
 
-/// Far handoff poses at 5 kLux, q60 and vignetting 0.6 (`atrs render --lux 5 --jpeg 60
-/// --vignetting 0.6 --seed S`) where the codec left the far print at 1.70-1.93 of its steps,
-/// under the floor of two, with ZNCC 0.89-0.95: the chair was not found.
-const PARTNER_UNDER_THE_FLOOR: [([f64; 3], u64); 4] = [
-    ([-2.1478, -0.2693, 0.2517], 30330),
-    ([-2.1896, 0.1732, -0.2146], 30422),
-    ([-2.2314, -0.1341, -0.0317], 30793),
-    ([-2.2857, 0.4974, -0.3287], 30682),
-];
-
-#[test]
-fn a_partner_the_codec_left_just_under_its_floor_pairs_with_the_print_found_above_it() {
-    assert_eq!(
-        dim_q60_found(&PARTNER_UNDER_THE_FLOOR, DetectConfig::default()),
-        4
-    );
-}
-
-#[test]
-fn without_the_partners_lower_floor_those_chairs_are_not_found() {
-    let floor_for_all = DetectConfig {
-        partner_min_compression_steps: DetectConfig::default().min_compression_steps,
-        ..DetectConfig::default()
-    };
-    assert_eq!(dim_q60_found(&PARTNER_UNDER_THE_FLOOR, floor_for_all), 0);
-}
-
 /// Stills with the left print wholly under a flat cover, at a far pose of the handoff box
 /// (`atrs render --pose=-2.2842,0.3215,-0.1387 --occlude 1 --occlude-flat --occlude-from SIDE
 /// --jpeg 60`): kLux, vignetting, the side the cover comes from, seed. The localiser paired the

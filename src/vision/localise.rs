@@ -227,16 +227,10 @@ impl Localiser {
         expansions: usize,
     ) -> Outcome {
         let (mut accepted, mut refused) = (Vec::new(), Vec::<Rejected>::new());
-        let mut floored = Vec::new();
         for candidate in candidates {
-            match self.gate(views, scan, candidate, compression, 1.0) {
+            match self.gate(views, scan, candidate, compression) {
                 Ok(passed) => accepted.push(passed),
-                Err(rejected) => {
-                    if rejected.gate == Gate::Compression {
-                        floored.push(*candidate);
-                    }
-                    refused.push(rejected);
-                }
+                Err(rejected) => refused.push(rejected),
             }
         }
         if accepted.is_empty() {
@@ -249,14 +243,10 @@ impl Localiser {
         }
         let min_separation_m =
             views.fine_template_side_px() as f64 * views.fine_grid().metres_per_px;
-        let partners = self.dim_partners(views, scan, (&floored, &accepted), compression);
-        // Every pair of found prints, and every found print with every dim partner.
-        let pairs = accepted.iter().enumerate().flat_map(|(i, a)| {
-            accepted[i + 1..]
-                .iter()
-                .chain(&partners)
-                .map(move |b| (a, b))
-        });
+        let pairs = accepted
+            .iter()
+            .enumerate()
+            .flat_map(|(i, a)| accepted[i + 1..].iter().map(move |b| (a, b)));
         let mut tally = PairTally::default();
         let best = self.best_valid_pair(pairs, &accepted, min_separation_m, reference, &mut tally);
         let (a, b) = best.ok_or_else(|| {
@@ -282,15 +272,13 @@ impl Localiser {
     }
 
     /// The per-candidate tests in order (score, modulation, contrast, compression, margin): the
-    /// candidate with its margin, or what rejected it with the numbers. `floor_share` scales
-    /// the compression floor (1 for a candidate, less for a dim partner).
+    /// candidate with its margin, or what rejected it with the numbers.
     fn gate(
         &self,
         views: &MatchViews,
         scan: &CoarseScan,
         candidate: &Candidate,
         compression: &CompressionFloor,
-        floor_share: f64,
     ) -> Result<Candidate, Rejected> {
         let matched = &candidate.matched;
         let rejected = |gate: Gate, threshold: f64, margin: Option<f64>| Rejected {
@@ -317,8 +305,8 @@ impl Localiser {
                 None,
             ));
         }
-        if let Err(floor_dn) = compression.admits(matched.contrast_dn / floor_share) {
-            return Err(rejected(Gate::Compression, floor_dn * floor_share, None));
+        if let Err(floor_dn) = compression.admits(matched.contrast_dn) {
+            return Err(rejected(Gate::Compression, floor_dn, None));
         }
         // The margin scans a whole subregion of the map: only for what passed the rest.
         // Only what could be a print competes: a defocused lens blurs ground texture into blobs

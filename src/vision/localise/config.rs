@@ -28,13 +28,6 @@ pub struct DetectConfig {
     /// steps (`vision::compression`): below it the codec, not the scene, drew the pattern
     /// (measured: every wrong pose on 2,400 JPEG stills came from matches of at most 1.8 steps).
     pub min_compression_steps: f64,
-    /// The partner of a print found above the JPEG floor may stand this many steps above it
-    /// instead of [`Self::min_compression_steps`] (`localise::pairs::dim_partners`): the codec
-    /// left 9 of 14 missed partners at 1.57-1.98 steps (5 kLux, q60, vignetting 0.6); with
-    /// 1.6, 7 of them are found.
-    pub partner_min_compression_steps: f64,
-    /// ... and must score at least this ZNCC (the missed partners: 0.79-0.95).
-    pub partner_min_zncc: f64,
     /// |measured spacing - site spacing| allowed for a valid pair, metres.
     pub pair_distance_tolerance_m: f64,
     /// The two fiducials are the same print seen through the same camera: the larger modulation
@@ -61,8 +54,6 @@ impl Default for DetectConfig {
             coarse_candidate_min_zncc: 0.45,
             accept_min_zncc: 0.70,
             min_modulation_fraction: 0.08,
-            partner_min_compression_steps: 1.6,
-            partner_min_zncc: 0.8,
             pair_distance_tolerance_m: 0.03,
             min_margin: 0.03,
             min_contrast_ratio: 1.5,

@@ -1,11 +1,8 @@
 //! Pair validation (PAPER_NOTES, "Initial localisation"): of the candidate pairs, the one of
-//! lowest summed NID that is at the site's spacing, alike, facing the van and not outshone;
-//! and the dim partners a found print may pair with under the frame's JPEG floor.
+//! lowest summed NID that is at the site's spacing, alike, facing the van and not outshone.
 
 use super::{Candidate, Localiser, distance_m, outshone};
 use crate::geometry::Pose;
-use crate::vision::compression::CompressionFloor;
-use crate::vision::search::{CoarseScan, MatchViews};
 
 /// What the pair tests refused, for the not-found reason.
 #[derive(Debug, Clone, Copy, Default)]
@@ -64,42 +61,5 @@ impl Localiser {
             }
         }
         best.map(|(_, a, b)| (a, b))
-    }
-
-    /// The candidates that the JPEG floor alone refused but that may still be the partner of a
-    /// print found above it: at the site's spacing from one, scoring at least
-    /// [`DetectConfig::partner_min_zncc`](super::DetectConfig::partner_min_zncc), and passing
-    /// every gate with the floor lowered to
-    /// [`DetectConfig::partner_min_compression_steps`](super::DetectConfig::partner_min_compression_steps).
-    ///
-    /// The floor keeps the codec's own patterns from being candidates, and two of them from
-    /// being a pair; the partner of a print already found is another matter. Measured
-    /// (2026-12-24, 5 kLux, q60, vignetting 0.6): 9 of the 14 chairs missed in 600 stills had
-    /// the partner at the spacing under the floor, at 1.57-1.98 steps with ZNCC 0.79-0.95 and
-    /// 3.9-5.0x the scene's contrast. The codec's wrong matches on the floor's 2,400 stills
-    /// reached 1.8 steps, yet with this lower floor for partners none of those stills gave a
-    /// wrong pose.
-    pub(super) fn dim_partners(
-        &self,
-        views: &MatchViews,
-        scan: &CoarseScan,
-        (floored, accepted): (&[Candidate], &[Candidate]),
-        compression: &CompressionFloor,
-    ) -> Vec<Candidate> {
-        let spacing_m = self.site.fiducial_spacing_m();
-        let at_spacing = |candidate: &&Candidate| {
-            accepted.iter().any(|found| {
-                let distance = distance_m(found.matched.world_xy_m, candidate.matched.world_xy_m);
-                (distance - spacing_m).abs() <= self.config.pair_distance_tolerance_m
-            })
-        };
-        let floor_share =
-            self.config.partner_min_compression_steps / self.config.min_compression_steps;
-        floored
-            .iter()
-            .filter(|c| c.matched.zncc >= self.config.partner_min_zncc)
-            .filter(at_spacing)
-            .filter_map(|c| self.gate(views, scan, c, compression, floor_share).ok())
-            .collect()
     }
 }
