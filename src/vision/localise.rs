@@ -243,12 +243,8 @@ impl Localiser {
         }
         let min_separation_m =
             views.fine_template_side_px() as f64 * views.fine_grid().metres_per_px;
-        let pairs = accepted
-            .iter()
-            .enumerate()
-            .flat_map(|(i, a)| accepted[i + 1..].iter().map(move |b| (a, b)));
         let mut tally = PairTally::default();
-        let best = self.best_valid_pair(pairs, &accepted, min_separation_m, reference, &mut tally);
+        let best = self.best_valid_pair(&accepted, min_separation_m, reference, &mut tally);
         let (a, b) = best.ok_or_else(|| {
             let found_xy_m: Vec<[f64; 2]> = accepted.iter().map(|c| c.matched.world_xy_m).collect();
             NotFound::NoValidPair {

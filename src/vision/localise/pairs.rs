@@ -15,12 +15,11 @@ pub(super) struct PairTally {
 }
 
 impl Localiser {
-    /// The valid pair of least summed NID among `pairs`; `accepted` are the candidates that
-    /// passed every gate (the outshone test's rivals), `min_separation_m` the distance two
+    /// The valid pair of least summed NID among the candidates that passed every gate
+    /// (`accepted`, also the outshone test's rivals); `min_separation_m` is the distance two
     /// prints are at least apart (the template's side).
-    pub(super) fn best_valid_pair<'a>(
+    pub(super) fn best_valid_pair(
         &self,
-        pairs: impl Iterator<Item = (&'a Candidate, &'a Candidate)>,
         accepted: &[Candidate],
         min_separation_m: f64,
         reference: Pose,
@@ -28,6 +27,10 @@ impl Localiser {
     ) -> Option<(Candidate, Candidate)> {
         let spacing_m = self.site.fiducial_spacing_m();
         let mut best: Option<(f64, Candidate, Candidate)> = None;
+        let pairs = accepted
+            .iter()
+            .enumerate()
+            .flat_map(|(i, a)| accepted[i + 1..].iter().map(move |b| (a, b)));
         for (a, b) in pairs {
             let distance = distance_m(a.matched.world_xy_m, b.matched.world_xy_m);
             if distance <= min_separation_m {
