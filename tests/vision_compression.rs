@@ -211,7 +211,11 @@ fn prints_the_codec_dimmed_are_found_past_its_patterns() {
     );
 }
 
-/// Stills with the left print wholly under a flat cover, at a far pose of the handoff box
+/// A far pose of the handoff box where a print under a cover left its partner beside the end of
+/// the armrest's pad, which looks like a dim print.
+const FAR_COVERED_POSE: Pose = Pose::new(-2.2842, 0.3215, -0.1387);
+
+/// Stills with the left print wholly under a flat cover, at [`FAR_COVERED_POSE`]
 /// (`atrs render --pose=-2.2842,0.3215,-0.1387 --occlude 1 --occlude-flat --occlude-from SIDE
 /// --jpeg 60`): kLux, vignetting, the side the cover comes from, seed. The localiser paired the
 /// visible print with the end of the armrest's pad beside the cover, 120 mm and 22 degrees off,
@@ -232,12 +236,48 @@ fn a_visible_print_does_not_pair_with_the_pad_beside_the_cover_over_its_partner(
             jpeg_quality: Some(60),
             vignetting,
             occluder: Some(Occluder::flat(0, 1.0, from)),
-            ..Scene::chair_at(Pose::new(-2.2842, 0.3215, -0.1387), lux, seed)
+            ..Scene::chair_at(FAR_COVERED_POSE, lux, seed)
         };
         let outcome = vision
             .locate(&renderer.render(&scene).unwrap(), SearchPrior::Handoff)
             .unwrap();
         assert!(outcome.is_err(), "seed {seed}: {outcome:?}");
+    }
+}
+
+/// The noise seed of a frame at [`FAR_COVERED_POSE`] (5 kLux, q75, the left print under a flat
+/// cover from the front) where the visible print still pairs with the pad's end: a pose 120 mm
+/// and 21 degrees off (`cargo run --release --example false_accepts -- ... 75 covered` printed
+/// it; 4 such frames in 9,000 at this pose and 5 kLux).
+const PAIRED_WITH_THE_PAD_SEED: u64 = 3_000_501 * 10_000_019 + 55;
+
+/// The engine acts only on a confirmed pose. A wrong pair that passes on one noisy frame must
+/// pass again on the frames after, fresh noise each, before it counts: here it never does. (If
+/// the localiser stops pairing the first frame wrongly, this test's premise fails: find another
+/// such frame with the example above.)
+#[test]
+fn a_wrong_pair_found_once_with_a_print_covered_is_not_confirmed_over_the_frames_after() {
+    const FOLLOWING_FRAMES: u64 = 30;
+    let (_, renderer, vision) = nominal();
+    let mut tracker = Tracker::new(vision, TrackConfig::default());
+    let mut frame = |seed| {
+        let scene = Scene {
+            jpeg_quality: Some(75),
+            occluder: Some(Occluder::flat(0, 1.0, CoverSide::Front)),
+            ..Scene::chair_at(FAR_COVERED_POSE, 5.0, seed)
+        };
+        tracker.step(&renderer.render(&scene).unwrap()).unwrap()
+    };
+    let first = frame(PAIRED_WITH_THE_PAD_SEED);
+    let off = pose_error(&first.outcome, FAR_COVERED_POSE);
+    assert!(
+        off.is_some_and(|(m, rad)| m > WRONG_POSE_M || rad > WRONG_POSE_RAD),
+        "the premise: {first:?}"
+    );
+    assert!(!first.confirmed, "acted on at once: {first:?}");
+    for k in 1..=FOLLOWING_FRAMES {
+        let report = frame(PAIRED_WITH_THE_PAD_SEED + k);
+        assert!(!report.confirmed, "frame {k}: {report:?}");
     }
 }
 
