@@ -259,3 +259,43 @@ fn a_partner_the_codec_took_in_daylight_is_low_contrast_not_a_cover() {
         "{hint}"
     );
 }
+
+/// Stills at random handoff poses through an sRGB camera with a light veil (haze 0.16 and 0.11,
+/// defocused, JPEG, vignetting 0.6) where the print matched at ZNCC 0.97-0.98 and stood 6.1x
+/// the scene's contrast, but the veil had lifted its black under the print-modulation floor.
+/// The picture as a whole did not read as veiled, and both read `out_of_view` before: "bring
+/// the chair to the handoff area", to a chair standing there.
+#[test]
+fn a_print_a_light_veil_washed_out_is_low_contrast_not_out_of_view() {
+    let (calib, renderer, _) = common::nominal();
+    let tracker = Tracker::new(Vision::new(&calib), TrackConfig::default());
+    let mut diagnoser = Diagnoser::new(tracker, &calib);
+    let veiled = |pose: Pose, lux_klux: f64, seed: u64| Scene {
+        response: ResponseCurve::Srgb,
+        vignetting: 0.6,
+        ..Scene::chair_at(pose, lux_klux, seed)
+    };
+    for scene in [
+        Scene {
+            defocus_disc_radius_px: 2.9,
+            haze: 0.16,
+            jpeg_quality: Some(60),
+            ..veiled(Pose::new(-1.6737, 0.1828, 0.2768), 20.0, 40254)
+        },
+        Scene {
+            defocus_sigma_px: 1.24,
+            haze: 0.11,
+            jpeg_quality: Some(78),
+            ..veiled(Pose::new(-2.2833, -0.0591, -0.4202), 95.0, 40109)
+        },
+    ] {
+        diagnoser.reset();
+        let (_, diagnosis) = diagnoser.step(&renderer.render(&scene).unwrap()).unwrap();
+        assert_eq!(diagnosis.cause, Cause::LowContrast, "{}", diagnosis.hint);
+        assert!(
+            diagnosis.hint.contains("in view but washed out"),
+            "{}",
+            diagnosis.hint
+        );
+    }
+}

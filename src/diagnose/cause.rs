@@ -27,6 +27,12 @@ pub const WARN_MARGIN: f64 = 0.1;
 /// black is lifted towards its white. Veils that defeated the search measured 0.05-0.17, clear
 /// frames 0.48-1.5, an empty site (ground only) 0.28-0.69.
 pub const VEILED_MAX_SPREAD_OVER_MEAN: f64 = 0.22;
+/// From this contrast over the scene's, a match refused only for its modulation is a print under
+/// a veil, not texture. Of 10 prints washed out by haze (0.04-0.2 of the light, 5-95 kLux,
+/// through defocus and JPEG), 7 stood 4.6-7.5x the scene's contrast, 3 at 1.7-2.7x (these keep
+/// the cause they had); the best such refusals of 327 empty sites and 696 stills with one print
+/// covered, at most 2.4x.
+pub const WASHED_OUT_MIN_CONTRAST_RATIO: f64 = 3.0;
 /// Under this edge sharpness the picture is blurred beyond what the matcher tolerates
 /// ([`PictureMetrics::sharpness`]).
 pub const BLURRED_SHARPNESS: f64 = 0.235;
@@ -40,8 +46,9 @@ pub enum Cause {
     Ok,
     TooDark,
     Saturated,
-    /// The picture is veiled; or one fiducial is seen and the codec took its partner's
-    /// contrast (under the JPEG compression floor).
+    /// The picture is veiled; or a print stands out of the scene but a veil lifted its black
+    /// (refused for its modulation alone); or one fiducial is seen and the codec took its
+    /// partner's contrast (under the JPEG compression floor).
     LowContrast,
     Blurred,
     /// One fiducial was seen and its partner not: covered (a strap, a bag, a hand).
@@ -74,6 +81,17 @@ pub struct VisionVerdict {
     /// partner) fell under the frame's JPEG compression floor (`vision::compression`): the
     /// codec took its contrast. With a fiducial seen, its partner is then in view, not covered.
     pub compressed: Option<UnderFloor>,
+    /// The match that decided the failure (as for `compressed`) stood out of the scene like
+    /// print ([`WASHED_OUT_MIN_CONTRAST_RATIO`]) and was refused for its modulation alone: a
+    /// veil lifted its black, though the picture as a whole did not read as veiled.
+    pub washed_out: Option<WashedOut>,
+}
+
+/// A match's modulation (block sigma over mean) and the print-modulation floor that refused it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WashedOut {
+    pub modulation: f64,
+    pub floor: f64,
 }
 
 /// A match's contrast and the compression floor that refused it, gray levels.
@@ -127,10 +145,13 @@ pub fn decide(picture: &PictureMetrics, vision: &VisionVerdict, drift: DriftSay)
         return Cause::Blurred;
     }
     match vision.fiducials_seen {
+        // A print is in view, washed out: the chair is there.
+        0 if vision.washed_out.is_some() => Cause::LowContrast,
         0 => Cause::OutOfView,
         _ if vision.lost_track => Cause::Unknown,
-        // The partner is in view: its print lacks contrast for the codec, it is not covered.
-        _ if vision.compressed.is_some() => Cause::LowContrast,
+        // The partner is in view: its print lacks contrast for the codec or under a veil, it
+        // is not covered.
+        _ if vision.compressed.is_some() || vision.washed_out.is_some() => Cause::LowContrast,
         _ => Cause::Occluded,
     }
 }
@@ -166,6 +187,13 @@ pub fn hint(
             "One fiducial is seen, and the camera's JPEG compression took its partner's contrast ({}): raise the camera's JPEG quality or the light, or dock in Manual.",
             under.said()
         ),
+        (Cause::LowContrast, None) => match vision.washed_out {
+            Some(washed) => format!(
+                "A fiducial is in view but washed out: its modulation is {:.2}, under the print's floor of {:.2}, as when a veil (a dirty or fogged camera window, glare on it) lifts the print's black: clean the camera's window, shade it, or dock in Manual.",
+                washed.modulation, washed.floor
+            ),
+            None => plain_hint(cause, picture, drift),
+        },
         _ => plain_hint(cause, picture, drift),
     }
 }
@@ -329,6 +357,32 @@ mod tests {
         assert_eq!(decide(&dark, &compressed, steady), Cause::TooDark);
         assert!(hint(Cause::TooDark, &dark, &compressed, steady).contains("JPEG quality"));
         assert!(!hint(Cause::TooDark, &dark, &one, steady).contains("JPEG"));
+    }
+
+    #[test]
+    fn a_print_refused_only_for_a_veils_modulation_is_low_contrast_not_out_of_view() {
+        let washed_out = Some(WashedOut {
+            modulation: 0.12,
+            floor: 0.15,
+        });
+        let (fine, steady) = (picture(120.0, 140.0), DriftSay::InPlace { drift_px: None });
+        for fiducials_seen in [0, 1] {
+            let seen = VisionVerdict {
+                fiducials_seen,
+                ..lost()
+            };
+            let washed = VisionVerdict { washed_out, ..seen };
+            assert_ne!(decide(&fine, &seen, steady), Cause::LowContrast);
+            assert_eq!(decide(&fine, &washed, steady), Cause::LowContrast);
+            let said = hint(Cause::LowContrast, &fine, &washed, steady);
+            assert!(
+                said.contains("washed out: its modulation is 0.12"),
+                "{said}"
+            );
+            assert!(said.contains("camera's window"), "{said}");
+        }
+        // The plain veil's hint when the picture itself reads as veiled.
+        assert!(hint(Cause::LowContrast, &fine, &lost(), steady).contains("veiled (spread"));
     }
 
     #[test]

@@ -17,8 +17,8 @@ use crate::drift::DriftCheck;
 use crate::vision::not_found::{Gate, Rejected};
 use crate::vision::search::WorldRect;
 use crate::vision::{FrameReport, NotFound, Outcome, SearchPrior, Tracker, VisionError};
-use cause::UnderFloor;
 pub use cause::{Cause, DriftSay, VisionVerdict};
+use cause::{UnderFloor, WASHED_OUT_MIN_CONTRAST_RATIO, WashedOut};
 use image::GrayImage;
 pub use metrics::{PictureMetrics, Region};
 use serde::Serialize;
@@ -265,6 +265,30 @@ fn candidate_numbers(outcome: &Outcome) -> CandidateNumbers {
     }
 }
 
+/// The refused match that decided a still's failure: the best candidate when none passed, else
+/// the one at the site's spacing from a fiducial that did (its partner, most often).
+fn deciding_refusal(outcome: &Outcome) -> Option<&Rejected> {
+    match outcome {
+        Err(NotFound::NoCandidate {
+            best: Some(best), ..
+        }) => Some(best),
+        Err(NotFound::NoValidPair {
+            partner_refused: Some(partner),
+            ..
+        }) => Some(partner),
+        _ => None,
+    }
+}
+
+/// A match refused for its modulation alone while it stood out of the scene like print.
+fn washed_out(refused: &Rejected) -> Option<WashedOut> {
+    (refused.gate == Gate::Modulation && refused.contrast_ratio >= WASHED_OUT_MIN_CONTRAST_RATIO)
+        .then_some(WashedOut {
+            modulation: refused.modulation,
+            floor: refused.threshold,
+        })
+}
+
 fn vision_verdict(outcome: &Outcome, numbers: CandidateNumbers) -> VisionVerdict {
     let (fiducials_seen, lost_track) = match outcome {
         Ok(_) => (2, false),
@@ -283,13 +307,6 @@ fn vision_verdict(outcome: &Outcome, numbers: CandidateNumbers) -> VisionVerdict
         })
     };
     let compressed = match outcome {
-        Err(NotFound::NoCandidate {
-            best: Some(best), ..
-        }) => under_floor(best),
-        Err(NotFound::NoValidPair {
-            partner_refused: Some(partner),
-            ..
-        }) => under_floor(partner),
         Err(NotFound::TrackCompressed {
             contrast_dn,
             floor_dn,
@@ -297,7 +314,7 @@ fn vision_verdict(outcome: &Outcome, numbers: CandidateNumbers) -> VisionVerdict
             contrast_dn: *contrast_dn,
             floor_dn: *floor_dn,
         }),
-        _ => None,
+        _ => deciding_refusal(outcome).and_then(under_floor),
     };
     VisionVerdict {
         found: outcome.is_ok(),
@@ -305,5 +322,6 @@ fn vision_verdict(outcome: &Outcome, numbers: CandidateNumbers) -> VisionVerdict
         lost_track,
         margin: numbers.margin,
         compressed,
+        washed_out: deciding_refusal(outcome).and_then(washed_out),
     }
 }

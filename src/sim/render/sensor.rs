@@ -102,7 +102,9 @@ const DISC_KERNEL_SUBSAMPLES: usize = 8;
 /// Defocus as a lens with a round aperture makes it: every point spread uniformly over a disc of
 /// `radius_px` (the circle of confusion), in place; edges clamp. Each kernel weight is the share
 /// of its pixel inside the disc. Its standard deviation per axis is `radius_px / 2`, but unlike
-/// a Gaussian of that sigma it keeps no sharp core. A radius of 0 leaves the values as they are.
+/// a Gaussian of that sigma it keeps no sharp core. A radius of 0 leaves the values as they are,
+/// and so does one too small to reach a sub-sample of its own pixel (under 0.09 px): such a
+/// disc lies within that pixel.
 pub fn disc_blur(values: &mut [f32], width: usize, height: usize, radius_px: f64) {
     if radius_px <= 0.0 {
         return;
@@ -125,6 +127,10 @@ pub fn disc_blur(values: &mut [f32], width: usize, height: usize, radius_px: f64
         .filter(|(_, _, w)| *w > 0.0)
         .collect();
     let total: f64 = weights.iter().map(|(_, _, w)| w).sum();
+    if total <= 0.0 {
+        // Dividing by it made every value NaN: `atrs render --defocus-disc 0.05` was black.
+        return;
+    }
     let source = values.to_vec();
     let clamp = |i: isize, len: usize| i.clamp(0, len as isize - 1) as usize;
     for row in 0..height {
@@ -291,6 +297,22 @@ mod tests {
         let mut flat = vec![3.0f32; 49];
         disc_blur(&mut flat, 7, 7, 2.5);
         assert!(flat.iter().all(|v| (v - 3.0).abs() < 1e-5));
+    }
+
+    #[test]
+    fn a_disc_smaller_than_its_pixels_sub_samples_leaves_the_values_as_they_are() {
+        for radius_px in [0.01, 0.05, 0.08] {
+            let mut spike = vec![0.0f32; 25];
+            spike[12] = 100.0;
+            let before = spike.clone();
+            disc_blur(&mut spike, 5, 5, radius_px);
+            assert_eq!(spike, before, "radius {radius_px}");
+        }
+        // From the first sub-sample it reaches, the disc blurs as before.
+        let mut spike = vec![0.0f32; 25];
+        spike[12] = 100.0;
+        disc_blur(&mut spike, 5, 5, 0.6);
+        assert!(spike[12] < 100.0 && spike[13] > 0.0, "{spike:?}");
     }
 
     #[test]
