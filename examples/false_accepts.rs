@@ -10,8 +10,8 @@
 //! are then a matter of hours, not days.
 //!
 //! `cargo run --release --example false_accepts -- FRAMES_PER_CONDITION [THREADS] [FIRST_SEED]
-//! [JPEG_QUALITY] [covered]` (`-- --help` says what each is; runs with different `FIRST_SEED`s, e.g. 1, 1001, 2001, draw
-//! different noise and add up). With a JPEG quality every frame is compressed as an MJPEG camera
+//! [JPEG_QUALITY] [covered]` (`-- --help` says what each is; runs with different `FIRST_SEED`s,
+//! e.g. 1, 1001, 2001, draw different noise and add up). With a JPEG quality every frame is compressed as an MJPEG camera
 //! would, and the scenes are the dim daylight where the codec's patterns rival the print's few
 //! gray levels. With `covered` as well, the scenes are instead a chair whose left print is
 //! wholly under a flat cover, at poses across the handoff box: its visible print must never
